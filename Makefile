@@ -1,0 +1,35 @@
+# `make install` then `make demo` / `make test`. Every target installs what it needs first.
+VENV ?= .venv
+PY := $(VENV)/bin/python
+PIP := $(PY) -m pip
+export MUJOCO_GL ?= egl
+
+.PHONY: install test test-slow lint bench demo clean
+
+$(VENV)/.installed: pyproject.toml
+	test -x $(PY) || python3 -m venv $(VENV)
+	# A plain `torch` requirement would pull a multi-GB CUDA build: take the CPU wheel first.
+	$(PY) -c "import torch" 2>/dev/null || $(PIP) install -q torch==2.13.0
+	$(PIP) install -q -e ".[dev]"
+	touch $@
+
+install: $(VENV)/.installed
+
+test: install
+	$(PY) -m pytest -q
+
+test-slow: install
+	$(PY) -m pytest -q -m slow
+
+lint: install
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check srcp_gym srcp_sb3 tests benchmarks || true
+
+bench: install
+	$(PY) benchmarks/env_throughput.py
+
+demo: install
+	$(PY) -m srcp_sb3 demo
+
+clean:
+	rm -rf $(VENV) build *.egg-info .pytest_cache

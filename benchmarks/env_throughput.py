@@ -1,0 +1,63 @@
+"""Frames per second of the SRCP pixel envs against raw dm_control stepping and rendering.
+
+Both sides do the same work per frame: one control step (all physics sub-steps) and one
+64x64 render of the observation camera with the same look. Our side also assembles the frame
+stack and computes the rewards of all tasks. Run: `python benchmarks/env_throughput.py`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+import srcp_gym
+from srcp_gym.rendering import configure_model_for_quality
+
+FAST_FLAGS = {"shadow": False, "reflection": False}
+
+
+def ours(domain: str, quality: str, steps: int) -> float:
+    env = srcp_gym.SRCPEnv(domain, render_quality=quality)
+    env.reset(seed=0)
+    actions = np.random.default_rng(0).uniform(-1, 1, (steps, *env.action_space.shape))
+    start = time.perf_counter()
+    for a in actions:
+        env.step(a)
+    return steps / (time.perf_counter() - start)
+
+
+def raw(domain: str, quality: str, steps: int) -> float:
+    d = srcp_gym.make_domain(domain)
+    configure_model_for_quality(d.physics, quality)
+    physics, n_sub, cam = d.physics, d.n_sub_steps, d.camera_id
+    flags = FAST_FLAGS if quality == "fast" else None
+    actions = np.random.default_rng(0).uniform(-1, 1, (steps, d.action_dim))
+    physics.render(64, 64, camera_id=cam, render_flag_overrides=flags)  # GL context warm-up
+    start = time.perf_counter()
+    for a in actions:
+        physics.set_control(a)
+        physics.step(n_sub)
+        physics.render(64, 64, camera_id=cam, render_flag_overrides=flags)
+    return steps / (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--domains", nargs="+", default=["walker", "cheetah", "quadruped"])
+    parser.add_argument("--looks", nargs="+", default=["default", "fast"])
+    args = parser.parse_args()
+    print(f"{'domain':<10} {'look':<8} {'raw fps':>9} {'ours fps':>9} {'ours/raw':>9}")
+    worst = np.inf
+    for domain in args.domains:
+        for look in args.looks:
+            r, o = raw(domain, look, args.steps), ours(domain, look, args.steps)
+            worst = min(worst, o / r)
+            print(f"{domain:<10} {look:<8} {r:9.1f} {o:9.1f} {o / r:9.3f}")
+    print(f"worst ratio ours/raw: {worst:.3f} (target >= 0.95)")
+
+
+if __name__ == "__main__":
+    main()

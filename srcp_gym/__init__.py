@@ -1,0 +1,31 @@
+"""srcp_gym: the pixel ExORL/URLB tasks of the SRCP paper as Gymnasium environments."""
+
+from .rendering import ensure_gl_backend, gl_help
+
+ensure_gl_backend()  # before dm_control is imported anywhere
+try:
+    import dm_control.mujoco  # noqa: F401 - loads the GL backend
+except (ImportError, AttributeError, RuntimeError) as _exc:
+    raise RuntimeError(gl_help(_exc)) from _exc
+
+from .domains import DOMAINS, make_domain  # noqa: E402
+from .env import SRCPEnv  # noqa: E402
+from .registration import all_env_ids, env_id, register_envs  # noqa: E402
+
+register_envs()
+
+
+def _preload_in_forkserver() -> None:
+    """Make the ids resolvable in forkserver workers (SB3's SubprocVecEnv default)."""
+    import multiprocessing
+    import multiprocessing.forkserver as forkserver
+
+    modules = list(getattr(forkserver._forkserver, "_preload_modules", ["__main__"]))
+    if __name__ not in modules:
+        multiprocessing.set_forkserver_preload([*modules, __name__])
+
+
+_preload_in_forkserver()
+
+__version__ = "0.1.0"
+__all__ = ["DOMAINS", "SRCPEnv", "all_env_ids", "env_id", "make_domain", "register_envs"]

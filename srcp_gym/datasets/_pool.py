@@ -1,0 +1,71 @@
+"""Run independent jobs in spawned worker processes (or in-process with ``workers=0``)."""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any
+
+
+def default_workers() -> int:
+    """One worker per available core (rendering and physics use about one core each)."""
+    try:
+        n = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        n = os.cpu_count() or 1
+    return max(1, n)
+
+
+class WorkerDied(RuntimeError):
+    """A worker process ended abnormally (killed, out of memory)."""
+
+
+def run_jobs(jobs: Sequence[Any], fn: Callable[[Any], Any], workers: int,
+             on_result: Callable[[Any, Any], None],
+             initializer: Callable[..., None] | None = None, initargs: Iterable[Any] = ()
+             ) -> None:
+    """Run ``fn(job)`` for every job and call ``on_result(job, result)`` in this process.
+
+    Results arrive as jobs finish, so callers can record progress durably one job at a time.
+    ``workers=0`` runs everything here (no processes). Worker processes are *spawned*, never
+    forked: a forked child would inherit this process's OpenGL context.
+    """
+    if workers < 0:
+        raise ValueError(f"workers must be >= 0, got {workers}.")
+    if workers == 0 or not jobs:
+        if initializer is not None and jobs:
+            initializer(*initargs)
+        for job in jobs:
+            on_result(job, fn(job))
+        return
+    workers = min(workers, len(jobs))
+    ctx = mp.get_context("spawn")
+    pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=initializer,
+                               initargs=tuple(initargs))
+    pending = iter(jobs)
+    running: dict[Any, Any] = {}
+    try:
+        # Keep a bounded number of jobs in flight so results stream in order of completion.
+        for job in pending:
+            running[pool.submit(fn, job)] = job
+            if len(running) >= 2 * workers:
+                break
+        while running:
+            done, _ = wait(running, return_when=FIRST_COMPLETED)
+            for fut in done:
+                job = running.pop(fut)
+                on_result(job, fut.result())
+                nxt = next(pending, None)
+                if nxt is not None:
+                    running[pool.submit(fn, nxt)] = nxt
+    except BrokenProcessPool as exc:
+        raise WorkerDied(
+            "A worker process died (killed or out of memory). Everything finished before it "
+            "is saved: run the same command again to continue.") from exc
+    finally:
+        for fut in running:
+            fut.cancel()
+        pool.shutdown(wait=True, cancel_futures=True)

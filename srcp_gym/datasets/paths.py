@@ -1,0 +1,62 @@
+"""Where datasets live: ``$SRCP_DATA`` or ``~/.srcp/datasets``, laid out as ExORL's
+``<root>/<domain>/<algo>/buffer/*.npz``."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+ENV_VAR = "SRCP_DATA"
+DEFAULT_ROOT = Path("~/.srcp/datasets")
+BUFFER_DIR = "buffer"
+
+
+def default_root() -> Path:
+    """The dataset root: ``$SRCP_DATA`` when set, else ``~/.srcp/datasets``."""
+    value = os.environ.get(ENV_VAR)
+    return Path(value).expanduser() if value else DEFAULT_ROOT.expanduser()
+
+
+@dataclass(frozen=True)
+class DatasetLocation:
+    """A dataset directory: episodes under ``buffer``, rendered frames under ``pixels``."""
+
+    directory: Path  # <root>/<domain>/<algo>
+    buffer: Path  # where the *.npz files are
+    name: str  # the algo / dataset name, for messages and ids
+    looked_in: tuple[Path, ...] = ()  # every place tried, for the not-found message
+
+    @property
+    def pixels(self) -> Path:
+        return self.directory / "pixels"
+
+    @property
+    def cache(self) -> Path:
+        return self.directory / "cache"
+
+
+def _looks_like_path(name: str) -> bool:
+    return os.sep in name or "/" in name or name.startswith((".", "~"))
+
+
+def locate(name_or_path: str | os.PathLike, domain: str, root: str | os.PathLike | None = None
+           ) -> DatasetLocation:
+    """Resolve a dataset name (``rnd`` -> ``<root>/<domain>/rnd``) or a path.
+
+    A path may point at the dataset directory (holding ``buffer/``), at the buffer directory
+    itself, or at a directory of ``*.npz`` files. Nothing is checked for existence here.
+    """
+    raw = os.fspath(name_or_path)
+    candidate = Path(raw).expanduser()
+    if _looks_like_path(raw) or candidate.exists():
+        if candidate.name == BUFFER_DIR:
+            return DatasetLocation(candidate.parent, candidate, candidate.parent.name,
+                                   (candidate,))
+        sub = candidate / BUFFER_DIR
+        if sub.is_dir() or not any(candidate.glob("*.npz")):
+            return DatasetLocation(candidate, sub, candidate.name, (sub,))
+        return DatasetLocation(candidate, candidate, candidate.name, (candidate,))
+    base = Path(root).expanduser() if root is not None else default_root()
+    directory = base / domain / raw
+    return DatasetLocation(directory, directory / BUFFER_DIR, raw, (directory / BUFFER_DIR,))

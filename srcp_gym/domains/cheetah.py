@@ -1,0 +1,62 @@
+"""Cheetah: URLB's walk / run in both directions, on a ground plane twice the suite's length."""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+
+from dm_control.suite import cheetah as suite_cheetah
+from dm_control.utils import rewards
+from lxml import etree
+
+from .base import Domain, quiet_absl
+
+WALK_SPEED, RUN_SPEED = 2.0, 10.0
+GROUND_SIZE = 200
+
+
+def _speed_reward(speed: float, target: float) -> float:
+    return float(
+        rewards.tolerance(
+            speed, bounds=(target, float("inf")), margin=target, value_at_margin=0,
+            sigmoid="linear",
+        )
+    )
+
+
+class Cheetah(Domain):
+    name = "cheetah"
+    tasks = ("walk", "walk_backward", "run", "run_backward")
+    camera_id = 0
+    time_limit = 10.0
+    control_timestep = 0.01
+
+    def make_physics(self):
+        xml, assets = suite_cheetah.get_model_and_assets()
+        root = etree.fromstring(xml)
+        ground = root.find(".//geom[@name='ground']")
+        sizes = ground.attrib["size"].split()
+        ground.attrib["size"] = " ".join([str(GROUND_SIZE), *sizes[1:]])
+        with quiet_absl():  # the suite model uses a deprecated compiler attribute
+            return suite_cheetah.Physics.from_xml_string(etree.tostring(root), assets)
+
+    def initialize_episode(self, random) -> None:
+        p = self.physics
+        limited = p.model.jnt_limited == 1
+        lower, upper = p.model.jnt_range[limited].T
+        p.data.qpos[limited] = random.uniform(lower, upper)
+        # The suite lets the model settle before the episode starts.
+        p.step(nstep=200)
+        p.data.time = 0
+
+    def observation_dict(self) -> OrderedDict:
+        p = self.physics
+        return OrderedDict(position=p.data.qpos[1:].copy(), velocity=p.velocity())
+
+    def task_rewards(self, physics=None) -> dict[str, float]:
+        v = (physics or self.physics).speed()
+        return {
+            "walk": _speed_reward(v, WALK_SPEED),
+            "walk_backward": _speed_reward(-v, WALK_SPEED),
+            "run": _speed_reward(v, RUN_SPEED),
+            "run_backward": _speed_reward(-v, RUN_SPEED),
+        }

@@ -1,0 +1,84 @@
+"""Quadruped: the suite's walk and run, plus URLB's stand and jump."""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+
+import numpy as np
+from dm_control.suite import common
+from dm_control.suite import quadruped as suite_quadruped
+from dm_control.utils import rewards
+
+from .base import Domain
+
+TIME_LIMIT = 20.0
+WALK_SPEED, RUN_SPEED = 0.5, 5.0
+JUMP_HEIGHT = 1.0
+# The suite sizes the floor by how far the task travels in an episode.
+FLOOR_SIZE = {
+    "stand": TIME_LIMIT * WALK_SPEED,
+    "walk": TIME_LIMIT * WALK_SPEED,
+    "run": TIME_LIMIT * RUN_SPEED,
+    "jump": TIME_LIMIT * WALK_SPEED,
+}
+
+
+def upright_reward(physics) -> float:
+    return float(
+        rewards.tolerance(
+            physics.torso_upright(), bounds=(1, float("inf")), sigmoid="linear", margin=2,
+            value_at_margin=0,
+        )
+    )
+
+
+def _move_reward(velocity: float, speed: float) -> float:
+    return float(
+        rewards.tolerance(
+            velocity, bounds=(speed, float("inf")), margin=speed, value_at_margin=0.5,
+            sigmoid="linear",
+        )
+    )
+
+
+class Quadruped(Domain):
+    name = "quadruped"
+    tasks = ("stand", "walk", "run", "jump")
+    camera_id = 2
+    time_limit = TIME_LIMIT
+    control_timestep = 0.02
+
+    def make_physics(self):
+        xml = suite_quadruped.make_model(floor_size=FLOOR_SIZE[self.task])
+        return suite_quadruped.Physics.from_xml_string(xml, common.ASSETS)
+
+    def initialize_episode(self, random) -> None:
+        orientation = random.randn(4)
+        orientation /= np.linalg.norm(orientation)
+        suite_quadruped._find_non_contacting_height(self.physics, orientation)  # noqa: SLF001
+
+    def observation_dict(self) -> OrderedDict:
+        p = self.physics
+        return OrderedDict(
+            egocentric_state=p.egocentric_state(),
+            torso_velocity=p.torso_velocity(),
+            torso_upright=p.torso_upright(),
+            imu=p.imu(),
+            force_torque=p.force_torque(),
+        )
+
+    def task_rewards(self, physics=None) -> dict[str, float]:
+        p = physics or self.physics
+        upright = upright_reward(p)
+        vx = p.torso_velocity()[0]
+        com_height = p.named.data.sensordata["center_of_mass"][2]
+        jump = rewards.tolerance(
+            com_height, bounds=(JUMP_HEIGHT, float("inf")), margin=JUMP_HEIGHT,
+            value_at_margin=0.5, sigmoid="linear",
+        )
+        return {
+            "stand": upright,
+            "walk": upright * _move_reward(vx, WALK_SPEED),
+            "run": upright * _move_reward(vx, RUN_SPEED),
+            "jump": upright * float(jump),
+        }

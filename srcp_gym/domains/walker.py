@@ -1,0 +1,66 @@
+"""Walker: the suite's planar walker with stand, walk, run and the URLB flip task."""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+
+from dm_control.suite import walker as suite_walker
+from dm_control.suite.utils import randomizers
+from dm_control.utils import rewards
+
+from .base import Domain
+
+STAND_HEIGHT = 1.2
+WALK_SPEED, RUN_SPEED, SPIN_SPEED = 1.0, 8.0, 5.0
+
+
+def stand_reward(physics) -> float:
+    standing = rewards.tolerance(
+        physics.torso_height(), bounds=(STAND_HEIGHT, float("inf")), margin=STAND_HEIGHT / 2
+    )
+    upright = (1 + physics.torso_upright()) / 2
+    return float((3 * standing + upright) / 4)
+
+
+def _move(value: float, speed: float, margin: float, value_at_margin: float) -> float:
+    return float(
+        rewards.tolerance(
+            value,
+            bounds=(speed, float("inf")),
+            margin=margin,
+            value_at_margin=value_at_margin,
+            sigmoid="linear",
+        )
+    )
+
+
+class Walker(Domain):
+    name = "walker"
+    tasks = ("stand", "walk", "run", "flip")
+    camera_id = 0
+    time_limit = 25.0
+    control_timestep = 0.025
+
+    def make_physics(self):
+        return suite_walker.Physics.from_xml_string(*suite_walker.get_model_and_assets())
+
+    def initialize_episode(self, random) -> None:
+        randomizers.randomize_limited_and_rotational_joints(self.physics, random)
+
+    def observation_dict(self) -> OrderedDict:
+        p = self.physics
+        return OrderedDict(
+            orientations=p.orientations(), height=p.torso_height(), velocity=p.velocity()
+        )
+
+    def task_rewards(self, physics=None) -> dict[str, float]:
+        p = physics or self.physics
+        stand = stand_reward(p)
+        vx = p.horizontal_velocity()
+        angmom = p.named.data.subtree_angmom["torso"][1]
+        return {
+            "stand": stand,
+            "walk": stand * (5 * _move(vx, WALK_SPEED, WALK_SPEED / 2, 0.5) + 1) / 6,
+            "run": stand * (5 * _move(vx, RUN_SPEED, RUN_SPEED / 2, 0.5) + 1) / 6,
+            "flip": stand * (5 * _move(angmom, SPIN_SPEED, SPIN_SPEED, 0.0) + 1) / 6,
+        }

@@ -1,0 +1,91 @@
+"""Headless rendering: GL backend selection and the two render looks."""
+
+from __future__ import annotations
+
+import os
+
+RENDER_QUALITIES = ("default", "fast")
+
+# EGL/OSMesa state does not survive fork(): a child forked after its parent rendered hangs.
+_GL_PID: int | None = None
+
+# The fast look disables what costs most on a software rasteriser.
+_FAST_FLAGS = {"shadow": False, "reflection": False}
+
+
+def ensure_gl_backend() -> None:
+    """Pick a headless GL backend when the user has not chosen one."""
+    if not os.environ.get("MUJOCO_GL"):
+        os.environ["MUJOCO_GL"] = "egl"
+    if os.environ["MUJOCO_GL"] == "osmesa":
+        os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+    elif os.environ["MUJOCO_GL"] == "egl":
+        os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+
+
+def check_render_quality(quality: str) -> str:
+    if quality not in RENDER_QUALITIES:
+        raise ValueError(
+            f"Unknown render_quality {quality!r}; valid values are {list(RENDER_QUALITIES)}."
+        )
+    return quality
+
+
+def configure_model_for_quality(physics, quality: str) -> None:
+    """Apply the model-side part of a render look (must happen before the first render)."""
+    if check_render_quality(quality) == "fast":
+        physics.model.vis.quality.offsamples = 0
+
+
+class FrameRenderer:
+    """Renders one camera of a physics at a fixed size, reusing the MuJoCo scene between frames."""
+
+    def __init__(self, physics, height: int, width: int, camera_id, quality: str = "default"):
+        self.height, self.width, self.camera_id = height, width, camera_id
+        self.quality = check_render_quality(quality)
+        self._flags = _FAST_FLAGS if quality == "fast" else None
+        self._physics = None
+        self._camera = None
+        self.bind(physics)
+
+    def bind(self, physics) -> None:
+        if physics is self._physics:
+            return
+        from dm_control.mujoco.engine import Camera
+
+        global _GL_PID
+        if _GL_PID is not None and _GL_PID != os.getpid():
+            raise RuntimeError(
+                "This process was forked after its parent had rendered with OpenGL, and the GL "
+                "driver cannot be used after fork() (it would hang). Start worker processes with "
+                "'forkserver' or 'spawn': gymnasium.make_vec(..., vectorization_mode='async', "
+                "vector_kwargs={'context': 'forkserver'}), or SB3's SubprocVecEnv (forkserver "
+                "by default)."
+            )
+        self._physics = physics
+        try:
+            self._camera = Camera(physics, self.height, self.width, self.camera_id)
+        except Exception as exc:  # the GL stack fails in many different exception types
+            raise RuntimeError(gl_help(exc)) from exc
+        _GL_PID = os.getpid()
+
+    def render(self, physics=None):
+        """Return an (H, W, 3) uint8 frame of the current physics state."""
+        if physics is not None:
+            self.bind(physics)
+        # dm_control returns a view of a buffer it reuses: copy, or stacked frames alias.
+        return self._camera.render(render_flag_overrides=self._flags).copy()
+
+    def close(self) -> None:
+        self._camera = None
+        self._physics = None
+
+
+def gl_help(exc: BaseException) -> str:
+    backend = os.environ.get("MUJOCO_GL", "")
+    return (
+        f"MuJoCo could not create a headless OpenGL context with MUJOCO_GL={backend!r} "
+        f"({type(exc).__name__}: {exc}). Install the EGL runtime "
+        "(Debian/Ubuntu: `apt-get install libegl1 libgl1`), or the software "
+        "renderer and select it (`apt-get install libosmesa6`, then `export MUJOCO_GL=osmesa`)."
+    )

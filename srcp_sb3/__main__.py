@@ -1,0 +1,5 @@
+import sys
+
+from srcp_sb3.cli import main
+
+sys.exit(main())

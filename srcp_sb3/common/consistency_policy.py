@@ -1,0 +1,330 @@
+"""Skill-conditioned consistency policy with classifier-free guidance (CPQL-style).
+
+g(x, σ, s, z) = clamp(c_out(σ)·F(c_in(σ)·x, t(σ), s, z) + c_skip(σ)·x, −1, 1)
+maps a noisy action to a clean one; ``sample`` runs it once from pure noise
+at σ_max with CFG ``g(∅) + ω·(g(z) − g(∅))``, ∅ being the zero skill.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import torch
+from torch import Tensor, nn
+
+from srcp_sb3.common.successor_features import ForwardMap, min_q
+from srcp_sb3.common.torch_utils import frozen, mlp_ntanh, randint, randn, randperm
+
+SIGMA_DATA = 0.5
+SIGMA_MIN = 0.002
+SIGMA_MAX = 80.0
+RHO = 7.0
+N_LEVELS = 40
+
+
+def karras_sigmas(
+    n_levels: int = N_LEVELS,
+    sigma_min: float = SIGMA_MIN,
+    sigma_max: float = SIGMA_MAX,
+    rho: float = RHO,
+    device: torch.device | str | None = None,
+    dtype: torch.dtype = torch.float32,
+) -> Tensor:
+    """``σ_n = (σmax^{1/ρ} + n/(N−1)·(σmin^{1/ρ} − σmax^{1/ρ}))^ρ``, n = 0..N−1 (descending)."""
+    # float64 on the CPU (not every accelerator has float64), then moved.
+    ramp = torch.linspace(0, 1, n_levels, dtype=torch.float64)
+    lo, hi = sigma_min ** (1 / rho), sigma_max ** (1 / rho)
+    return ((hi + ramp * (lo - hi)) ** rho).to(device=device, dtype=dtype)
+
+
+def consistency_scalings(
+    sigma: Tensor, sigma_data: float = SIGMA_DATA, sigma_min: float = SIGMA_MIN
+) -> tuple[Tensor, Tensor, Tensor]:
+    """(c_skip, c_out, c_in); c_skip = 1 and c_out = 0 at σ_min (boundary condition)."""
+    c_skip = sigma_data**2 / ((sigma - sigma_min) ** 2 + sigma_data**2)
+    c_out = (sigma - sigma_min) * sigma_data / (sigma**2 + sigma_data**2).sqrt()
+    c_in = 1 / (sigma**2 + sigma_data**2).sqrt()
+    return c_skip, c_out, c_in
+
+
+def consistency_weight(sigma: Tensor, sigma_data: float = SIGMA_DATA) -> Tensor:
+    """Karras weighting ``λ(σ) = σ⁻² + σ_data⁻²``."""
+    return sigma.pow(-2) + sigma_data**-2
+
+
+class SinusoidalPosEmb(nn.Module):
+    """Transformer-style sinusoidal embedding of a scalar per sample."""
+
+    def __init__(self, dim: int) -> None:
+        super().__init__()
+        self.dim = dim
+
+    def forward(self, t: Tensor) -> Tensor:
+        half = self.dim // 2
+        scale = math.log(10000) / (half - 1)
+        freqs = torch.exp(torch.arange(half, device=t.device, dtype=t.dtype) * -scale)
+        arg = t.reshape(-1, 1) * freqs[None]
+        return torch.cat([arg.sin(), arg.cos()], dim=-1)
+
+
+class ConsistencyPolicy(nn.Module):
+    """Consistency-model actor π(s, z) with its Karras noise schedule.
+
+    Network: time ``SinEmb(t_dim)-Linear(t_dim,2t_dim)-Mish-Linear(2t_dim,t_dim)``;
+    skill ``z' = Linear(z,1024)-LN-Tanh-Linear(1024,z)``; time/skill mix
+    ``Linear(t‖z', 1024)-ReLU-Linear(1024, t_dim)``; observation embeddings
+    ``Linear(repr,1024)-LN-Tanh-Linear(1024,512)`` of s and of s‖z'; trunk of
+    three 1024 Mish layers over [s, s‖z', x, mix] and ``Linear(1024, A)``.
+    Layers keep PyTorch's default init (CPQL's choice).
+    """
+
+    _sigmas: Tensor
+
+    def __init__(
+        self,
+        repr_dim: int,
+        action_dim: int,
+        z_dim: int = 50,
+        hidden_dim: int = 1024,
+        embed_dim: int = 512,
+        t_dim: int = 50,
+        sigma_data: float = SIGMA_DATA,
+        sigma_min: float = SIGMA_MIN,
+        sigma_max: float = SIGMA_MAX,
+        rho: float = RHO,
+        n_levels: int = N_LEVELS,
+    ) -> None:
+        super().__init__()
+        self.action_dim = action_dim
+        self.z_dim = z_dim
+        self.sigma_data = sigma_data
+        self.sigma_min = sigma_min
+        self.sigma_max = sigma_max
+        self.rho = rho
+        self.n_levels = n_levels
+        self.register_buffer(
+            "_sigmas", karras_sigmas(n_levels, sigma_min, sigma_max, rho), persistent=False
+        )
+        self.time_mlp = nn.Sequential(
+            SinusoidalPosEmb(t_dim),
+            nn.Linear(t_dim, 2 * t_dim),
+            nn.Mish(),
+            nn.Linear(2 * t_dim, t_dim),
+        )
+        self.skill_net = mlp_ntanh(z_dim, hidden_dim, z_dim)
+        self.mix_net = nn.Sequential(
+            nn.Linear(t_dim + z_dim, hidden_dim), nn.ReLU(), nn.Linear(hidden_dim, t_dim)
+        )
+        self.obs_net = mlp_ntanh(repr_dim, hidden_dim, embed_dim)
+        self.obs_z_net = mlp_ntanh(repr_dim + z_dim, hidden_dim, embed_dim)
+        self.trunk = nn.Sequential(
+            nn.Linear(2 * embed_dim + action_dim + t_dim, hidden_dim),
+            nn.Mish(),
+            nn.Linear(hidden_dim, hidden_dim),
+            nn.Mish(),
+            nn.Linear(hidden_dim, hidden_dim),
+            nn.Mish(),
+            nn.Linear(hidden_dim, action_dim),
+        )
+
+    # ----- schedule -------------------------------------------------------------
+    def sigmas(
+        self, device: torch.device | None = None, dtype: torch.dtype = torch.float32
+    ) -> Tensor:
+        """The N training noise levels, descending from σ_max to σ_min."""
+        return self._sigmas.to(device=device, dtype=dtype)
+
+    def sampling_sigmas(
+        self,
+        n_steps: int = 1,
+        device: torch.device | None = None,
+        dtype: torch.dtype = torch.float32,
+    ) -> Tensor:
+        """Noise levels visited by the multistep sampler: ``n_steps`` levels spread
+        evenly (by index) over the schedule, starting at σ_max, never σ_min."""
+        if not 1 <= n_steps <= self.n_levels - 1:
+            raise ValueError(f"n_steps must be in [1, {self.n_levels - 1}], got {n_steps}")
+        idx = torch.linspace(0, self.n_levels - 1, n_steps + 1)[:-1].round().long()
+        return self._sigmas[idx.to(self._sigmas.device)].to(device=device, dtype=dtype)
+
+    # ----- network ----------------------------------------------------------------
+    def network(
+        self, x_in: Tensor, t: Tensor, obs: Tensor, z: Tensor, obs_emb: Tensor | None = None
+    ) -> Tensor:
+        """Raw F(c_in·x, t, s, z), shape (B, A). ``obs_emb`` reuses ``obs_net(obs)``."""
+        z_p = self.skill_net(z)
+        t_emb = self.time_mlp(t)
+        mix = self.mix_net(torch.cat([t_emb, z_p], dim=-1))
+        if obs_emb is None:
+            obs_emb = self.obs_net(obs)
+        obs_z = self.obs_z_net(torch.cat([obs, z_p], dim=-1))
+        return self.trunk(torch.cat([obs_emb, obs_z, x_in, mix], dim=-1))
+
+    def denoise(
+        self,
+        x: Tensor,
+        sigma: Tensor | float,
+        obs: Tensor,
+        z: Tensor,
+        clip: bool = True,
+        obs_emb: Tensor | None = None,
+    ) -> Tensor:
+        """g(x, σ) = clamp(c_out·F(c_in·x, 250·log(σ+1e-44)) + c_skip·x, −1, 1).
+
+        ``sigma``: float or (B,) tensor. ``clip=False`` drops the clamp.
+        """
+        sigma = torch.as_tensor(sigma, device=x.device, dtype=x.dtype)
+        sigma = sigma.expand(x.shape[0]) if sigma.ndim == 0 else sigma.reshape(-1)
+        c_skip, c_out, c_in = consistency_scalings(sigma[:, None], self.sigma_data, self.sigma_min)
+        t = 250.0 * torch.log(sigma + 1e-44)
+        out = c_out * self.network(c_in * x, t, obs, z, obs_emb) + c_skip * x
+        return out.clamp(-1.0, 1.0) if clip else out
+
+    def null_skill(self, z: Tensor) -> Tensor:
+        """The unconditional skill ∅ (zeros shaped like ``z``)."""
+        return torch.zeros_like(z)
+
+    def guided_denoise(
+        self, x: Tensor, sigma: Tensor | float, obs: Tensor, z: Tensor, omega: float = 3.0
+    ) -> Tensor:
+        """CFG ``g(∅) + ω·(g(z) − g(∅))``; both branches run as one batch."""
+        n = x.shape[0]
+        obs_emb = self.obs_net(obs).repeat(2, 1)
+        g = self.denoise(
+            x.repeat(2, 1),
+            sigma if not torch.is_tensor(sigma) or sigma.ndim == 0 else sigma.repeat(2),
+            obs.repeat(2, 1),
+            torch.cat([z, self.null_skill(z)], dim=0),
+            obs_emb=obs_emb,
+        )
+        g_cond, g_uncond = g[:n], g[n:]
+        return g_uncond + omega * (g_cond - g_uncond)
+
+    def sample(
+        self,
+        obs: Tensor,
+        z: Tensor,
+        omega: float = 3.0,
+        generator: torch.Generator | None = None,
+        n_steps: int = 1,
+        clip: bool = True,
+    ) -> Tensor:
+        """Action from x_T = σ_max·ε with CFG; differentiable (wrap in no_grad to act).
+
+        ``n_steps > 1`` is consistency multistep sampling: after each
+        denoise, noise back to the next level with ``√(σ² − σ_min²)·ε``.
+        ``clip`` clamps each guided output to [−1, 1] (CFG with ω > 1 can leave
+        the action box; the design doc leaves this open).
+        """
+        shape = (obs.shape[0], self.action_dim)
+        dev, dt = obs.device, obs.dtype
+        sigmas = self.sampling_sigmas(n_steps, dev, dt)
+        x = self.sigma_max * randn(shape, device=dev, dtype=dt, generator=generator)
+        for k in range(n_steps):
+            s = sigmas[k]
+            if k > 0:
+                noise = randn(shape, device=dev, dtype=dt, generator=generator)
+                x = x + (s**2 - self.sigma_min**2).sqrt() * noise
+            x = self.guided_denoise(x, s, obs, z, omega)
+            if clip:
+                x = x.clamp(-1.0, 1.0)
+        return x
+
+
+def consistency_loss_per_sample(
+    policy: ConsistencyPolicy,
+    actions: Tensor,
+    obs: Tensor,
+    z: Tensor,
+    generator: torch.Generator | None = None,
+    target_policy: ConsistencyPolicy | None = None,
+) -> Tensor:
+    """``λ(σ_n)·mean_A((g(a+σ_n ε, σ_n) − sg g(a+σ_{n+1} ε, σ_{n+1}))²)``, shape (B,).
+
+    n ~ U{0..N−2} per sample, shared ε (drawn in that order from ``generator``).
+    The stop-gradient target is the online policy unless ``target_policy``
+    (CPQL's EMA copy) is given.
+    """
+    b = actions.shape[0]
+    sig = policy.sigmas(actions.device, actions.dtype)
+    n = randint(0, policy.n_levels - 1, (b,), device=actions.device, generator=generator)
+    s_n, s_n1 = sig[n], sig[n + 1]
+    eps = randn(actions.shape, device=actions.device, dtype=actions.dtype, generator=generator)
+    pred = policy.denoise(actions + s_n[:, None] * eps, s_n, obs, z)
+    with torch.no_grad():
+        tgt = (target_policy or policy).denoise(actions + s_n1[:, None] * eps, s_n1, obs, z)
+    return consistency_weight(s_n, policy.sigma_data) * (pred - tgt).pow(2).mean(dim=-1)
+
+
+def consistency_loss(
+    policy: ConsistencyPolicy,
+    actions: Tensor,
+    obs: Tensor,
+    z: Tensor,
+    generator: torch.Generator | None = None,
+    target_policy: ConsistencyPolicy | None = None,
+) -> Tensor:
+    """Batch mean of :func:`consistency_loss_per_sample` (behaviour cloning of ``actions``)."""
+    return consistency_loss_per_sample(policy, actions, obs, z, generator, target_policy).mean()
+
+
+def normalized_q_loss(q: Tensor) -> Tensor:
+    """``−mean(Q) / mean(|Q|).detach()``: scale-free policy-improvement term."""
+    return -q.mean() / q.abs().mean().detach()
+
+
+class ActorLoss(NamedTuple):
+    loss: Tensor
+    q_loss: Tensor
+    cl_cond: Tensor
+    cl_uncond: Tensor
+    q: Tensor  # mean min-Q of the sampled action, detached
+    action: Tensor  # the CFG sample (with grad)
+
+
+def actor_loss(
+    policy: ConsistencyPolicy,
+    forward_map: ForwardMap,
+    h: Tensor,
+    z: Tensor,
+    data_action: Tensor,
+    lambda_cond: float = 0.2,
+    lambda_uncond: float = 0.2,
+    omega: float = 3.0,
+    z_perm: Tensor | None = None,
+    generator: torch.Generator | None = None,
+    target_policy: ConsistencyPolicy | None = None,
+) -> ActorLoss:
+    """``−Q/|Q|.mean().detach() + λ1·CL(a_data; s, z) + λ2·CL(a_rand; s, ∅)``.
+
+    Q = min(F1·z, F2·z) at the CFG sample π(s, z); a_rand = π(s, z_perm) without
+    grad (z_perm defaults to z in random order). ψ's weights get no gradient.
+
+    Args:
+        h: detached encoding of s (the actor does not train the encoder).
+        data_action: dataset actions.
+    """
+    h = h.detach()
+    action = policy.sample(h, z, omega=omega, generator=generator)
+    with frozen(forward_map):
+        f1, f2 = forward_map(h, action, z)[:2]
+    q = min_q(f1, f2, z)
+    q_loss = normalized_q_loss(q)
+    if z_perm is None:
+        z_perm = z[randperm(z.shape[0], device=z.device, generator=generator)]
+    with torch.no_grad():
+        a_rand = policy.sample(h, z_perm, omega=omega, generator=generator)
+    # Conditional and unconditional BC terms in one batch.
+    n = h.shape[0]
+    cl = consistency_loss_per_sample(
+        policy,
+        torch.cat([data_action, a_rand], dim=0),
+        h.repeat(2, 1),
+        torch.cat([z, policy.null_skill(z)], dim=0),
+        generator,
+        target_policy,
+    )
+    cl_cond, cl_uncond = cl[:n].mean(), cl[n:].mean()
+    loss = q_loss + lambda_cond * cl_cond + lambda_uncond * cl_uncond
+    return ActorLoss(loss, q_loss, cl_cond, cl_uncond, q.detach().mean(), action)

@@ -1,0 +1,56 @@
+"""Deterministic skill-conditioned actor (HILP/FB baselines, SRCP "w/o CP")."""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor, nn
+
+from srcp_sb3.common.successor_features import min_q
+from srcp_sb3.common.torch_utils import mlp_ntanh, randn, weight_init
+
+
+class DDPGActor(nn.Module):
+    """μ(s, z): obs and obs‖z embeddings as in ψ, then
+    ``Linear(1024,1024)-ReLU-Linear(1024,A)-tanh``."""
+
+    def __init__(
+        self,
+        repr_dim: int,
+        action_dim: int,
+        z_dim: int = 50,
+        hidden_dim: int = 1024,
+        embed_dim: int = 512,
+    ) -> None:
+        super().__init__()
+        self.action_dim = action_dim
+        self.obs_net = mlp_ntanh(repr_dim, hidden_dim, embed_dim, out_relu=True)
+        self.obs_z_net = mlp_ntanh(repr_dim + z_dim, hidden_dim, embed_dim, out_relu=True)
+        self.policy = nn.Sequential(
+            nn.Linear(2 * embed_dim, hidden_dim), nn.ReLU(), nn.Linear(hidden_dim, action_dim)
+        )
+        self.apply(weight_init)
+
+    def forward(self, h: Tensor, z: Tensor) -> Tensor:
+        """Mean action in (−1, 1), shape (B, A)."""
+        e = torch.cat([self.obs_net(h), self.obs_z_net(torch.cat([h, z], dim=-1))], dim=-1)
+        return torch.tanh(self.policy(e))
+
+
+def truncated_normal_action(
+    mean: Tensor,
+    std: float = 0.2,
+    clip: float = 0.3,
+    generator: torch.Generator | None = None,
+    eps: float = 1e-6,
+) -> Tensor:
+    """``clamp(μ + clamp(std·ε, −clip, clip), −1+eps, 1−eps)``; gradient flows to μ."""
+    noise = randn(mean.shape, device=mean.device, dtype=mean.dtype, generator=generator)
+    noise = (std * noise).clamp(-clip, clip)
+    x = mean + noise
+    # Straight-through clamp: bounded value, identity gradient (as DrQ's TruncatedNormal).
+    return x - x.detach() + x.detach().clamp(-1.0 + eps, 1.0 - eps)
+
+
+def ddpg_actor_loss(f1: Tensor, f2: Tensor, z: Tensor) -> Tensor:
+    """``−min(F1·z, F2·z).mean()`` with F_i = ψ_i(s, μ(s, z), z)."""
+    return -min_q(f1, f2, z).mean()

@@ -1,0 +1,118 @@
+"""Small torch helpers shared by the SRCP building blocks."""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator, Sequence
+
+import torch
+from torch import Tensor, nn
+
+
+def weight_init(module: nn.Module) -> None:
+    """DrQ-style init: orthogonal weights, zero bias, ReLU gain for convolutions.
+
+    Use as ``net.apply(weight_init)``.
+    """
+    if isinstance(module, nn.Linear):
+        nn.init.orthogonal_(module.weight.data)
+        if module.bias is not None:
+            module.bias.data.fill_(0.0)
+    elif isinstance(module, (nn.Conv2d, nn.ConvTranspose2d)):
+        nn.init.orthogonal_(module.weight.data, nn.init.calculate_gain("relu"))
+        if module.bias is not None:
+            module.bias.data.fill_(0.0)
+
+
+def _gen_device(generator: torch.Generator | None, device: torch.device) -> torch.device:
+    # A generator only draws on its own device; the result is moved afterwards.
+    return generator.device if generator is not None else device
+
+
+def randn(
+    shape: Sequence[int],
+    *,
+    device: torch.device,
+    dtype: torch.dtype = torch.float32,
+    generator: torch.Generator | None = None,
+) -> Tensor:
+    """Standard normal samples on ``device``, drawn from ``generator`` if given."""
+    gd = _gen_device(generator, device)
+    return torch.randn(tuple(shape), generator=generator, device=gd, dtype=dtype).to(device)
+
+
+def rand(
+    shape: Sequence[int],
+    *,
+    device: torch.device,
+    dtype: torch.dtype = torch.float32,
+    generator: torch.Generator | None = None,
+) -> Tensor:
+    """Uniform [0, 1) samples on ``device``, drawn from ``generator`` if given."""
+    gd = _gen_device(generator, device)
+    return torch.rand(tuple(shape), generator=generator, device=gd, dtype=dtype).to(device)
+
+
+def randint(
+    low: int,
+    high: int,
+    shape: Sequence[int],
+    *,
+    device: torch.device,
+    generator: torch.Generator | None = None,
+) -> Tensor:
+    """Integers uniform in [low, high) on ``device``, drawn from ``generator`` if given."""
+    gd = _gen_device(generator, device)
+    return torch.randint(low, high, tuple(shape), generator=generator, device=gd).to(device)
+
+
+def randperm(n: int, *, device: torch.device, generator: torch.Generator | None = None) -> Tensor:
+    """Random permutation of ``range(n)`` on ``device``."""
+    gd = _gen_device(generator, device)
+    return torch.randperm(n, generator=generator, device=gd).to(device)
+
+
+def mlp_ntanh(in_dim: int, hidden_dim: int, out_dim: int, out_relu: bool = False) -> nn.Sequential:
+    """``Linear-LayerNorm-Tanh-Linear`` (optionally ``-ReLU``): ψ/actor embeddings."""
+    layers: list[nn.Module] = [
+        nn.Linear(in_dim, hidden_dim),
+        nn.LayerNorm(hidden_dim),
+        nn.Tanh(),
+        nn.Linear(hidden_dim, out_dim),
+    ]
+    if out_relu:
+        layers.append(nn.ReLU())
+    return nn.Sequential(*layers)
+
+
+def mean_offdiag(m: Tensor) -> Tensor:
+    """Mean of the off-diagonal entries of a square matrix."""
+    n = m.shape[0]
+    if n < 2:
+        return m.new_zeros(())
+    return (m.sum() - m.diagonal().sum()) / (n * (n - 1))
+
+
+def param_dtype(module: nn.Module) -> torch.dtype:
+    """Floating dtype of a module's parameters (float32 if it has none)."""
+    for p in module.parameters():
+        return p.dtype
+    return torch.float32
+
+
+@contextlib.contextmanager
+def frozen(*modules: nn.Module) -> Iterator[None]:
+    """Temporarily stop parameter gradients of ``modules``.
+
+    Gradients still flow *through* them to their inputs (e.g. actor loss through
+    ψ to the action) but their weight gradients are neither computed nor stored.
+    """
+    params = [p for m in modules for p in m.parameters()]
+    flags = [p.requires_grad for p in params]
+    try:
+        for p in params:
+            p.requires_grad_(False)
+        yield
+    finally:
+        for p, f in zip(params, flags, strict=True):
+            p.requires_grad_(f)

@@ -1,0 +1,36 @@
+import torch
+
+from srcp_sb3.common.ddpg_actor import DDPGActor, ddpg_actor_loss, truncated_normal_action
+
+
+def test_actor_architecture_and_range():
+    actor = DDPGActor(512, 6, z_dim=50)
+    assert actor.obs_net[0].in_features == 512 and actor.obs_z_net[0].in_features == 562
+    assert isinstance(actor.obs_net[-1], torch.nn.ReLU)
+    assert actor.policy[0].in_features == 1024 and actor.policy[-1].out_features == 6
+    small = DDPGActor(4, 3, z_dim=2, hidden_dim=8, embed_dim=5)
+    a = small(torch.randn(6, 4) * 100, torch.randn(6, 2))
+    assert a.shape == (6, 3) and a.abs().max() <= 1
+
+
+def test_truncated_noise_bounds_and_straight_through_gradient():
+    mean = torch.tensor([[0.0, 0.95, -0.99, 0.5]] * 16, requires_grad=True)
+    a = truncated_normal_action(mean, std=0.2, clip=0.3, generator=torch.Generator())
+    assert torch.all((a - mean).abs() <= 0.3 + 1e-6)
+    assert torch.all(a.abs() < 1)
+    # Big std saturates the clip.
+    wide = truncated_normal_action(mean, std=100.0, clip=0.3)
+    at_clip = ((wide - mean).abs() - 0.3).abs() < 1e-5
+    assert torch.all(at_clip | (wide.abs() >= 1 - 2e-6))
+    a.sum().backward()
+    assert torch.equal(mean.grad, torch.ones_like(mean))
+    g = torch.Generator
+    x1 = truncated_normal_action(mean, generator=g().manual_seed(0))
+    assert torch.equal(x1, truncated_normal_action(mean, generator=g().manual_seed(0)))
+
+
+def test_ddpg_actor_loss_by_hand():
+    z = torch.tensor([[1.0, 0.0], [0.0, 2.0]])
+    f1 = torch.tensor([[3.0, 5.0], [0.0, 1.0]])  # Q1 = 3, 2
+    f2 = torch.tensor([[1.0, 5.0], [9.0, 4.0]])  # Q2 = 1, 8
+    assert ddpg_actor_loss(f1, f2, z).item() == -(1.0 + 2.0) / 2

@@ -1,0 +1,78 @@
+import math
+
+import pytest
+import torch
+
+from srcp_sb3.common.skills import (
+    fb_infer_skill,
+    features_to_skills,
+    goal_skill,
+    infer_skill_from_rewards,
+    mix_skills,
+    mix_skills_from_features,
+    normalize_skill,
+    sample_skills,
+)
+
+
+def test_sample_skills_on_sphere_and_reproducible():
+    z = sample_skills(16, 8, generator=torch.Generator().manual_seed(0))
+    torch.testing.assert_close(z.norm(dim=-1), torch.full((16,), math.sqrt(8)))
+    assert torch.equal(z, sample_skills(16, 8, generator=torch.Generator().manual_seed(0)))
+    assert sample_skills(2, 3, dtype=torch.float64).dtype == torch.float64
+
+
+@pytest.mark.parametrize("quantile", [0.9, None])
+def test_infer_skill_recovers_linear_reward(quantile):
+    g = torch.Generator().manual_seed(0)
+    phi = torch.randn(300, 6, generator=g, dtype=torch.float64)
+    z_true = torch.randn(6, generator=g, dtype=torch.float64)
+    rewards = phi @ z_true
+    z = infer_skill_from_rewards(phi, rewards, quantile=quantile)
+    torch.testing.assert_close(z, math.sqrt(6) * z_true / z_true.norm())
+
+
+def test_infer_skill_filter_changes_the_fit():
+    g = torch.Generator().manual_seed(1)
+    phi = torch.randn(300, 4, generator=g, dtype=torch.float64)
+    rewards = (phi[:, 0] > 1.0).double()  # not linear in φ
+    a = infer_skill_from_rewards(phi, rewards, quantile=0.9)
+    b = infer_skill_from_rewards(phi, rewards, quantile=None)
+    assert not torch.allclose(a, b)
+
+
+def test_goal_skill():
+    z = goal_skill(torch.tensor([[1.0, 1.0]]), torch.tensor([[1.0, 4.0]]))
+    torch.testing.assert_close(z, torch.tensor([[0.0, math.sqrt(2)]]))
+
+
+def test_fb_infer_skill_recovers_z():
+    g = torch.Generator().manual_seed(0)
+    n, d = 64, 5
+    q, _ = torch.linalg.qr(torch.randn(n, d, generator=g, dtype=torch.float64))
+    b = math.sqrt(n) * q  # BᵀB / n = I
+    z_true = torch.randn(d, generator=g, dtype=torch.float64)
+    z = fb_infer_skill(b, b @ z_true)
+    torch.testing.assert_close(z, normalize_skill(z_true))
+
+
+def test_features_to_skills_whitens():
+    g = torch.Generator().manual_seed(0)
+    n, d = 32, 4
+    q, _ = torch.linalg.qr(torch.randn(n, d, generator=g, dtype=torch.float64))
+    phi = 3.0 * math.sqrt(n) * q  # φᵀφ/B = 9·I, pinv = I/9 → direction of φ itself
+    torch.testing.assert_close(features_to_skills(phi), normalize_skill(phi))
+
+
+def test_mix_skills():
+    g = torch.Generator().manual_seed(0)
+    z = sample_skills(16, 4, generator=g)
+    phi = torch.randn(16, 4, generator=g, requires_grad=True)
+    new = features_to_skills(phi)
+    assert torch.equal(mix_skills(z, new, mix_ratio=0.0), z)
+    assert torch.equal(mix_skills(z, new, mix_ratio=1.0), new)
+    mixed = mix_skills_from_features(z, phi, 0.5, torch.Generator().manual_seed(3))
+    from_z = (mixed == z).all(-1)
+    from_phi = torch.isclose(mixed, new).all(-1)
+    assert torch.all(from_z ^ from_phi) and 0 < from_z.sum() < 16
+    assert not mixed.requires_grad
