@@ -18,12 +18,12 @@ install: $(VENV)/.installed
 test: install
 	$(PY) -m pytest -q
 
+# Exit code 5 means "no slow tests collected", which is not a failure.
 test-slow: install
-	$(PY) -m pytest -q -m slow
+	$(PY) -m pytest -q -m slow || test $$? -eq 5
 
 lint: install
 	$(VENV)/bin/ruff check .
-	$(VENV)/bin/ruff format --check srcp_gym srcp_sb3 tests benchmarks || true
 
 bench: install
 	$(PY) benchmarks/env_throughput.py

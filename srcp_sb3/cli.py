@@ -23,7 +23,6 @@ def render_domain_grid(out: Path, frames_per_domain: int = 6, seed: int = 0,
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import numpy as np
 
     import srcp_gym
 

@@ -1,4 +1,4 @@
-"""The domain interface: a physics model, its reset distribution and the rewards of all its tasks."""
+"""The domain interface: a physics model, its start states and the rewards of all its tasks."""
 
 from __future__ import annotations
 
@@ -44,7 +44,8 @@ class Domain:
     def __init__(self, task: str):
         if task not in self.tasks:
             raise ValueError(
-                f"Unknown task {task!r} for domain {self.name!r}; valid tasks are {list(self.tasks)}."
+                f"Unknown task {task!r} for domain {self.name!r}; "
+                f"valid tasks are {list(self.tasks)}."
             )
         self.task = task
         self.physics = self.make_physics()

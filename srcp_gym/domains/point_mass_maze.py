@@ -1,4 +1,4 @@
-"""Point-mass maze: URLB's four-room reaching task, on our own model (assets/point_mass_maze.xml)."""
+"""Point-mass maze: URLB's four-room reaching task, on our own model in assets/."""
 
 from __future__ import annotations
 
