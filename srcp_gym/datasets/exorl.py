@@ -202,15 +202,21 @@ def fingerprint(files: Sequence[EpisodeFile]) -> str:
 
 def load_buffer(buffer_dir: str | os.PathLike, keys: Sequence[str],
                 on_corrupt: str = "warn", required: Sequence[str] = ("action",),
-                progress: bool = False) -> LoadedBuffer:
+                progress: bool = False, keep: bool = True,
+                only: set[str] | None = None) -> LoadedBuffer:
     """Read ``keys`` of every episode of a buffer, applying the corrupt-file policy.
 
     ``required`` keys missing from a file make it corrupt; other missing keys are reported in
-    ``missing_keys`` (the caller decides, e.g. "no physics, cannot render").
+    ``missing_keys`` (the caller decides, e.g. "no physics, cannot render"). ``keep=False``
+    only checks the arrays (``arrays`` then stays empty), to validate without holding them.
+    ``only`` restricts reading to those file names. ``arrays[key]`` is aligned with ``files``
+    and holds None for an episode without that key.
     """
     if on_corrupt not in ON_CORRUPT:
         raise ValueError(f"on_corrupt must be one of {list(ON_CORRUPT)}, got {on_corrupt!r}.")
     paths = sorted(scan_buffer(buffer_dir), key=episode_index_of)
+    if only is not None:
+        paths = [p for p in paths if p.name in only]
     if not paths:
         raise DatasetNotFoundError(f"No episode files (*.npz) in {buffer_dir}.")
     files: list[EpisodeFile] = []
@@ -243,10 +249,10 @@ def load_buffer(buffer_dir: str | os.PathLike, keys: Sequence[str],
         index, length = parse_episode_file_name(path.name)  # type: ignore[misc]
         files.append(EpisodeFile(path, index, length, path.stat().st_size))
         for key in keys:
-            if key in episode:
-                arrays[key].append(episode[key])
-            else:
+            if key not in episode:
                 missing.setdefault(key, []).append(path)
+            if keep:
+                arrays[key].append(episode.get(key))
     if not files:
         raise CorruptEpisodeError(
             f"None of the {len(paths)} episode files in {buffer_dir} could be read; first "

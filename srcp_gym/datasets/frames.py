@@ -1,0 +1,455 @@
+"""Pixels rendered from stored physics: a memory-mapped frame store and its resumable renderer.
+
+Layout, beside the buffer::
+
+    <dataset>/pixels/<key>/frames.npy    (n_frames, 3, H, W) uint8, every step's frame once
+    <dataset>/pixels/<key>/meta.json     render settings + the episodes (name, size, offset)
+
+``<key>`` names the look (e.g. ``64px-cam0-default``). The frame of step ``s`` of the dataset
+(episodes concatenated in buffer order, reset step included) is row ``offset + s``. Frame
+stacks are assembled when sampling, so each frame is stored once.
+
+Rendering writes into ``<key>.partial/`` and logs each finished episode in ``done.log`` only
+after its frames are flushed, so an interrupted render (Ctrl-C, a killed worker, a crash)
+resumes where it stopped; the finished store is moved into place with one atomic directory
+rename, so a half-written store is never taken for a complete one.
+"""
+
+from __future__ import annotations
+
+import json
+import mmap
+import os
+import re
+import shutil
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ._pool import default_workers, run_jobs
+from .errors import DatasetError, DatasetMismatchError, FramesNotRenderedError
+from .exorl import EpisodeFile, load_buffer, read_episode, require_key
+
+STORE_VERSION = 1
+FRAMES_FILE, META_FILE, DONE_FILE = "frames.npy", "meta.json", "done.log"
+SETTINGS_KEYS = ("domain", "image_size", "camera_id", "render_quality")
+
+
+# -- settings ----------------------------------------------------------------------------------
+def normalize_settings(settings: Mapping[str, Any]) -> dict[str, Any]:
+    """The four values that decide the pixels, checked and in a canonical form."""
+    from ..domains import get_domain_class
+    from ..rendering import check_render_quality
+
+    missing = [k for k in SETTINGS_KEYS if k not in settings]
+    if missing:
+        raise ValueError(f"Render settings need {list(SETTINGS_KEYS)}; missing {missing}.")
+    domain = str(settings["domain"])
+    cls = get_domain_class(domain)
+    camera = settings["camera_id"]
+    camera = cls.camera_id if camera is None else camera
+    camera = int(camera) if isinstance(camera, (int, np.integer)) else str(camera)
+    return {"domain": domain, "image_size": int(settings["image_size"]), "camera_id": camera,
+            "render_quality": check_render_quality(str(settings["render_quality"]))}
+
+
+def default_settings(domain: str, image_size: int = 64, camera_id: int | str | None = None,
+                     render_quality: str = "default") -> dict[str, Any]:
+    return normalize_settings({"domain": domain, "image_size": image_size,
+                               "camera_id": camera_id, "render_quality": render_quality})
+
+
+def store_key(settings: Mapping[str, Any]) -> str:
+    s = normalize_settings(settings)
+    camera = re.sub(r"[^\w-]+", "-", str(s["camera_id"]))
+    return f"{s['image_size']}px-cam{camera}-{s['render_quality']}"
+
+
+def describe(settings: Mapping[str, Any]) -> str:
+    return ", ".join(f"{k}={settings.get(k)!r}" for k in SETTINGS_KEYS)
+
+
+# -- reading -----------------------------------------------------------------------------------
+class ArrayFrames:
+    """Frames held in memory, (n_frames, 3, H, W) uint8 (for tests and small datasets)."""
+
+    def __init__(self, frames: np.ndarray, settings: Mapping[str, Any] | None = None):
+        frames = np.asarray(frames)
+        if frames.dtype != np.uint8 or frames.ndim != 4 or frames.shape[1] != 3:
+            raise ValueError(f"Frames must be (n, 3, H, W) uint8, got {frames.shape} "
+                             f"{frames.dtype}.")
+        self.array = frames
+        self.settings = dict(settings) if settings is not None else None
+
+    def __len__(self) -> int:
+        return len(self.array)
+
+    @property
+    def frame_shape(self) -> tuple[int, int, int]:
+        return tuple(self.array.shape[1:])  # type: ignore[return-value]
+
+    def gather(self, index: np.ndarray) -> np.ndarray:
+        return self.array[index]
+
+    def close(self) -> None:
+        pass
+
+
+class FrameStore(ArrayFrames):
+    """A complete, read-only, memory-mapped frame store.
+
+    Pages touched by :meth:`gather` are handed back to the OS (``MADV_DONTNEED``) after
+    ``release_bytes`` have been read, so the resident set stays bounded however large the file
+    is (the data stays in the page cache, so re-reading is cheap).
+    """
+
+    def __init__(self, directory: str | os.PathLike, release_bytes: int = 512 << 20):
+        self.directory = Path(directory)
+        meta = read_meta(self.directory)
+        if meta is None or not meta.get("complete"):
+            raise FramesNotRenderedError(f"{self.directory} is not a complete frame store.")
+        self.meta = meta
+        path = self.directory / FRAMES_FILE
+        with open(path, "rb") as f:
+            shape, fortran, dtype, offset = _read_npy_header(f)
+            n_expected = int(meta["n_frames"])
+            size = int(meta["settings"]["image_size"])
+            if fortran or dtype != np.uint8 or tuple(shape) != (n_expected, 3, size, size):
+                raise DatasetError(f"{path}: header {shape} {dtype} does not match its meta.json "
+                                   f"({n_expected} frames of 3x{size}x{size} uint8).")
+            nbytes = n_expected * 3 * size * size
+            if os.fstat(f.fileno()).st_size < offset + nbytes:
+                raise DatasetError(f"{path} is shorter than its header says: truncated.")
+            self._mm = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) if nbytes else None
+        array = (np.frombuffer(self._mm, np.uint8, nbytes, offset) if nbytes
+                 else np.zeros(0, np.uint8)).reshape(n_expected, 3, size, size)
+        super().__init__(array, meta["settings"])
+        self.release_bytes = int(release_bytes)
+        self._since_release = 0
+
+    @property
+    def episodes(self) -> list[dict[str, Any]]:
+        return self.meta["episodes"]
+
+    def gather(self, index: np.ndarray) -> np.ndarray:
+        out = self.array[index]
+        self._since_release += out.nbytes
+        if self._since_release >= self.release_bytes:
+            self.release()
+        return out
+
+    def release(self) -> None:
+        """Drop this process's mapping of the pages read so far (they stay in the page cache)."""
+        self._since_release = 0
+        if self._mm is not None and hasattr(self._mm, "madvise"):
+            self._mm.madvise(mmap.MADV_DONTNEED)
+
+    def close(self) -> None:
+        self.array = np.zeros((0, *self.array.shape[1:]), np.uint8)
+        if self._mm is not None:
+            try:
+                self._mm.close()
+            except BufferError:  # views handed out still exist; the map goes with them
+                pass
+            self._mm = None
+
+
+def _read_npy_header(f) -> tuple[tuple[int, ...], bool, np.dtype, int]:
+    version = np.lib.format.read_magic(f)
+    if version == (1, 0):
+        shape, fortran, dtype = np.lib.format.read_array_header_1_0(f)
+    else:
+        shape, fortran, dtype = np.lib.format.read_array_header_2_0(f)
+    return shape, fortran, dtype, f.tell()
+
+
+def read_meta(directory: Path) -> dict[str, Any] | None:
+    try:
+        with open(directory / META_FILE) as f:
+            return json.load(f)
+    except (OSError, ValueError):
+        return None
+
+
+def _write_json_atomic(path: Path, data: Any) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "w") as f:
+        json.dump(data, f, indent=1)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def available_stores(pixels_dir: Path) -> list[tuple[Path, dict[str, Any]]]:
+    """Complete stores under ``<dataset>/pixels`` with their settings."""
+    out = []
+    if pixels_dir.is_dir():
+        for d in sorted(pixels_dir.iterdir()):
+            if d.is_dir() and not d.name.endswith(".partial"):
+                meta = read_meta(d)
+                if meta and meta.get("complete"):
+                    out.append((d, meta["settings"]))
+    return out
+
+
+def open_store(pixels_dir: str | os.PathLike, settings: Mapping[str, Any],
+               render_hint: str = "") -> FrameStore:
+    """The complete store rendered with ``settings``; a clear error when there is none."""
+    pixels_dir = Path(pixels_dir)
+    settings = normalize_settings(settings)
+    target = pixels_dir / store_key(settings)
+    _finalize_if_complete(target)
+    meta = read_meta(target)
+    if meta and meta.get("complete"):
+        recorded = normalize_settings(meta["settings"])
+        if recorded != settings:
+            raise DatasetMismatchError(
+                f"Frames in {target} were rendered with {describe(recorded)}, but the "
+                f"environment renders with {describe(settings)}. Training on other pixels than "
+                f"the environment shows would be silently wrong; render again.{render_hint}")
+        return FrameStore(target)
+    others = available_stores(pixels_dir)
+    partial = target.with_name(target.name + ".partial")
+    if partial.is_dir():
+        state = "A render with these settings was interrupted"
+        todo = "continue it"
+    else:
+        state = "The frames have not been rendered for these settings"
+        todo = "render them"
+    msg = f"{state} ({describe(settings)}; expected {target}). Run{render_hint} to {todo}."
+    if others:
+        msg += " Frames exist for other settings only, which would not match the environment: " \
+            + "; ".join(describe(s) for _, s in others) + "."
+    raise FramesNotRenderedError(msg)
+
+
+# -- rendering ---------------------------------------------------------------------------------
+@dataclass
+class RenderReport:
+    store: Path
+    complete: bool
+    n_frames: int
+    rendered_episodes: int = 0
+    reused_episodes: int = 0
+    remaining_episodes: int = 0
+    rendered_frames: int = 0
+    seconds: float = 0.0
+    skipped_files: list[Path] = field(default_factory=list)
+
+    @property
+    def frames_per_second(self) -> float:
+        """Rendered frames per wall-clock second of this call (worker start-up included)."""
+        return self.rendered_frames / self.seconds if self.seconds > 0 else float("nan")
+
+
+_worker: dict[str, Any] = {}
+
+
+def _init_render_worker(settings: dict[str, Any], frames_path: str) -> None:
+    from .. import rendering
+    from ..domains import make_domain
+
+    rendering.ensure_gl_backend()
+    domain = make_domain(settings["domain"])
+    rendering.configure_model_for_quality(domain.physics, settings["render_quality"])
+    size = settings["image_size"]
+    renderer = rendering.FrameRenderer(domain.physics, size, size, settings["camera_id"],
+                                       settings["render_quality"])
+    with open(frames_path, "rb") as f:
+        offset = _read_npy_header(f)[3]
+    _close_worker()
+    fd = os.open(frames_path, os.O_RDWR)
+    _worker.update(domain=domain, renderer=renderer, fd=fd, data_offset=offset,
+                   frame_bytes=3 * size * size)
+
+
+def _close_worker() -> None:
+    if "fd" in _worker:
+        os.close(_worker["fd"])
+    _worker.clear()
+
+
+def _render_job(job: tuple[str, int, int]) -> tuple[str, int, float]:
+    path, offset, n_steps = job
+    start = time.perf_counter()
+    domain, renderer = _worker["domain"], _worker["renderer"]
+    physics = read_episode(path, ["physics"]).get("physics")
+    if physics is None:
+        raise DatasetError(f"{path} has no 'physics' array, so it cannot be rendered.")
+    if len(physics) != n_steps:
+        raise DatasetError(f"{path} changed while rendering (now {len(physics)} steps).")
+    expected = domain.get_state().shape
+    if physics.shape[1:] != expected:
+        raise DatasetMismatchError(
+            f"{path}: physics states have {physics.shape[1]} values but {domain.name!r} has "
+            f"{expected[0]}: these episodes are not from this domain (or its model differs).")
+    size = _worker["frame_bytes"]
+    out = np.empty((n_steps, *renderer_shape(renderer)), np.uint8)
+    for i, state in enumerate(physics):
+        domain.set_state(state)
+        out[i] = renderer.render(domain.physics).transpose(2, 0, 1)
+    # One positioned write per episode, synced before the episode is reported done.
+    data = memoryview(out).cast("B")
+    pos, written = _worker["data_offset"] + offset * size, 0
+    while written < len(data):
+        written += os.pwrite(_worker["fd"], data[written:], pos + written)
+    os.fdatasync(_worker["fd"])
+    return path, n_steps, time.perf_counter() - start
+
+
+def renderer_shape(renderer) -> tuple[int, int, int]:
+    return (3, renderer.height, renderer.width)
+
+
+def _plan(files: Sequence[EpisodeFile]) -> list[dict[str, Any]]:
+    plan, offset = [], 0
+    for f in files:
+        plan.append({"name": f.name, "size": f.size, "n_steps": f.n_steps, "offset": offset})
+        offset += f.n_steps
+    return plan
+
+
+def _finalize_if_complete(target: Path) -> bool:
+    """Move a finished ``.partial`` into place (also recovers a crash during the move)."""
+    partial = target.with_name(target.name + ".partial")
+    meta = read_meta(partial)
+    if not (meta and meta.get("complete")):
+        return False
+    old = None
+    if target.exists():
+        old = target.with_name(f"{target.name}.old-{os.getpid()}")
+        os.replace(target, old)
+    os.replace(partial, target)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+    return True
+
+
+def render_frames(buffer_dir: str | os.PathLike, pixels_dir: str | os.PathLike,
+                  settings: Mapping[str, Any], workers: int | None = None,
+                  max_episodes: int | None = None, on_corrupt: str = "warn",
+                  progress: bool = True) -> RenderReport:
+    """Render every stored physics state of a buffer into a frame store (resumable).
+
+    ``workers`` processes render in parallel (default: one per core; 0 renders in this
+    process). ``max_episodes`` stops after rendering that many episodes in this call, leaving a
+    resumable partial store (``report.complete`` is then False). Episodes already rendered in
+    an earlier complete store (same file name and size) are copied, not re-rendered.
+    """
+    settings = normalize_settings(settings)
+    pixels_dir = Path(pixels_dir)
+    workers = default_workers() if workers is None else int(workers)
+    # Read the physics once here to apply the corrupt-file policy and check it is there.
+    buffer = load_buffer(buffer_dir, ["physics"], on_corrupt=on_corrupt, required=(),
+                         progress=progress, keep=False)
+    require_key(buffer, "physics", "rendered to pixels")
+    plan = _plan(buffer.files)
+    n_frames = sum(e["n_steps"] for e in plan)
+    size = settings["image_size"]
+    target = pixels_dir / store_key(settings)
+    partial = target.with_name(target.name + ".partial")
+    report = RenderReport(target, False, n_frames, skipped_files=[p for p, _ in buffer.skipped])
+    _finalize_if_complete(target)
+
+    old_meta = read_meta(target)
+    if old_meta and old_meta.get("complete") and old_meta["episodes"] == plan \
+            and normalize_settings(old_meta["settings"]) == settings:
+        report.complete = True
+        return report
+
+    meta = read_meta(partial)
+    fresh = not (meta and meta.get("version") == STORE_VERSION and meta["episodes"] == plan
+                 and normalize_settings(meta["settings"]) == settings
+                 and (partial / FRAMES_FILE).exists())
+    if fresh:
+        shutil.rmtree(partial, ignore_errors=True)
+        partial.mkdir(parents=True)
+        frames = np.lib.format.open_memmap(partial / FRAMES_FILE, mode="w+", dtype=np.uint8,
+                                           shape=(n_frames, 3, size, size))
+        meta = {"version": STORE_VERSION, "complete": False, "settings": settings,
+                "n_frames": n_frames, "episodes": plan, "created": time.time()}
+        _write_json_atomic(partial / META_FILE, meta)
+        (partial / DONE_FILE).touch()
+        del frames
+    done_log = partial / DONE_FILE
+    done = _read_done(done_log) & {e["name"] for e in plan}
+
+    # Copy what an older complete store of the same look already has.
+    if old_meta and old_meta.get("complete") and \
+            normalize_settings(old_meta["settings"]) == settings:
+        old_rows = {(e["name"], e["size"], e["n_steps"]): e["offset"]
+                    for e in old_meta["episodes"]}
+        reuse = [(e, old_rows[(e["name"], e["size"], e["n_steps"])]) for e in plan
+                 if e["name"] not in done and (e["name"], e["size"], e["n_steps"]) in old_rows]
+        if reuse:
+            old = FrameStore(target)
+            dst = np.lib.format.open_memmap(partial / FRAMES_FILE, mode="r+")
+            for e, src in reuse:
+                dst[e["offset"]:e["offset"] + e["n_steps"]] = old.array[src:src + e["n_steps"]]
+            dst.flush()
+            with open(done_log, "a") as log:
+                for e, _ in reuse:
+                    log.write(e["name"] + "\n")
+                    done.add(e["name"])
+                log.flush()
+                os.fsync(log.fileno())
+            report.reused_episodes = len(reuse)
+            del dst
+            old.close()
+
+    todo = [e for e in plan if e["name"] not in done]
+    if max_episodes is not None:
+        todo = todo[:max(0, int(max_episodes))]
+    by_name = {f.name: f for f in buffer.files}
+    jobs = [(str(by_name[e["name"]].path), e["offset"], e["n_steps"]) for e in todo]
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        done_frames = sum(e["n_steps"] for e in plan if e["name"] in done)
+        bar = tqdm(total=n_frames, initial=done_frames, unit="frame", desc="rendering",
+                   smoothing=0.05)
+    start = time.perf_counter()
+
+    with open(done_log, "a") as log:
+        def record(job, result):
+            name = Path(result[0]).name
+            log.write(name + "\n")
+            log.flush()
+            os.fsync(log.fileno())
+            done.add(name)
+            report.rendered_episodes += 1
+            report.rendered_frames += result[1]
+            if bar is not None:
+                bar.update(result[1])
+
+        try:
+            run_jobs(jobs, _render_job, workers, record, _init_render_worker,
+                     (settings, str(partial / FRAMES_FILE)))
+        finally:
+            if bar is not None:
+                bar.close()
+            if workers == 0:
+                _close_worker()
+    report.seconds = time.perf_counter() - start
+    report.remaining_episodes = len(plan) - len(done)
+    if report.remaining_episodes == 0:
+        meta = dict(meta, complete=True, finished=time.time())
+        _write_json_atomic(partial / META_FILE, meta)
+        _finalize_if_complete(target)
+        report.complete = True
+    return report
+
+
+def _read_done(path: Path) -> set[str]:
+    try:
+        text = path.read_text()
+    except OSError:
+        return set()
+    lines = text.split("\n")
+    # A line without its newline was being written when the process stopped: not done.
+    return {line for line in lines[:-1] if line.endswith(".npz")}

@@ -1,0 +1,149 @@
+"""`srcp report`: the results table, a bar chart per task and method, learning curves, saliency."""
+
+from __future__ import annotations
+
+import csv
+import os
+import shutil
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .evaluation import ZeroShotResult, aggregate, to_csv, to_markdown
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: Path) -> Path:
+    tmp = path.with_name(f".{path.stem}.tmp.png")
+    fig.savefig(tmp, dpi=110, bbox_inches="tight")
+    os.replace(tmp, path)
+    return path
+
+
+def bar_chart(table, path: Path) -> Path:
+    plt = _plt()
+    methods = sorted(table)
+    keys = sorted({k for per in table.values() for k in per})
+    x = np.arange(len(keys))
+    width = 0.8 / max(1, len(methods))
+    fig, ax = plt.subplots(figsize=(max(5, 1.3 * len(keys)), 3.2))
+    for i, m in enumerate(methods):
+        means = [np.mean(table[m].get(k, [np.nan])) for k in keys]
+        stds = [np.std(table[m].get(k, [np.nan])) for k in keys]
+        ax.bar(x + i * width, means, width, yerr=stds, capsize=2, label=m)
+    ax.set_xticks(x + width * (len(methods) - 1) / 2)
+    ax.set_xticklabels([f"{d}\n{t}" for d, t in keys], fontsize=7)
+    ax.set_ylabel("episode return")
+    ax.set_title("Zero-shot return per task (mean ± std over seeds)", fontsize=9)
+    ax.legend(fontsize=7)
+    result = _save(fig, path)
+    plt.close(fig)
+    return result
+
+
+def read_progress(run_dir: Path) -> dict[str, np.ndarray]:
+    """The SB3 CSV log (`progress.csv`) of a run, as float columns."""
+    path = Path(run_dir) / "progress.csv"
+    if not path.exists():
+        return {}
+    with path.open() as f:
+        rows = list(csv.DictReader(f))
+    cols: dict[str, list[float]] = {}
+    for row in rows:
+        for k, v in row.items():
+            try:
+                cols.setdefault(k, []).append(float(v) if v not in ("", None) else np.nan)
+            except ValueError:
+                continue
+    return {k: np.asarray(v) for k, v in cols.items()}
+
+
+def learning_curves(run_dirs: Sequence[Path], path: Path) -> Path | None:
+    logs = {Path(d).name: read_progress(Path(d)) for d in run_dirs}
+    logs = {k: v for k, v in logs.items() if "time/total_timesteps" in v}
+    if not logs:
+        return None
+    keys = sorted({k for v in logs.values() for k in v
+                   if (k.startswith("train/") and "loss" in k) or k.startswith("eval/")})
+    if not keys:
+        return None
+    plt = _plt()
+    ncol = min(3, len(keys))
+    nrow = -(-len(keys) // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(3.4 * ncol, 2.4 * nrow), squeeze=False)
+    for ax, key in zip(axes.flat, keys):
+        for name, log in logs.items():
+            if key in log:
+                steps = log["time/total_timesteps"]
+                ok = ~np.isnan(log[key])
+                ax.plot(steps[ok], log[key][ok], label=name, lw=1)
+        ax.set_title(key, fontsize=8)
+        ax.tick_params(labelsize=6)
+    for ax in list(axes.flat)[len(keys):]:
+        ax.axis("off")
+    axes.flat[0].legend(fontsize=6)
+    fig.tight_layout()
+    result = _save(fig, path)
+    plt.close(fig)
+    return result
+
+
+def write_report(paths: Sequence[str | os.PathLike], out: str | os.PathLike) -> Path:
+    """Build `out/report.md` from result JSON files and/or run folders holding them."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    result_files: list[Path] = []
+    run_dirs: list[Path] = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            run_dirs.append(p)
+            result_files += sorted(p.glob("eval/*.json")) + sorted(p.glob("*.json"))
+        elif p.suffix == ".json":
+            result_files.append(p)
+        else:
+            raise FileNotFoundError(f"{p} is neither a run folder nor a result .json file.")
+    results = []
+    for f in result_files:
+        try:
+            results.append(ZeroShotResult.load(f))
+        except ValueError:
+            continue  # run folders also hold config JSON files
+    if not results:
+        raise ValueError(
+            f"No zero-shot results found in {[str(p) for p in paths]}; run `srcp eval` first."
+        )
+    table = aggregate(results)
+    (out / "results.csv").write_text(to_csv(table))
+    lines = ["# SRCP zero-shot report", "",
+             f"{len(results)} evaluation run(s): "
+             + ", ".join(sorted({f"{r.method}/{r.domain}/{r.dataset}/seed{r.seed}"
+                                 for r in results})), "",
+             "## Returns", "", to_markdown(table), ""]
+    bar_chart(table, out / "returns.png")
+    lines += ["![returns per task](returns.png)", ""]
+    curves = learning_curves(run_dirs, out / "learning_curves.png")
+    if curves:
+        lines += ["## Training", "", "![learning curves](learning_curves.png)", ""]
+    for d in run_dirs:
+        pic = d / "saliency.png"
+        if pic.exists():
+            target = out / f"saliency_{d.name}.png"
+            shutil.copyfile(pic, target)
+            lines += [f"## Saliency ({d.name})", "",
+                      "Observation, saliency mask (top 10% of |guided backprop| per frame) and "
+                      "attention heatmap for dataset frames.", "",
+                      f"![saliency]({target.name})", ""]
+    report = out / "report.md"
+    tmp = out / ".report.md.tmp"
+    tmp.write_text("\n".join(lines))
+    os.replace(tmp, report)
+    return report

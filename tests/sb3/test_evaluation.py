@@ -1,0 +1,145 @@
+"""Zero-shot evaluation protocol, result files, the table and the report."""
+
+import json
+
+import numpy as np
+import pytest
+
+import srcp_gym
+from srcp_sb3.evaluation import (
+    ZeroShotResult,
+    aggregate,
+    check_render_match,
+    evaluate_zero_shot,
+    to_csv,
+    to_markdown,
+)
+from srcp_sb3.report import write_report
+
+
+class CountingDataset:
+    """Stands in for OfflineDataset: records how many transitions each inference drew."""
+
+    render_settings = None
+
+    def __init__(self):
+        self.drawn = []
+
+    def sample_labelled(self, n, task, rng):
+        self.drawn.append(n)
+        return {"obs": np.zeros((n, 4), np.float32), "next_obs": rng.normal(size=(n, 4)),
+                "action": np.zeros((n, 2), np.float32), "reward": rng.random(n)}
+
+
+class ConstantPolicy:
+    """Acts with a fixed action per skill sign; enough to check the plumbing."""
+
+    z_dim = 3
+
+    def __init__(self, action_dim=2):
+        self.action_dim = action_dim
+        self.inferred_with = []
+        self.z = None
+
+    def infer_skill(self, rewards, obs):
+        self.inferred_with.append(len(rewards))
+        return np.array([1.0, 0.0, 0.0])
+
+    def set_skill(self, z):
+        self.z = np.asarray(z)
+        return self
+
+    def predict(self, obs, deterministic=False):
+        return np.full((len(obs), self.action_dim), 0.5, np.float32), None
+
+
+def make_maze(task):
+    return srcp_gym.SRCPEnv("point_mass_maze", task, obs_type="states", max_episode_steps=15)
+
+
+def test_protocol_uses_exactly_n_transitions_and_runs_all_episodes():
+    data, model = CountingDataset(), ConstantPolicy()
+    tasks = ["reach_top_left", "reach_bottom_right"]
+    result = evaluate_zero_shot(model, data, make_maze, tasks, n_episodes=3, n_inference=123,
+                                progress_bar=False)
+    assert data.drawn == [123, 123] and model.inferred_with == [123, 123]
+    assert set(result.returns) == set(tasks)
+    assert all(len(v) == 3 for v in result.returns.values())
+    assert model.z.shape == (1, 3)
+
+
+def test_episode_return_is_the_envs_sum_of_rewards():
+    def make_walker(task):
+        return srcp_gym.SRCPEnv("walker", task, obs_type="states", max_episode_steps=15)
+
+    result = evaluate_zero_shot(ConstantPolicy(6), CountingDataset(), make_walker, ["stand"],
+                                n_episodes=1, n_inference=5, seed=4, progress_bar=False)
+    env = make_walker("stand")
+    env.reset(seed=4)
+    total = sum(env.step(np.full(6, 0.5))[1] for _ in range(15))
+    assert total > 0
+    assert result.returns["stand"][0] == pytest.approx(total)
+
+
+def test_parallel_envs_give_all_episodes():
+    result = evaluate_zero_shot(ConstantPolicy(), CountingDataset(), make_maze,
+                                ["reach_top_left"], n_episodes=3, n_inference=10, n_envs=2,
+                                progress_bar=False)
+    assert len(result.returns["reach_top_left"]) == 3
+
+
+def test_render_look_mismatch_is_an_error():
+    class PixelData:
+        render_settings = {"domain": "walker", "image_size": 64, "camera_id": 0,
+                           "render_quality": "fast"}
+
+    env = srcp_gym.SRCPEnv("walker", render_quality="default")
+    with pytest.raises(ValueError, match="render_quality.*'fast'"):
+        check_render_match(PixelData(), env)
+    check_render_match(PixelData(), srcp_gym.SRCPEnv("walker", render_quality="fast"))
+
+
+def _result(method, seed, walk, stand):
+    return ZeroShotResult(method=method, domain="walker", dataset="rnd", seed=seed,
+                          obs_type="pixels", n_inference=10,
+                          returns={"walk": walk, "stand": stand})
+
+
+def test_table_mean_std_over_seeds_and_domain_average(tmp_path):
+    results = [_result("srcp", 0, [100, 300], [500]), _result("srcp", 1, [400], [700]),
+               _result("hilp", 0, [50], [60])]
+    table = aggregate(results)
+    assert table["srcp"][("walker", "walk")] == [200, 400]
+    md = to_markdown(table)
+    assert "| domain | task | hilp | srcp |" in md
+    assert "| walker | walk | 50.0 ± 0.0 | 300.0 ± 100.0 |" in md
+    assert "| walker | **average** | **55.0** | **450.0** |" in md
+    assert "walker,walk,50.0 ± 0.0,300.0 ± 100.0" in to_csv(table)
+
+
+def test_result_round_trip_and_report(tmp_path):
+    run = tmp_path / "run"
+    (run / "eval").mkdir(parents=True)
+    r = _result("srcp", 0, [10.0, 20.0], [30.0])
+    r.save(run / "eval" / r.filename)
+    assert ZeroShotResult.load(run / "eval" / r.filename) == r
+    (run / "progress.csv").write_text(
+        "time/total_timesteps,train/sf_loss,train/actor_loss\n1,3.0,1.0\n2,2.0,0.5\n")
+    report = write_report([run], tmp_path / "report")
+    text = report.read_text()
+    assert "| walker | walk | 15.0 ± 0.0 |" in text
+    for png in ("returns.png", "learning_curves.png"):
+        assert f"]({png})" in text
+        assert (tmp_path / "report" / png).read_bytes()[:4] == b"\x89PNG"
+
+
+def test_report_errors(tmp_path):
+    with pytest.raises(FileNotFoundError, match="neither a run folder"):
+        write_report([tmp_path / "missing"], tmp_path / "out")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ValueError, match="srcp eval"):
+        write_report([tmp_path / "empty"], tmp_path / "out")
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"x": 1}))
+    with pytest.raises(ValueError, match="not a zero-shot result"):
+        ZeroShotResult.load(bad)
