@@ -1,4 +1,5 @@
-"""Gymnasium ids: ``SRCP/{Domain}{Pixels|States}-v0`` and ``SRCP/{Domain}{Task}{...}-v0``."""
+"""Gymnasium ids: ``SRCP/{Domain}{Pixels|States}-v0``, ``SRCP/{Domain}{Task}{...}-v0`` and, with
+an offline dataset attached, ``SRCP/{Domain}{Pixels|States}-{Dataset}-v0``."""
 
 from __future__ import annotations
 
@@ -7,7 +8,31 @@ import gymnasium as gym
 from .domains import DOMAINS
 
 NAMESPACE = "SRCP"
-ENTRY_POINT = "srcp_gym.env:SRCPEnv"
+ENTRY_POINT = "srcp_gym.registration:make_env"
+# ExORL's datasets (one per exploration algorithm) and the random-skill data of `srcp collect`.
+DATASET_NAMES = ("aps", "apt", "diayn", "disagreement", "icm", "icm_apt", "proto", "random",
+                 "rnd", "smm", "random_skill")
+
+
+def make_env(dataset=None, dataset_root=None, dataset_options=None, **kwargs) -> gym.Env:
+    """Entry point of every id: an `SRCPEnv`, wrapped with its offline dataset when
+    ``dataset`` (a name under the dataset root, a path, or an OfflineDataset) is given."""
+    from .env import SRCPEnv
+
+    env = SRCPEnv(**kwargs)
+    if dataset is None:
+        return env
+    from .datasets.wrapper import OfflineDatasetWrapper
+
+    try:
+        return OfflineDatasetWrapper(env, dataset, dataset_root=dataset_root,
+                                     dataset_options=dataset_options)
+    except BaseException:
+        env.close()
+        raise
+
+
+make_env.metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
 
 def camel(name: str) -> str:
@@ -16,6 +41,11 @@ def camel(name: str) -> str:
 
 def env_id(domain: str, task: str | None = None, obs_type: str = "pixels") -> str:
     return f"{NAMESPACE}/{camel(domain)}{camel(task or '')}{camel(obs_type)}-v0"
+
+
+def dataset_env_id(domain: str, dataset: str, obs_type: str = "pixels") -> str:
+    """E.g. ``SRCP/WalkerPixels-Rnd-v0`` = ``SRCP/WalkerPixels-v0`` with ``dataset="rnd"``."""
+    return f"{NAMESPACE}/{camel(domain)}{camel(obs_type)}-{camel(dataset)}-v0"
 
 
 def all_env_ids() -> list[str]:
@@ -27,21 +57,24 @@ def all_env_ids() -> list[str]:
     return ids
 
 
+def dataset_env_ids() -> list[str]:
+    return [dataset_env_id(domain, name, obs_type) for domain in DOMAINS
+            for obs_type in ("pixels", "states") for name in DATASET_NAMES]
+
+
 def register_envs() -> None:
     for domain, cls in DOMAINS.items():
         for obs_type in ("pixels", "states"):
+            base = {"domain": domain, "obs_type": obs_type, "render_quality": "default"}
             for task in (None, *cls.tasks):
                 eid = env_id(domain, task, obs_type)
-                if eid in gym.registry:
-                    continue
-                gym.register(
-                    id=eid,
-                    entry_point=ENTRY_POINT,
-                    kwargs={
-                        "domain": domain,
-                        "task": task or cls.tasks[0],
-                        "obs_type": obs_type,
-                        "render_quality": "default",
-                    },
-                    disable_env_checker=True,
-                )
+                if eid not in gym.registry:
+                    gym.register(id=eid, entry_point=ENTRY_POINT,
+                                 kwargs={**base, "task": task or cls.tasks[0]},
+                                 disable_env_checker=True)
+            for name in DATASET_NAMES:
+                eid = dataset_env_id(domain, name, obs_type)
+                if eid not in gym.registry:
+                    gym.register(id=eid, entry_point=ENTRY_POINT,
+                                 kwargs={**base, "task": cls.tasks[0], "dataset": name},
+                                 disable_env_checker=True)

@@ -19,6 +19,14 @@ def default_workers() -> int:
     return max(1, n)
 
 
+def resolve_workers(workers: int | None, work: int, small: int) -> int:
+    """``workers`` as given; when None, one per core, or 0 (in-process) for work below
+    ``small`` units, where starting processes (a few seconds each) would cost more."""
+    if workers is not None:
+        return int(workers)
+    return 0 if work < small else default_workers()
+
+
 class WorkerDied(RuntimeError):
     """A worker process ended abnormally (killed, out of memory)."""
 
@@ -31,7 +39,8 @@ def run_jobs(jobs: Sequence[Any], fn: Callable[[Any], Any], workers: int,
 
     Results arrive as jobs finish, so callers can record progress durably one job at a time.
     ``workers=0`` runs everything here (no processes). Worker processes are *spawned*, never
-    forked: a forked child would inherit this process's OpenGL context.
+    forked: a forked child would inherit this process's OpenGL context. (So, as always with
+    spawned processes, a script that starts workers needs ``if __name__ == "__main__":``.)
     """
     if workers < 0:
         raise ValueError(f"workers must be >= 0, got {workers}.")

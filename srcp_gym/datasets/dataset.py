@@ -173,18 +173,19 @@ class OfflineDataset:
         discount ``(B,)`` float32. Reproducible for a seeded Generator.
         """
         ix = self.index.sample(batch_size, rng, p_randomgoal, future_discount)
-        future = self.observations(ix.future, ix.start)
-        goal = future.copy()
-        if ix.random_goal.any():
-            sel = ix.random_goal
-            goal[sel] = self.observations(ix.goal[sel], ix.goal_start[sel])
+        rows = np.stack([ix.obs, ix.obs + 1, ix.future, ix.goal])
+        starts = np.stack([ix.start, ix.start, ix.start, ix.goal_start])
+        b = len(ix.obs)
+        # One read for the four observations: shared frames are fetched once.
+        obs = self.observations(rows.reshape(-1), starts.reshape(-1))
+        obs = obs.reshape(4, b, *self.observation_shape)
         return {
-            "obs": self.observations(ix.obs, ix.start),
+            "obs": obs[0],
             "action": self.action[ix.obs + 1],
-            "next_obs": self.observations(ix.obs + 1, ix.start),
+            "next_obs": obs[1],
             "discount": self.discount[ix.obs + 1],
-            "future_obs": future,
-            "goal": goal,
+            "future_obs": obs[2],
+            "goal": obs[3],
         }
 
     # -- rewards -------------------------------------------------------------------------------
@@ -318,6 +319,10 @@ class OfflineDataset:
         if self.frames is not None:
             self.frames.close()
 
+    def __deepcopy__(self, memo) -> OfflineDataset:
+        # Read-only data (Gymnasium deep-copies env specs, whose kwargs may hold a dataset).
+        return self
+
     def __repr__(self) -> str:
         where = f", at {self.location.directory}" if self.location else ""
         return (f"OfflineDataset({self.domain!r}, {self.obs_type!r}, {self.n_episodes} episodes, "
@@ -387,6 +392,7 @@ def load_dataset(name_or_path: str | os.PathLike, domain: str, obs_type: str = "
     loc = locate(name_or_path, domain, root)
     if not scan_buffer(loc.buffer):
         raise DatasetNotFoundError(not_found_message(loc, domain, os.fspath(name_or_path)))
+    _check_collected_domain(loc, domain)
     common = dict(domain=domain, obs_type=obs_type, frame_stack=frame_stack, location=loc,
                   workers=workers, progress=progress)
     if obs_type == "states":
@@ -436,6 +442,23 @@ def load_dataset(name_or_path: str | os.PathLike, domain: str, obs_type: str = "
         lengths=[f.length for f in buf.files], action=np.concatenate(a["action"]),
         discount=_cat_or_none(a, "discount", buf), reward=_cat_or_none(a, "reward", buf),
         frames=store, render_settings=settings, files=buf.files, **common)
+
+
+def _check_collected_domain(loc: DatasetLocation, domain: str) -> None:
+    """Datasets made by `srcp collect` record their domain: loading one for another is an error
+    (an ExORL download carries no such record; widths are checked against the env instead)."""
+    import json
+
+    from .collect import MANIFEST
+
+    try:
+        recorded = json.loads((loc.directory / MANIFEST).read_text()).get("domain")
+    except (OSError, ValueError, AttributeError):
+        return
+    if recorded is not None and recorded != domain:
+        raise DatasetMismatchError(
+            f"{loc.directory} was collected in {recorded!r}, not {domain!r} (see its "
+            f"{MANIFEST}).")
 
 
 def _cat_or_none(arrays: dict[str, list[np.ndarray | None]], key: str, buf) -> np.ndarray | None:

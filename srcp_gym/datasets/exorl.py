@@ -144,7 +144,8 @@ def episode_index_of(path: Path) -> tuple[int, str]:
     return (parsed[0] if parsed else -1, path.name)
 
 
-def read_episode(path: str | os.PathLike, keys: Iterable[str] | None = None) -> dict[str, np.ndarray]:
+def read_episode(path: str | os.PathLike, keys: Iterable[str] | None = None
+                 ) -> dict[str, np.ndarray]:
     """Read (some keys of) one episode file, checked; raise CorruptEpisodeError if unreadable.
 
     Missing keys are simply absent from the result; ``reward``/``discount`` come back flat.
@@ -155,7 +156,7 @@ def read_episode(path: str | os.PathLike, keys: Iterable[str] | None = None) -> 
         raise CorruptEpisodeError(
             f"{path}: file name is not ExORL's <timestamp>_<index>_<length>.npz.")
     try:
-        with np.load(path, allow_pickle=False) as npz:
+        with open(path, "rb") as f, np.load(f, allow_pickle=False) as npz:
             wanted = list(npz.files) if keys is None else [k for k in keys if k in npz.files]
             out = {k: npz[k] for k in wanted}
     except _READ_ERRORS as exc:

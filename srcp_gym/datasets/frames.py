@@ -18,10 +18,10 @@ rename, so a half-written store is never taken for a complete one.
 from __future__ import annotations
 
 import json
-import mmap
 import os
 import re
 import shutil
+import threading
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from ._pool import default_workers, run_jobs
+from ._pool import resolve_workers, run_jobs
 from .errors import DatasetError, DatasetMismatchError, FramesNotRenderedError
 from .exorl import EpisodeFile, load_buffer, read_episode, require_key
 
@@ -100,62 +100,121 @@ class ArrayFrames:
 
 
 class FrameStore(ArrayFrames):
-    """A complete, read-only, memory-mapped frame store.
+    """A complete, read-only frame store on disk (a memory-mappable ``.npy``).
 
-    Pages touched by :meth:`gather` are handed back to the OS (``MADV_DONTNEED``) after
-    ``release_bytes`` have been read, so the resident set stays bounded however large the file
-    is (the data stays in the page cache, so re-reading is cheap).
+    :meth:`gather` reads the requested frames with positioned reads (``preadv``), coalescing
+    consecutive rows, straight into the output array. The resident set is then the batch, not
+    the file: through a memory map, the kernel maps whole page-cache folios around each touched
+    frame (measured: 2,048 random frames of a 2.3 GiB store put 1.9 GiB in RSS), so RSS would
+    grow towards the file size. The file still lives in the page cache when RAM allows, so
+    re-reading is cheap. ``array`` is a read-only ``np.memmap`` for bulk, sequential access.
     """
 
-    def __init__(self, directory: str | os.PathLike, release_bytes: int = 512 << 20):
+    def __init__(self, directory: str | os.PathLike):
         self.directory = Path(directory)
         meta = read_meta(self.directory)
         if meta is None or not meta.get("complete"):
             raise FramesNotRenderedError(f"{self.directory} is not a complete frame store.")
         self.meta = meta
-        path = self.directory / FRAMES_FILE
-        with open(path, "rb") as f:
-            shape, fortran, dtype, offset = _read_npy_header(f)
-            n_expected = int(meta["n_frames"])
-            size = int(meta["settings"]["image_size"])
-            if fortran or dtype != np.uint8 or tuple(shape) != (n_expected, 3, size, size):
-                raise DatasetError(f"{path}: header {shape} {dtype} does not match its meta.json "
-                                   f"({n_expected} frames of 3x{size}x{size} uint8).")
-            nbytes = n_expected * 3 * size * size
-            if os.fstat(f.fileno()).st_size < offset + nbytes:
-                raise DatasetError(f"{path} is shorter than its header says: truncated.")
-            self._mm = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) if nbytes else None
-        array = (np.frombuffer(self._mm, np.uint8, nbytes, offset) if nbytes
-                 else np.zeros(0, np.uint8)).reshape(n_expected, 3, size, size)
-        super().__init__(array, meta["settings"])
-        self.release_bytes = int(release_bytes)
-        self._since_release = 0
+        self.path = self.directory / FRAMES_FILE
+        size = int(meta["settings"]["image_size"])
+        self._n = int(meta["n_frames"])
+        self._frame_shape = (3, size, size)
+        self._frame_bytes = 3 * size * size
+        self.settings = dict(meta["settings"])
+        fd = os.open(self.path, os.O_RDONLY)
+        try:
+            with open(fd, "rb", closefd=False) as f:
+                shape, fortran, dtype, offset = _read_npy_header(f)
+            if fortran or dtype != np.uint8 or tuple(shape) != (self._n, *self._frame_shape):
+                raise DatasetError(f"{self.path}: header {shape} {dtype} does not match its "
+                                   f"meta.json ({self._n} frames of 3x{size}x{size} uint8).")
+            if os.fstat(fd).st_size < offset + self._n * self._frame_bytes:
+                raise DatasetError(f"{self.path} is shorter than its header says: truncated.")
+        except BaseException:
+            os.close(fd)
+            raise
+        self._fd: int | None = fd
+        self._offset = offset
+        self._array: np.ndarray | None = None
+
+    def __reduce__(self):
+        return (type(self), (self.directory,))
+
+    def __len__(self) -> int:
+        return self._n
+
+    @property
+    def frame_shape(self) -> tuple[int, int, int]:
+        return self._frame_shape  # type: ignore[return-value]
 
     @property
     def episodes(self) -> list[dict[str, Any]]:
         return self.meta["episodes"]
 
-    def gather(self, index: np.ndarray) -> np.ndarray:
-        out = self.array[index]
-        self._since_release += out.nbytes
-        if self._since_release >= self.release_bytes:
-            self.release()
+    @property
+    def array(self) -> np.ndarray:
+        if self._array is None:
+            self._array = np.load(self.path, mmap_mode="r")
+        return self._array
+
+    @array.setter
+    def array(self, value) -> None:  # ArrayFrames.__init__ is not used here
+        self._array = value
+
+    def read(self, start: int, stop: int) -> np.ndarray:
+        """Rows ``start:stop`` as a new array."""
+        out = np.empty((stop - start, *self._frame_shape), np.uint8)
+        self._read_into(out, start)
         return out
 
-    def release(self) -> None:
-        """Drop this process's mapping of the pages read so far (they stay in the page cache)."""
-        self._since_release = 0
-        if self._mm is not None and hasattr(self._mm, "madvise"):
-            self._mm.madvise(mmap.MADV_DONTNEED)
+    def _read_into(self, out: np.ndarray, row: int) -> None:
+        if self._fd is None:
+            raise ValueError(f"{self.path} is closed.")
+        view = memoryview(out).cast("B")
+        pos, done = self._offset + row * self._frame_bytes, 0
+        while done < len(view):
+            n = os.preadv(self._fd, [view[done:]], pos + done)
+            if n <= 0:
+                raise DatasetError(f"{self.path}: unexpected end of file (truncated?).")
+            done += n
+
+    def gather(self, index: np.ndarray) -> np.ndarray:
+        """``frames[index]`` for an integer array of any shape."""
+        index = np.asarray(index, dtype=np.int64)
+        flat = index.reshape(-1)
+        if flat.size and (flat.min() < 0 or flat.max() >= self._n):
+            raise IndexError(f"Frame index out of range [0, {self._n}).")
+        rows, inverse = np.unique(flat, return_inverse=True)
+        buf = self._scratch(len(rows))
+        if len(rows):
+            breaks = np.flatnonzero(np.diff(rows) != 1) + 1
+            firsts = np.concatenate([[0], breaks])
+            lasts = np.concatenate([breaks, [len(rows)]])
+            for a, b in zip(firsts.tolist(), lasts.tolist()):
+                self._read_into(buf[a:b], int(rows[a]))
+        return buf[inverse.reshape(-1)].reshape(*index.shape, *self._frame_shape)
+
+    def _scratch(self, n: int) -> np.ndarray:
+        """A per-thread read buffer, reused between batches (fresh pages cost page faults)."""
+        local = self.__dict__.setdefault("_local", threading.local())
+        buf = getattr(local, "buf", None)
+        if buf is None or len(buf) < n:
+            buf = local.buf = np.empty((max(n, 1), *self._frame_shape), np.uint8)
+        return buf[:n]
 
     def close(self) -> None:
-        self.array = np.zeros((0, *self.array.shape[1:]), np.uint8)
-        if self._mm is not None:
-            try:
-                self._mm.close()
-            except BufferError:  # views handed out still exist; the map goes with them
-                pass
-            self._mm = None
+        self._array = None
+        self.__dict__.pop("_local", None)
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 - interpreter shutdown
+            pass
 
 
 def _read_npy_header(f) -> tuple[tuple[int, ...], bool, np.dtype, int]:
@@ -237,7 +296,8 @@ class RenderReport:
     reused_episodes: int = 0
     remaining_episodes: int = 0
     rendered_frames: int = 0
-    seconds: float = 0.0
+    seconds: float = 0.0  # wall-clock time of this call's rendering, worker start-up included
+    worker_seconds: float = 0.0  # summed time workers spent rendering (start-up excluded)
     skipped_files: list[Path] = field(default_factory=list)
 
     @property
@@ -245,11 +305,22 @@ class RenderReport:
         """Rendered frames per wall-clock second of this call (worker start-up included)."""
         return self.rendered_frames / self.seconds if self.seconds > 0 else float("nan")
 
+    @property
+    def frames_per_worker_second(self) -> float:
+        """Rendering speed of one worker process (start-up excluded)."""
+        w = self.worker_seconds
+        return self.rendered_frames / w if w > 0 else float("nan")
+
 
 _worker: dict[str, Any] = {}
 
 
-def _init_render_worker(settings: dict[str, Any], frames_path: str) -> None:
+def _init_render_worker(settings: dict[str, Any], frames_path: str,
+                        single_thread_gl: bool = False) -> None:
+    if single_thread_gl:
+        # Mesa's llvmpipe rasterises with one thread per core by default; with one process
+        # per core, extra threads only contend (measured: 2 processes, 52 -> 65 frames/s).
+        os.environ.setdefault("LP_NUM_THREADS", "1")
     from .. import rendering
     from ..domains import make_domain
 
@@ -342,7 +413,6 @@ def render_frames(buffer_dir: str | os.PathLike, pixels_dir: str | os.PathLike,
     """
     settings = normalize_settings(settings)
     pixels_dir = Path(pixels_dir)
-    workers = default_workers() if workers is None else int(workers)
     # Read the physics once here to apply the corrupt-file policy and check it is there.
     buffer = load_buffer(buffer_dir, ["physics"], on_corrupt=on_corrupt, required=(),
                          progress=progress, keep=False)
@@ -389,7 +459,7 @@ def render_frames(buffer_dir: str | os.PathLike, pixels_dir: str | os.PathLike,
             old = FrameStore(target)
             dst = np.lib.format.open_memmap(partial / FRAMES_FILE, mode="r+")
             for e, src in reuse:
-                dst[e["offset"]:e["offset"] + e["n_steps"]] = old.array[src:src + e["n_steps"]]
+                dst[e["offset"]:e["offset"] + e["n_steps"]] = old.read(src, src + e["n_steps"])
             dst.flush()
             with open(done_log, "a") as log:
                 for e, _ in reuse:
@@ -404,6 +474,7 @@ def render_frames(buffer_dir: str | os.PathLike, pixels_dir: str | os.PathLike,
     todo = [e for e in plan if e["name"] not in done]
     if max_episodes is not None:
         todo = todo[:max(0, int(max_episodes))]
+    workers = resolve_workers(workers, sum(e["n_steps"] for e in todo), 1000)
     by_name = {f.name: f for f in buffer.files}
     jobs = [(str(by_name[e["name"]].path), e["offset"], e["n_steps"]) for e in todo]
     bar = None
@@ -424,12 +495,13 @@ def render_frames(buffer_dir: str | os.PathLike, pixels_dir: str | os.PathLike,
             done.add(name)
             report.rendered_episodes += 1
             report.rendered_frames += result[1]
+            report.worker_seconds += result[2]
             if bar is not None:
                 bar.update(result[1])
 
         try:
             run_jobs(jobs, _render_job, workers, record, _init_render_worker,
-                     (settings, str(partial / FRAMES_FILE)))
+                     (settings, str(partial / FRAMES_FILE), workers > 1))
         finally:
             if bar is not None:
                 bar.close()
@@ -441,8 +513,41 @@ def render_frames(buffer_dir: str | os.PathLike, pixels_dir: str | os.PathLike,
         meta = dict(meta, complete=True, finished=time.time())
         _write_json_atomic(partial / META_FILE, meta)
         _finalize_if_complete(target)
+        (target / DONE_FILE).unlink(missing_ok=True)
         report.complete = True
     return report
+
+
+def build_store(directory: str | os.PathLike, settings: Mapping[str, Any],
+                episode_steps: Sequence[int], fill, chunk: int = 4096) -> FrameStore:
+    """Write a complete store from ``fill(start, stop) -> (stop - start, 3, H, W) uint8`` (no
+    rendering: for synthetic data, imports and benchmarks), with plain file writes so this
+    process's memory stays small, and open it."""
+    settings = normalize_settings(settings)
+    directory = Path(directory)
+    partial = directory.with_name(directory.name + ".partial")
+    shutil.rmtree(partial, ignore_errors=True)
+    partial.mkdir(parents=True)
+    size = settings["image_size"]
+    n = int(sum(episode_steps))
+    plan, offset = [], 0
+    for i, steps in enumerate(episode_steps):
+        plan.append({"name": f"synthetic_{i}_{steps - 1}.npz", "size": 0, "n_steps": int(steps),
+                     "offset": offset})
+        offset += int(steps)
+    with open(partial / FRAMES_FILE, "wb") as f:
+        header = {"descr": "|u1", "fortran_order": False, "shape": (n, 3, size, size)}
+        np.lib.format.write_array_header_2_0(f, header)
+        for start in range(0, n, chunk):
+            block = np.ascontiguousarray(fill(start, min(n, start + chunk)), dtype=np.uint8)
+            if block.shape != (min(n, start + chunk) - start, 3, size, size):
+                raise ValueError(f"fill returned {block.shape}.")
+            f.write(block.data)
+    meta = {"version": STORE_VERSION, "complete": True, "settings": settings, "n_frames": n,
+            "episodes": plan, "created": time.time(), "synthetic": True}
+    _write_json_atomic(partial / META_FILE, meta)
+    _finalize_if_complete(directory)
+    return FrameStore(directory)
 
 
 def _read_done(path: Path) -> set[str]:

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from ._pool import default_workers, run_jobs
+from ._pool import resolve_workers, run_jobs
 from .errors import DatasetError, DatasetMismatchError
 from .exorl import EpisodeFile, read_episode
 
@@ -72,7 +72,7 @@ def _relabel_job(path: str) -> dict[str, np.ndarray]:
 def relabel_files(files: Sequence[EpisodeFile], domain_name: str, workers: int | None = 0,
                   progress: bool = True) -> dict[str, np.ndarray]:
     """Every task's reward for every transition of ``files`` (concatenated in order)."""
-    workers = default_workers() if workers is None else int(workers)
+    workers = resolve_workers(workers, sum(f.length for f in files), 50_000)
     jobs = [str(f.path) for f in files]
     results: dict[str, dict[str, np.ndarray]] = {}
     bar = None

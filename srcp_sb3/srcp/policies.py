@@ -289,7 +289,8 @@ class SRCPPolicy(BasePolicy):
             raise ValueError(f"the skill must be a real array, got {type(z).__name__}") from e
         expected = f"({self.z_dim},)" + (f" or ({n_envs}, {self.z_dim})" if n_envs else "")
         ok_1d = t.ndim == 1 and t.shape[0] == self.z_dim
-        ok_2d = t.ndim == 2 and t.shape[1] == self.z_dim and (n_envs is None or t.shape[0] in (1, n_envs))
+        rows_ok = t.ndim == 2 and (n_envs is None or t.shape[0] in (1, n_envs))
+        ok_2d = rows_ok and t.shape[1] == self.z_dim
         if not (ok_1d or ok_2d):
             raise ValueError(
                 f"the skill must have shape {expected} (z_dim={self.z_dim}), got {tuple(t.shape)}"
@@ -330,8 +331,8 @@ class SRCPPolicy(BasePolicy):
 
     def encode(self, *batches: Tensor) -> tuple[Tensor, ...]:
         """Encode several batches with one encoder pass (per-sample layers only)."""
-        if len(batches) == 1:
-            return (self.encoder(batches[0]),)
+        if len(batches) <= 1:
+            return tuple(self.encoder(b) for b in batches)
         sizes = [b.shape[0] for b in batches]
         return tuple(self.encoder(torch.cat(batches, dim=0)).split(sizes, dim=0))
 

@@ -1,0 +1,54 @@
+"""Offline datasets for srcp_gym: ExORL's format, pixels rendered from physics, relabelling,
+collection, an episode-aware sampler and the offline-dataset Gymnasium wrapper.
+
+Typical use::
+
+    ds = load_dataset("rnd", "walker", "pixels")          # <root>/walker/rnd/buffer/*.npz
+    batch = ds.sample(512, np.random.default_rng(0))       # obs (512, 9, 64, 64) uint8, ...
+    rewards = ds.relabel("walk")                           # (n_transitions,) float32
+
+    env = gymnasium.make("SRCP/WalkerPixels-v0", dataset="rnd")
+    ds = env.get_wrapper_attr("dataset")
+
+The dataset root is ``$SRCP_DATA`` or ``~/.srcp/datasets``; a path can always be given.
+"""
+
+from .agents import AGENTS, RandomAgent, RandomSkillAgent, make_agent, register_agent
+from .collect import CollectReport, collect
+from .dataset import OfflineDataset, StackedFrames, load_dataset, not_found_message
+from .errors import (
+    CorruptEpisodeError,
+    CorruptEpisodeWarning,
+    DatasetError,
+    DatasetMismatchError,
+    DatasetNotFoundError,
+    FramesNotRenderedError,
+)
+from .exorl import read_episode, scan_buffer, write_episode
+from .frames import FrameStore, RenderReport, default_settings, render_frames
+from .paths import default_root, locate
+from .wrapper import OfflineDatasetWrapper
+
+
+def render_dataset(name_or_path, domain: str, *, root=None, render_settings=None,
+                   image_size: int = 64, camera_id=None, render_quality: str = "default",
+                   workers: int | None = None, max_episodes: int | None = None,
+                   on_corrupt: str = "warn", progress: bool = True) -> RenderReport:
+    """Render (or finish rendering) the frames of a dataset given by name or path."""
+    loc = locate(name_or_path, domain, root)
+    settings = render_settings or default_settings(domain, image_size, camera_id,
+                                                   render_quality)
+    if not scan_buffer(loc.buffer):
+        raise DatasetNotFoundError(not_found_message(loc, domain, str(name_or_path)))
+    return render_frames(loc.buffer, loc.pixels, settings, workers=workers,
+                         max_episodes=max_episodes, on_corrupt=on_corrupt, progress=progress)
+
+
+__all__ = [
+    "AGENTS", "CollectReport", "CorruptEpisodeError", "CorruptEpisodeWarning", "DatasetError",
+    "DatasetMismatchError", "DatasetNotFoundError", "FrameStore", "FramesNotRenderedError",
+    "OfflineDataset", "OfflineDatasetWrapper", "RandomAgent", "RandomSkillAgent",
+    "RenderReport", "StackedFrames", "collect", "default_root", "default_settings",
+    "load_dataset", "locate", "make_agent", "read_episode", "register_agent", "render_dataset",
+    "render_frames", "write_episode",
+]

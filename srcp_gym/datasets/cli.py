@@ -1,0 +1,111 @@
+"""``srcp collect`` and ``srcp render``: argparse sub-commands (wired into the ``srcp`` script
+by ``add_subcommands``; also ``python -m srcp_gym.datasets collect|render ...``)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def _camera(value: str):
+    return int(value) if value.lstrip("-").isdigit() else value
+
+
+def _workers_help() -> str:
+    return "worker processes (default: one per core; 0 = in this process)"
+
+
+def add_subcommands(subparsers) -> None:
+    """Add ``collect`` and ``render`` to an ``argparse`` sub-parser group (each sets
+    ``func``, called with the parsed namespace)."""
+    from ..domains import DOMAINS
+    from .agents import AGENTS
+
+    c = subparsers.add_parser(
+        "collect", help="collect reward-free episodes in ExORL format",
+        description="Collect reward-free episodes (state observation, action, physics state "
+        "and every task's reward per step) into <out>/buffer/*.npz, ExORL's format. Resumable: "
+        "episodes on disk are kept and numbering continues; --episodes is the total wanted.")
+    c.add_argument("--domain", required=True, choices=sorted(DOMAINS))
+    c.add_argument("--agent", default="random",
+                   help=f"{' | '.join(sorted(AGENTS))} | package.module:Class (default random)")
+    c.add_argument("--episodes", type=int, required=True,
+                   help="number of episodes the buffer should hold")
+    c.add_argument("--out", default=None,
+                   help="dataset directory (default $SRCP_DATA or ~/.srcp/datasets, then "
+                   "<domain>/<name>)")
+    c.add_argument("--name", default=None, help="dataset name (default: the agent's name)")
+    c.add_argument("--root", default=None, help="dataset root instead of $SRCP_DATA")
+    c.add_argument("--workers", type=int, default=None, help=_workers_help())
+    c.add_argument("--seed", type=int, default=0)
+    c.add_argument("--max-episode-steps", type=int, default=None,
+                   help="shorter episodes than the domain's time limit")
+    c.add_argument("--task", default=None, help="task whose reward fills the 'reward' key")
+    c.add_argument("--agent-options", type=json.loads, default=None,
+                   help='JSON dict of agent constructor options, e.g. \'{"noise": 0.2}\'')
+    c.add_argument("--no-progress", action="store_true")
+    c.set_defaults(func=run_collect)
+
+    r = subparsers.add_parser(
+        "render", help="render a dataset's physics states to pixels",
+        description="Render every stored physics state of a dataset to a memory-mapped frame "
+        "store beside its buffer. Resumable: rerun after an interruption to continue.")
+    r.add_argument("--domain", required=True, choices=sorted(DOMAINS))
+    r.add_argument("--dataset", required=True, help="dataset name under the root, or a path")
+    r.add_argument("--root", default=None, help="dataset root instead of $SRCP_DATA")
+    r.add_argument("--image-size", type=int, default=64)
+    r.add_argument("--camera-id", type=_camera, default=None,
+                   help="camera id or name (default: the domain's)")
+    r.add_argument("--render-quality", choices=("default", "fast"), default="default",
+                   help="render look; must match the environment's")
+    r.add_argument("--workers", type=int, default=None, help=_workers_help())
+    r.add_argument("--max-episodes", type=int, default=None,
+                   help="stop after rendering this many episodes (continue later)")
+    r.add_argument("--on-corrupt", choices=("warn", "raise"), default="warn",
+                   help="skip corrupt episode files with a warning, or stop")
+    r.add_argument("--no-progress", action="store_true")
+    r.set_defaults(func=run_render)
+
+
+def run_collect(args: argparse.Namespace) -> int:
+    from .collect import collect
+
+    report = collect(args.domain, args.agent, args.episodes, out=args.out, name=args.name,
+                     root=args.root, workers=args.workers, seed=args.seed,
+                     max_episode_steps=args.max_episode_steps, task=args.task,
+                     agent_options=args.agent_options, progress=not args.no_progress)
+    print(f"{report.buffer}: wrote {len(report.written)} episode(s), kept {report.kept}.")
+    return 0
+
+
+def run_render(args: argparse.Namespace) -> int:
+    from . import render_dataset
+
+    report = render_dataset(args.dataset, args.domain, root=args.root,
+                            image_size=args.image_size, camera_id=args.camera_id,
+                            render_quality=args.render_quality, workers=args.workers,
+                            max_episodes=args.max_episodes, on_corrupt=args.on_corrupt,
+                            progress=not args.no_progress)
+    state = "complete" if report.complete else \
+        f"incomplete, {report.remaining_episodes} episode(s) left (rerun to continue)"
+    print(f"{report.store}: {report.n_frames} frames, rendered {report.rendered_episodes} "
+          f"episode(s), reused {report.reused_episodes}; {state}.")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m srcp_gym.datasets")
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_subcommands(sub)
+    args = parser.parse_args(argv)
+    from .errors import DatasetError
+
+    try:
+        return args.func(args)
+    except DatasetError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted; rerun the same command to continue.", file=sys.stderr)
+        return 130

@@ -1,0 +1,874 @@
+"""SRCP (Saliency-guided Representation with Consistency Policy) as an offline SB3 algorithm.
+
+``learn(total_timesteps)`` performs one gradient step per timestep on batches drawn
+from an offline dataset (attached to the env, or passed as ``dataset=``); the env
+is never reset or stepped. Each step follows the paper's Algorithm 1 (DESIGN §4):
+
+1. sample a batch and the training skills z;
+2. encode the augmented obs, next_obs and goals;
+3. dynamics loss with saliency (updates encoder + ICM);
+4. ψ and φ (or FB) losses on detached encodings;
+5. actor loss;
+6. soft-update the targets.
+
+Component switches turn the same class into the paper's baselines and ablations
+(see ``PRESETS``): ``features="hilp"|"fb"``, ``encoder_loss="saliency_dynamics"|
+"dynamics"|"sr"|"saliency_dynamics+sr"|"none"``, ``actor="consistency"|"ddpg"``,
+``encoder_trunk``.
+"""
+
+from __future__ import annotations
+
+import io
+import pathlib
+import time
+from collections import deque
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from stable_baselines3.common import utils
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
+from torch import Tensor
+
+from srcp_sb3.common.callbacks import OfflineProgressBarCallback
+from srcp_sb3.common.consistency_policy import ConsistencyPolicy, actor_loss
+from srcp_sb3.common.ddpg_actor import ddpg_actor_loss
+from srcp_sb3.common.dynamics import icm_errors, representation_loss
+from srcp_sb3.common.forward_backward import fb_loss, orthonormality_loss
+from srcp_sb3.common.hilbert import hilbert_feature_loss, states_equal
+from srcp_sb3.common.skills import (
+    fb_infer_skill,
+    goal_skill,
+    infer_skill_from_rewards,
+    mix_skills,
+    mix_skills_from_features,
+    normalize_skill,
+    sample_skills,
+)
+from srcp_sb3.common.successor_features import min_q, sf_loss, sf_target, soft_update
+from srcp_sb3.common.torch_utils import frozen, randperm
+from srcp_sb3.srcp.policies import (
+    CnnPolicy,
+    MlpPolicy,
+    SRCPPolicy,
+    check_action_space,
+)
+
+SelfSRCP = TypeVar("SelfSRCP", bound="SRCP")
+
+ENCODER_LOSSES = ("saliency_dynamics", "dynamics", "sr", "saliency_dynamics+sr", "none")
+
+#: The paper's methods as constructor switches (DESIGN §5). ``SRCP(policy, env, **PRESETS[m])``.
+PRESETS: dict[str, dict[str, Any]] = {
+    "srcp": {},
+    "srcp_fb": {"features": "fb"},
+    "srcp_wo_se": {"encoder_loss": "sr"},
+    "srcp_wo_cp": {"actor": "ddpg"},
+    "hilp": {"encoder_loss": "sr", "actor": "ddpg"},
+    "fb": {"features": "fb", "encoder_loss": "sr", "actor": "ddpg"},
+    # The authors' cheetah runs: encoder trained by dynamics and SR losses (1:1).
+    "srcp_cheetah": {"encoder_loss": "saliency_dynamics+sr"},
+}
+
+_DEFAULT: Any = object()
+
+
+class NonFiniteLossError(FloatingPointError):
+    """A loss became NaN or infinite; training stopped before applying the update."""
+
+
+class SRCP(OffPolicyAlgorithm):
+    """SRCP: offline zero-shot RL from a reward-free dataset (CVPR 2026).
+
+    Defaults are the authors' released code (DESIGN §4); where the paper's text
+    differs, the paper's value is an option (noted below).
+
+    :param policy: ``"CnnPolicy"`` (pixels), ``"MlpPolicy"`` (states) or a policy class.
+    :param env: env (or id) carrying the dataset (``env.get_wrapper_attr("dataset")``);
+        may be ``None`` when ``dataset`` is given.
+    :param learning_rate: Adam learning rate (float or SB3 schedule), 1e-4.
+    :param batch_size: batch size, 512.
+    :param dataset: offline dataset (``OfflineDataset`` interface); overrides the env's.
+    :param z_dim: skill dimension d, 50.
+    :param features: ``"hilp"`` (HILP φ + successor features ψ) or ``"fb"`` (forward-backward).
+    :param encoder_loss: what trains the encoder: ``"saliency_dynamics"`` (SRCP's SE: ICM on
+        o and on the saliency-masked o_α), ``"dynamics"`` (ICM, no saliency), ``"sr"`` (the
+        SR losses, "w/o SE"/HILP/FB), ``"saliency_dynamics+sr"`` (both, the authors' cheetah
+        variant) or ``"none"`` (frozen encoder).
+    :param actor: ``"consistency"`` (consistency policy with CFG) or ``"ddpg"`` ("w/o CP").
+    :param encoder_trunk: pixel encoder with the 512-d ``Linear-LN-Tanh`` trunk. ``None``:
+        the authors' choice, i.e. no trunk for the pure baselines (``encoder_loss="sr"``
+        with ``actor="ddpg"``: HILP, FB) and a trunk otherwise.
+    :param sf_discount: successor-feature (and FB) discount, 0.98 (the paper states 0.99).
+    :param hilp_discount: HILP value discount γ_h, 0.96.
+    :param expectile: HILP expectile τ, 0.5.
+    :param p_randomgoal: probability of a random dataset goal for HILP, 0.375.
+    :param future_discount: geometric offset discount of future goals, 0.99.
+    :param mix_ratio: share of training skills taken from features of next states, 0.5.
+    :param saliency_beta: weight β of the saliency-masked dynamics terms, 0.5.
+    :param saliency_quantile: pixels ≥ this per-frame quantile of saliency are kept, 0.9.
+    :param squared_rep_error: squared L2 dynamics errors (paper text) instead of plain norms.
+    :param cfg_omega: classifier-free guidance weight ω, 3.
+    :param lambda_cond: weight λ1 of the conditional consistency (BC) loss, 0.2.
+    :param lambda_uncond: weight λ2 of the unconditional consistency loss, 0.2.
+    :param tau: soft-update rate of the ψ/F (and B) targets, 0.01.
+    :param phi_tau: soft-update rate of the HILP φ targets, 0.005.
+    :param phi_lr_scale: learning-rate multiplier of HILP φ, 5.
+    :param phi_mean_momentum: EMA momentum of the φ running mean, 0.995.
+    :param sf_q_loss_only: regress only Q = ψ·z instead of all of ψ's dimensions.
+    :param use_dataset_discount: multiply the SF/FB discount by the dataset's ``discount``.
+    :param n_noise_levels: consistency noise levels N, 40.
+    :param sigma_data, sigma_min, sigma_max, rho: Karras schedule (0.5, 0.002, 80, 7).
+    :param augment_pad: DrQ random-shift padding for pixels (0 disables), 3.
+    :param ddpg_noise_std, ddpg_noise_clip: DDPG training action noise (0.2, 0.3).
+    :param fb_ortho_coef: weight of FB's orthonormality loss, 1.
+    :param reward_quantile: HILP skill inference keeps rewards ≥ this quantile (the authors'
+        filter, 0.9); ``None`` uses every labelled transition.
+    :param inference_samples: labelled transitions used by ``infer_skill(task=...)``, 10,000.
+    :param check_finite: raise :class:`NonFiniteLossError` when a loss is NaN/inf.
+    :param policy_kwargs: network sizes etc. for the policy (see ``SRCPPolicy``).
+    :param tensorboard_log, verbose, seed, device: as in SB3.
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "CnnPolicy": CnnPolicy,
+        "MlpPolicy": MlpPolicy,
+    }
+    policy: SRCPPolicy
+
+    def __init__(
+        self,
+        policy: str | type[SRCPPolicy],
+        env: GymEnv | str | None,
+        learning_rate: float | Schedule = 1e-4,
+        batch_size: int = 512,
+        *,
+        dataset: Any = None,
+        z_dim: int = 50,
+        features: str = "hilp",
+        encoder_loss: str = "saliency_dynamics",
+        actor: str = "consistency",
+        encoder_trunk: bool | None = None,
+        sf_discount: float = 0.98,
+        hilp_discount: float = 0.96,
+        expectile: float = 0.5,
+        p_randomgoal: float = 0.375,
+        future_discount: float = 0.99,
+        mix_ratio: float = 0.5,
+        saliency_beta: float = 0.5,
+        saliency_quantile: float = 0.9,
+        squared_rep_error: bool = False,
+        cfg_omega: float = 3.0,
+        lambda_cond: float = 0.2,
+        lambda_uncond: float = 0.2,
+        tau: float = 0.01,
+        phi_tau: float = 0.005,
+        phi_lr_scale: float = 5.0,
+        phi_mean_momentum: float = 0.995,
+        sf_q_loss_only: bool = False,
+        use_dataset_discount: bool = True,
+        n_noise_levels: int = 40,
+        sigma_data: float = 0.5,
+        sigma_min: float = 0.002,
+        sigma_max: float = 80.0,
+        rho: float = 7.0,
+        augment_pad: int = 3,
+        ddpg_noise_std: float = 0.2,
+        ddpg_noise_clip: float = 0.3,
+        fb_ortho_coef: float = 1.0,
+        reward_quantile: float | None = 0.9,
+        inference_samples: int = 10_000,
+        check_finite: bool = True,
+        policy_kwargs: dict[str, Any] | None = None,
+        tensorboard_log: str | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: torch.device | str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
+        if features not in ("hilp", "fb"):
+            raise ValueError(f"features must be 'hilp' or 'fb', got {features!r}")
+        if actor not in ("consistency", "ddpg"):
+            raise ValueError(f"actor must be 'consistency' or 'ddpg', got {actor!r}")
+        if encoder_loss not in ENCODER_LOSSES:
+            raise ValueError(f"encoder_loss must be one of {ENCODER_LOSSES}, got {encoder_loss!r}")
+        if batch_size < 2:
+            raise ValueError(f"batch_size must be at least 2, got {batch_size}")
+        super().__init__(
+            policy,
+            env,
+            learning_rate,
+            buffer_size=0,
+            learning_starts=0,
+            batch_size=batch_size,
+            tau=tau,
+            gamma=sf_discount,
+            train_freq=1,
+            gradient_steps=1,
+            policy_kwargs=policy_kwargs,
+            tensorboard_log=tensorboard_log,
+            verbose=verbose,
+            device=device,
+            support_multi_env=True,
+            seed=seed,
+            sde_support=False,
+        )
+        self.z_dim = z_dim
+        self.features_type = features
+        self.encoder_loss = encoder_loss
+        self.actor_type = actor
+        if encoder_trunk is None:
+            encoder_trunk = not (encoder_loss == "sr" and actor == "ddpg")
+        self.encoder_trunk = bool(encoder_trunk)
+        self.sf_discount = sf_discount
+        self.hilp_discount = hilp_discount
+        self.expectile = expectile
+        self.p_randomgoal = p_randomgoal
+        self.future_discount = future_discount
+        self.mix_ratio = mix_ratio
+        self.saliency_beta = saliency_beta
+        self.saliency_quantile = saliency_quantile
+        self.squared_rep_error = squared_rep_error
+        self.cfg_omega = cfg_omega
+        self.lambda_cond = lambda_cond
+        self.lambda_uncond = lambda_uncond
+        self.phi_tau = phi_tau
+        self.phi_lr_scale = phi_lr_scale
+        self.phi_mean_momentum = phi_mean_momentum
+        self.sf_q_loss_only = sf_q_loss_only
+        self.use_dataset_discount = use_dataset_discount
+        self.n_noise_levels = n_noise_levels
+        self.sigma_data = sigma_data
+        self.sigma_min = sigma_min
+        self.sigma_max = sigma_max
+        self.rho = rho
+        self.augment_pad = augment_pad
+        self.ddpg_noise_std = ddpg_noise_std
+        self.ddpg_noise_clip = ddpg_noise_clip
+        self.fb_ortho_coef = fb_ortho_coef
+        self.reward_quantile = reward_quantile
+        self.inference_samples = inference_samples
+        self.check_finite = check_finite
+
+        self._dataset: Any = None
+        self._generator: torch.Generator | None = None
+        self._np_rng: np.random.Generator | None = None
+        self._last_dump_step = -1
+        #: Scalar losses/diagnostics of the latest gradient step (also logged as ``train/*``).
+        self.last_losses: dict[str, float] = {}
+
+        if self.env is None and dataset is not None:
+            self._spaces_from_dataset(dataset)
+        if getattr(self, "observation_space", None) is not None:
+            self._check_spaces()
+        found = dataset if dataset is not None else self._dataset_from_env(self.env)
+        if found is not None:
+            self.set_dataset(found)
+        if _init_setup_model:
+            self._setup_model()
+
+    # ----- switches -------------------------------------------------------------------
+    @property
+    def uses_saliency(self) -> bool:
+        return self.encoder_loss in ("saliency_dynamics", "saliency_dynamics+sr")
+
+    @property
+    def uses_dynamics(self) -> bool:
+        return self.encoder_loss in ("saliency_dynamics", "dynamics", "saliency_dynamics+sr")
+
+    @property
+    def sr_trains_encoder(self) -> bool:
+        return self.encoder_loss in ("sr", "saliency_dynamics+sr")
+
+    # ----- spaces and dataset ---------------------------------------------------------
+    def _spaces_from_dataset(self, dataset: Any) -> None:
+        shape = tuple(int(s) for s in dataset.observation_shape)
+        if dataset.obs_type == "pixels":
+            self.observation_space = spaces.Box(0, 255, shape, np.uint8)
+        else:
+            self.observation_space = spaces.Box(-np.inf, np.inf, shape, np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (int(dataset.action_dim),), np.float32)
+        self.n_envs = 1
+
+    def _check_spaces(self) -> None:
+        check_action_space(self.action_space)
+        if isinstance(self.policy_class, type) and issubclass(self.policy_class, SRCPPolicy):
+            self.policy_class.check_observation_space(self.observation_space)
+
+    @staticmethod
+    def _local_env(env: VecEnv | None) -> Any:
+        """The first gymnasium env of a (wrapped) DummyVecEnv, else None."""
+        while isinstance(env, VecEnvWrapper):
+            env = env.venv
+        if isinstance(env, DummyVecEnv):
+            return env.envs[0]
+        return None
+
+    @classmethod
+    def _dataset_from_env(cls, env: VecEnv | None) -> Any:
+        local = cls._local_env(env)
+        if local is None:
+            return None
+        try:
+            return local.get_wrapper_attr("dataset")
+        except AttributeError:
+            return None
+
+    @property
+    def dataset(self) -> Any:
+        """The offline dataset ``learn`` and ``infer_skill(task=...)`` sample from."""
+        return self._dataset
+
+    def set_dataset(self, dataset: Any) -> None:
+        """Attach an offline dataset after checking it against the spaces and the env.
+
+        Raises ValueError when its observations or actions do not match.
+        """
+        if dataset is None:
+            self._dataset = None
+            return
+        action_dim = int(np.prod(self.action_space.shape))
+        if int(dataset.action_dim) != action_dim:
+            raise ValueError(
+                f"The dataset's actions have {dataset.action_dim} dimensions but the env's "
+                f"action space {self.action_space} has {action_dim}: "
+                f"dataset ({getattr(dataset, 'domain', '?')}) and env do not match."
+            )
+        if tuple(dataset.observation_shape) != tuple(self.observation_space.shape):
+            raise ValueError(
+                f"The dataset's observations have shape {tuple(dataset.observation_shape)} "
+                f"but the observation space is {self.observation_space}."
+            )
+        is_pixel_policy = isinstance(self.policy_class, type) and issubclass(
+            self.policy_class, CnnPolicy
+        )
+        obs_type = getattr(dataset, "obs_type", None)
+        if obs_type is not None and (obs_type == "pixels") != is_pixel_policy:
+            raise ValueError(
+                f"A {obs_type!r} dataset needs "
+                f"{'CnnPolicy' if obs_type == 'pixels' else 'MlpPolicy'}, "
+                f"got {getattr(self.policy_class, '__name__', self.policy_class)}."
+            )
+        local = self._local_env(self.env)
+        if local is not None and hasattr(dataset, "check_env"):
+            dataset.check_env(local)
+        self._dataset = dataset
+
+    def _require_dataset(self) -> Any:
+        if self._dataset is None:
+            raise RuntimeError(
+                "SRCP trains offline and needs a dataset: create the env with one "
+                "(gymnasium.make(..., dataset=...)) or pass SRCP(..., dataset=...) / "
+                "model.set_dataset(...)."
+            )
+        return self._dataset
+
+    def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
+        super().set_env(env, force_reset)
+        found = self._dataset_from_env(self.env)
+        if found is not None:
+            self.set_dataset(found)
+
+    # ----- model setup ----------------------------------------------------------------
+    def _policy_config(self) -> dict[str, Any]:
+        return dict(
+            z_dim=self.z_dim,
+            features=self.features_type,
+            actor=self.actor_type,
+            use_icm=self.uses_dynamics,
+            encoder_trunk=self.encoder_trunk,
+            n_noise_levels=self.n_noise_levels,
+            sigma_data=self.sigma_data,
+            sigma_min=self.sigma_min,
+            sigma_max=self.sigma_max,
+            rho=self.rho,
+            cfg_omega=self.cfg_omega,
+            ddpg_noise_std=self.ddpg_noise_std,
+            ddpg_noise_clip=self.ddpg_noise_clip,
+        )
+
+    def _setup_model(self) -> None:
+        # No replay buffer: the data is the offline dataset.
+        self._setup_lr_schedule()
+        self.set_random_seed(self.seed)
+        config = self._policy_config()
+        user = dict(self.policy_kwargs)
+        clash = sorted(set(config) & set(user))
+        if clash:
+            raise ValueError(
+                f"Set {clash} as SRCP constructor arguments, not in policy_kwargs."
+            )
+        scales = {"features": self.phi_lr_scale if self.features_type == "hilp" else 1.0}
+        scales.update(user.pop("lr_scales", None) or {})
+        self.policy = self.policy_class(  # type: ignore[assignment]
+            self.observation_space,
+            self.action_space,
+            self.lr_schedule,
+            lr_scales=scales,
+            **config,
+            **user,
+        )
+        self.policy = self.policy.to(self.device)
+        self.actor = self.policy.actor
+        self._generator = torch.Generator(device=self.device)
+        if self.seed is not None:
+            self._generator.manual_seed(int(self.seed))
+        else:
+            self._generator.seed()
+        if self._np_rng is None:
+            self._np_rng = np.random.default_rng(self.seed)
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "_dataset", "_generator", "actor"]
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        return ["policy", *(f"policy.{n}" for n in self.policy.optimizers)], []
+
+    @classmethod
+    def load(  # type: ignore[override]
+        cls: type[SelfSRCP],
+        path: str | pathlib.Path | io.BufferedIOBase,
+        env: GymEnv | None = None,
+        device: torch.device | str = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        dataset: Any = None,
+        **kwargs: Any,
+    ) -> SelfSRCP:
+        """SB3 ``load``; ``dataset=`` attaches a dataset (else the env's is used)."""
+        model = super().load(
+            path,
+            env=env,
+            device=device,
+            custom_objects=custom_objects,
+            print_system_info=print_system_info,
+            force_reset=force_reset,
+            **kwargs,
+        )
+        if dataset is not None:
+            model.set_dataset(dataset)
+        return model
+
+    # ----- learning -------------------------------------------------------------------
+    def _setup_learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        reset_num_timesteps: bool = True,
+        tb_log_name: str = "run",
+        progress_bar: bool = False,
+    ) -> tuple[int, BaseCallback]:
+        # BaseAlgorithm._setup_learn without resetting the env (training is offline).
+        self.start_time = time.time_ns()
+        if self.ep_info_buffer is None or reset_num_timesteps:
+            self.ep_info_buffer = deque(maxlen=self._stats_window_size)
+            self.ep_success_buffer = deque(maxlen=self._stats_window_size)
+        if reset_num_timesteps:
+            self.num_timesteps = 0
+            self._episode_num = 0
+        else:
+            total_timesteps += self.num_timesteps
+        self._total_timesteps = total_timesteps
+        self._num_timesteps_at_start = self.num_timesteps
+        self._last_dump_step = self.num_timesteps
+        if not self._custom_logger:
+            self._logger = utils.configure_logger(
+                self.verbose, self.tensorboard_log, tb_log_name, reset_num_timesteps
+            )
+        return total_timesteps, self._init_callback(callback, progress_bar)
+
+    def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
+        if isinstance(callback, list):
+            callback = CallbackList(callback)
+        if not isinstance(callback, BaseCallback):
+            callback = ConvertCallback(callback)
+        if progress_bar:
+            callback = CallbackList([callback, OfflineProgressBarCallback()])
+        callback.init_callback(self)
+        return callback
+
+    def learn(  # type: ignore[override]
+        self: SelfSRCP,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 1000,
+        tb_log_name: str = "SRCP",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfSRCP:
+        """Train offline for ``total_timesteps`` gradient steps.
+
+        :param callback: SB3 callback(s); ``on_step`` runs after every gradient step and
+            returning False stops training.
+        :param log_interval: dump the logger every this many gradient steps (0: never).
+        :param reset_num_timesteps: False continues the step count (and LR schedule).
+        """
+        self._require_dataset()
+        total_timesteps, callback = self._setup_learn(
+            total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
+        )
+        callback.on_training_start(locals(), globals())
+        while self.num_timesteps < total_timesteps:
+            self._update_current_progress_remaining(self.num_timesteps, total_timesteps)
+            self.train(gradient_steps=1, batch_size=self.batch_size)
+            self.num_timesteps += 1
+            callback.update_locals(locals())
+            if not callback.on_step():
+                break
+            if log_interval > 0 and self.num_timesteps % log_interval == 0:
+                self.dump_logs()
+                self._last_dump_step = self.num_timesteps
+        if log_interval > 0 and self.num_timesteps != self._last_dump_step:
+            self.dump_logs()
+            self._last_dump_step = self.num_timesteps
+        callback.on_training_end()
+        return self
+
+    def _update_learning_rate(
+        self, optimizers: list[torch.optim.Optimizer] | torch.optim.Optimizer
+    ) -> None:
+        """Apply the schedule, keeping each optimizer's ``lr_scale`` (φ learns ×5)."""
+        lr = self.lr_schedule(self._current_progress_remaining)
+        self.logger.record("train/learning_rate", lr)
+        if not isinstance(optimizers, list):
+            optimizers = [optimizers]
+        for opt in optimizers:
+            for group in opt.param_groups:
+                group["lr"] = lr * group.get("lr_scale", 1.0)
+
+    def train(self, gradient_steps: int, batch_size: int = 512) -> None:
+        """``gradient_steps`` SRCP updates on fresh dataset batches of ``batch_size``."""
+        dataset = self._require_dataset()
+        self.policy.set_training_mode(True)
+        self._update_learning_rate(list(self.policy.optimizers.values()))
+        for _ in range(gradient_steps):
+            data = dataset.sample(
+                batch_size,
+                self._np_rng,
+                p_randomgoal=self.p_randomgoal,
+                future_discount=self.future_discount,
+            )
+            batch = self._batch_to_tensors(data)
+            self.last_losses = self.train_step(batch)
+            self._n_updates += 1
+            for key, value in self.last_losses.items():
+                self.logger.record_mean(f"train/{key}", value)
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+
+    def _batch_to_tensors(self, data: dict[str, np.ndarray]) -> dict[str, Tensor]:
+        shape = tuple(self.observation_space.shape)
+        out: dict[str, Tensor] = {}
+        for key in ("obs", "next_obs", "goal"):
+            if key not in data:
+                if key == "goal" and self.features_type != "hilp":
+                    continue
+                raise KeyError(f"the dataset batch has no {key!r} entry")
+            arr = np.asarray(data[key])
+            if arr.shape[1:] != shape:
+                raise ValueError(
+                    f"dataset batch {key!r} has shape {arr.shape}; expected (B, *{shape})"
+                )
+            t = torch.as_tensor(arr).to(self.device)
+            out[key] = t if not t.is_floating_point() else t.float()
+        action = np.asarray(data["action"], dtype=np.float32)
+        low, high = self.action_space.low, self.action_space.high
+        if not (np.all(low == -1.0) and np.all(high == 1.0)):
+            action = self.policy.scale_action(action).astype(np.float32)
+        out["action"] = torch.as_tensor(action).to(self.device)
+        n = out["obs"].shape[0]
+        discount = data.get("discount")
+        if discount is None:
+            out["discount"] = torch.ones(n, device=self.device)
+        else:
+            out["discount"] = torch.as_tensor(np.asarray(discount, np.float32)).reshape(n)
+            out["discount"] = out["discount"].to(self.device)
+        return out
+
+    # ----- one gradient step (Algorithm 1) ----------------------------------------------
+    def train_step(self, batch: dict[str, Tensor]) -> dict[str, float]:
+        """One SRCP update on a tensor batch; returns the scalar losses and diagnostics."""
+        p, gen, pad = self.policy, self._generator, self.augment_pad
+        hilp = p.features is not None
+        obs, action, next_obs = batch["obs"], batch["action"], batch["next_obs"]
+        discount = batch["discount"] if self.use_dataset_discount else None
+        logs: dict[str, Tensor] = {}
+        for opt in p.optimizers.values():
+            opt.zero_grad(set_to_none=True)
+
+        # 1-2. Augmented views. Encodings without encoder gradient are computed first:
+        # the training skills need φ(s') before the saliency pass.
+        views = {"obs": p.augment(obs, gen, pad), "next": p.augment(next_obs, gen, pad)}
+        if hilp:
+            views["goal"] = p.augment(batch["goal"], gen, pad)
+        trains_encoder = self.uses_dynamics or self.sr_trains_encoder
+        grad_keys = ["obs"] if trains_encoder else []
+        if self.sr_trains_encoder:
+            grad_keys.append("goal" if hilp else "next")
+        free_keys = [k for k in views if k not in grad_keys]
+        if self.uses_saliency and "next" not in free_keys:
+            free_keys.append("next")
+        with torch.no_grad():
+            h = dict(zip(free_keys, p.encode(*(views[k] for k in free_keys)), strict=True))
+        z = self._training_skills(h["next"]) if "next" in h else None
+
+        # The saliency map o_α of a freshly augmented o (one guided forward/backward).
+        grad_views = [(k, views[k]) for k in grad_keys]
+        if self.uses_saliency:
+            assert z is not None
+            masked = p.saliency_obs(
+                p.augment(obs, gen, pad), action, z, self.saliency_quantile, gen
+            )
+            grad_views.append(("masked", masked))
+        if grad_views:
+            encoded = p.encode(*(v for _, v in grad_views))
+            hg = dict(zip([k for k, _ in grad_views], encoded, strict=True))
+        else:
+            hg = {}
+        if z is None:
+            z = self._training_skills(hg["next"].detach())
+        h_obs = hg["obs"] if "obs" in hg else h["obs"]
+        next_h = (h["next"] if "next" in h else hg["next"]).detach()
+
+        # 3. Dynamics loss (with saliency): trains only the encoder and the ICM.
+        if self.uses_dynamics:
+            assert p.icm is not None and p.encoder_optimizer is not None
+            if self.uses_saliency:
+                rep = representation_loss(
+                    p.icm, h_obs, hg["masked"], action, next_h,
+                    beta=self.saliency_beta, squared=self.squared_rep_error,
+                )
+                rep_loss = rep.loss
+                logs.update(
+                    forward_error=rep.forward.detach(),
+                    inverse_error=rep.inverse.detach(),
+                    forward_error_masked=rep.forward_masked.detach(),
+                    inverse_error_masked=rep.inverse_masked.detach(),
+                )
+            else:
+                fwd, inv = icm_errors(p.icm, h_obs, action, next_h, self.squared_rep_error)
+                rep_loss = fwd + inv
+                logs.update(forward_error=fwd.detach(), inverse_error=inv.detach())
+            self._check("rep_loss", rep_loss, batch)
+            logs["rep_loss"] = rep_loss.detach()
+            rep_loss.backward(retain_graph=self.sr_trains_encoder)
+            if not self.sr_trains_encoder:
+                p.encoder_optimizer.step()
+                p.encoder_optimizer.zero_grad(set_to_none=True)
+
+        # 4. ψ and φ (or FB) losses; encodings detached unless the SR losses train f.
+        h_sr = h_obs if self.sr_trains_encoder else h_obs.detach()
+        with torch.no_grad():
+            next_action = p.act(next_h, z, gen)
+            target_f = p.forward_map_target(next_h, next_action, z)
+        f1, f2 = p.forward_map(h_sr, action, z)[:2]
+        if hilp:
+            assert p.features is not None
+            target = sf_target(
+                p.features(next_h), target_f[0], target_f[1], z, self.sf_discount, discount
+            )
+            psi_loss = sf_loss(f1, f2, target, z, q_only=self.sf_q_loss_only)
+            goal_h = hg["goal"] if "goal" in hg else h["goal"]
+            if not self.sr_trains_encoder:
+                goal_h = goal_h.detach()
+            is_goal = states_equal(obs, batch["goal"])
+            hl = hilbert_feature_loss(
+                p.features, h_sr, next_h, goal_h, is_goal, self.hilp_discount, self.expectile
+            )
+            self._check("sf_loss", psi_loss, batch)
+            self._check("phi_loss", hl.loss, batch)
+            sr_total = psi_loss + hl.loss
+            logs.update(
+                sf_loss=psi_loss.detach(),
+                phi_loss=hl.loss.detach(),
+                phi_value=hl.value,
+                phi_advantage=hl.advantage.mean(),
+                goal_reached=is_goal.float().mean(),
+            )
+        else:
+            assert p.backward_map is not None and p.backward_map_target is not None
+            b_in = hg["next"] if (self.sr_trains_encoder and "next" in hg) else next_h
+            b_next = p.backward_map(b_in)
+            with torch.no_grad():
+                target_b = p.backward_map_target(next_h)
+            fbl = fb_loss(f1, f2, b_next, target_f[0], target_f[1], target_b,
+                          self.sf_discount, discount)
+            ortho = orthonormality_loss(b_next)
+            self._check("fb_loss", fbl, batch)
+            self._check("ortho_loss", ortho, batch)
+            sr_total = fbl + self.fb_ortho_coef * ortho
+            logs.update(fb_loss=fbl.detach(), ortho_loss=ortho.detach())
+        sr_opts = [o for o in (p.sf_optimizer, p.features_optimizer) if o is not None]
+        if self.sr_trains_encoder and p.encoder_optimizer is not None:
+            sr_opts.append(p.encoder_optimizer)
+        sr_total.backward()
+        for opt in sr_opts:
+            opt.step()
+            opt.zero_grad(set_to_none=True)
+        if hilp:
+            assert p.features is not None
+            p.features.update_running_mean(hl.phi1_obs, self.phi_mean_momentum)
+
+        # 5. Actor loss (on detached encodings; ψ's weights are frozen inside).
+        h_actor = h_obs.detach()
+        if isinstance(p.actor, ConsistencyPolicy):
+            al = actor_loss(
+                p.actor, p.forward_map, h_actor, z, action,
+                lambda_cond=self.lambda_cond, lambda_uncond=self.lambda_uncond,
+                omega=self.cfg_omega, generator=gen,
+            )
+            a_loss = al.loss
+            logs.update(q_loss=al.q_loss.detach(), bc_loss=al.cl_cond.detach(),
+                        bc_uncond_loss=al.cl_uncond.detach(), q=al.q)
+        else:
+            pi_action = p.act(h_actor, z, gen, noise=True)
+            with frozen(p.forward_map):
+                q1, q2 = p.forward_map(h_actor, pi_action, z)[:2]
+            a_loss = ddpg_actor_loss(q1, q2, z)
+            logs["q"] = min_q(q1, q2, z).detach().mean()
+        self._check("actor_loss", a_loss, batch)
+        logs["actor_loss"] = a_loss.detach()
+        assert p.actor_optimizer is not None
+        a_loss.backward()
+        p.actor_optimizer.step()
+        p.actor_optimizer.zero_grad(set_to_none=True)
+
+        # 6. Soft-update the targets.
+        soft_update(p.forward_map_target, p.forward_map, self.tau)
+        if hilp:
+            assert p.features is not None
+            p.features.soft_update_targets(self.phi_tau)
+        else:
+            assert p.backward_map is not None and p.backward_map_target is not None
+            soft_update(p.backward_map_target, p.backward_map, self.tau)
+
+        names = list(logs)
+        values = torch.stack([logs[k].detach().float().reshape(()) for k in names]).tolist()
+        return dict(zip(names, values, strict=True))
+
+    def _training_skills(self, next_h: Tensor) -> Tensor:
+        """z = √d·normalize(N(0, I)), a ``mix_ratio`` share replaced by skills of φ(s'_perm)."""
+        p, gen = self.policy, self._generator
+        n = next_h.shape[0]
+        z = sample_skills(n, self.z_dim, generator=gen, device=next_h.device, dtype=next_h.dtype)
+        if self.mix_ratio <= 0:
+            return z
+        perm = randperm(n, device=next_h.device, generator=gen)
+        with torch.no_grad():
+            feats = p.basic_features(next_h[perm])
+        if p.features is not None:
+            return mix_skills_from_features(z, feats, self.mix_ratio, gen)
+        return mix_skills(z, feats, self.mix_ratio, gen)
+
+    def _check(self, name: str, loss: Tensor, batch: dict[str, Tensor]) -> None:
+        if not self.check_finite or bool(torch.isfinite(loss).all()):
+            return
+        bad = [
+            k for k, v in batch.items() if v.is_floating_point() and not torch.isfinite(v).all()
+        ]
+        where = (
+            f" The batch has non-finite values in {bad}: check the dataset."
+            if bad
+            else " The batch is finite: the networks diverged (try a lower learning rate)."
+        )
+        raise NonFiniteLossError(
+            f"SRCP: {name} is {loss.item()} at gradient step {self._n_updates + 1}; "
+            f"training stopped before applying it.{where}"
+        )
+
+    # ----- skills ---------------------------------------------------------------------
+    @property
+    def skill(self) -> np.ndarray | None:
+        """The skill ``predict`` uses (``None`` until ``set_skill``)."""
+        return self.policy.skill
+
+    def set_skill(self: SelfSRCP, z: np.ndarray | Tensor | None) -> SelfSRCP:
+        """Condition ``predict`` on skill ``z`` of shape ``(z_dim,)`` or ``(n_envs, z_dim)``."""
+        self.policy.set_skill(z, n_envs=self.n_envs if self.env is not None else None)
+        return self
+
+    def _as_obs_batch(self, obs: Any, name: str) -> tuple[np.ndarray, bool]:
+        shape = tuple(self.observation_space.shape)
+        arr = np.asarray(obs)
+        single = arr.shape == shape
+        if not single and arr.shape[1:] != shape:
+            raise ValueError(f"{name} must have shape {shape} or (N, *{shape}), got {arr.shape}")
+        return arr.reshape((-1, *shape)), single
+
+    @torch.no_grad()
+    def basic_features(self, obs: Any, chunk_size: int = 1024) -> Tensor:
+        """φ(f(obs)) (HILP) or B(f(obs)) (FB) of a batch of observations, (N, z_dim)."""
+        arr, _ = self._as_obs_batch(obs, "obs")
+        self.policy.set_training_mode(False)
+        out = []
+        for i in range(0, len(arr), chunk_size):
+            t = torch.as_tensor(arr[i : i + chunk_size]).to(self.device)
+            out.append(self.policy.basic_features(self.policy.encoder(t)))
+        return torch.cat(out, dim=0)
+
+    def infer_skill(
+        self,
+        task: str | None = None,
+        *,
+        rewards: Any = None,
+        obs: Any = None,
+        n_samples: int | None = None,
+        quantile: float | None = _DEFAULT,
+        seed: int | None = None,
+    ) -> np.ndarray:
+        """Zero-shot skill z_r for a reward, shape ``(z_dim,)``.
+
+        Either ``task=`` (``n_samples`` transitions, default ``inference_samples``, drawn
+        from the dataset and relabelled for the task) or ``rewards=`` with ``obs=``, the
+        observations the rewards were received in (the transitions' next observations).
+        HILP: ``√d·normalize(lstsq(φ(f(obs)), r))`` over rewards ≥ the ``quantile``
+        (default ``reward_quantile``); FB: ``√d·normalize(mean(r·B(f(obs))))``.
+        ``seed`` seeds the dataset draw (default: the model's seed).
+        """
+        if task is not None:
+            if rewards is not None or obs is not None:
+                raise ValueError("give either task= or rewards= with obs=, not both")
+            rng = np.random.default_rng(self.seed if seed is None else seed)
+            data = self._require_dataset().sample_labelled(
+                n_samples or self.inference_samples, task, rng
+            )
+            obs, rewards = data["next_obs"], data["reward"]
+        elif rewards is None or obs is None:
+            raise ValueError("infer_skill needs task=..., or rewards=... together with obs=...")
+        r = np.asarray(rewards, dtype=np.float32).reshape(-1)
+        arr, _ = self._as_obs_batch(obs, "obs")
+        if len(arr) != len(r):
+            raise ValueError(f"got {len(r)} rewards for {len(arr)} observations")
+        if len(r) == 0 or not np.all(np.isfinite(r)):
+            raise ValueError("rewards must be a non-empty array of finite values")
+        phi = self.basic_features(arr)
+        r_t = torch.as_tensor(r, device=phi.device)
+        if self.features_type == "hilp":
+            q = self.reward_quantile if quantile is _DEFAULT else quantile
+            z = infer_skill_from_rewards(phi, r_t, q)
+        else:
+            z = fb_infer_skill(phi, r_t)
+        return z.cpu().numpy().astype(np.float32)
+
+    def skill_for_goal(self, goal_obs: Any, obs: Any = None) -> np.ndarray:
+        """Goal-reaching skill: HILP ``√d·normalize(φ(g) − φ(s))`` (needs ``obs`` = s),
+        FB ``B(g)``. Batched goals give ``(N, z_dim)``; a single goal ``(z_dim,)``."""
+        goals, single = self._as_obs_batch(goal_obs, "goal_obs")
+        phi_g = self.basic_features(goals)
+        if self.features_type == "hilp":
+            if obs is None:
+                raise ValueError("HILP goal skills need the current observation: obs=...")
+            phi_s = self.basic_features(obs)
+            if phi_s.shape[0] not in (1, phi_g.shape[0]):
+                raise ValueError(f"got {phi_s.shape[0]} observations for {phi_g.shape[0]} goals")
+            z = goal_skill(phi_s.expand_as(phi_g), phi_g)
+        else:
+            z = normalize_skill(phi_g)
+        z_np = z.cpu().numpy().astype(np.float32)
+        return z_np[0] if single else z_np

@@ -1,0 +1,114 @@
+"""Pictures a person reads: saliency grids (paper Fig. 1b) and zero-shot episode videos."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .common.saliency import guided_attribution, saliency_mask, sf_q_value
+
+
+def saliency_maps(policy, obs: np.ndarray, action: np.ndarray, z: np.ndarray,
+                  quantile: float = 0.9) -> tuple[np.ndarray, np.ndarray]:
+    """Guided-backprop |∂Q/∂o| (max over RGB, per frame) and the top-(1-quantile) mask.
+
+    Q = F1(f(o), a, z)ᵀz, exactly what trains the saliency-dynamics encoder.
+    Returns (heat, mask), each (B, n_frames, H, W).
+    """
+    device = next(policy.parameters()).device
+    o = torch.as_tensor(obs, device=device)
+    a = torch.as_tensor(action, dtype=torch.float32, device=device)
+    zt = torch.as_tensor(z, dtype=torch.float32, device=device).expand(len(o), -1)
+
+    def q_fn(x):
+        return sf_q_value(policy.forward_map, policy.encoder(x), a, zt)
+
+    attr = guided_attribution(o, q_fn, (policy.encoder, policy.forward_map))
+    n_frames = attr.shape[1] // 3
+    heat = attr.abs().reshape(len(o), n_frames, 3, *attr.shape[2:]).amax(2)
+    mask = saliency_mask(attr, n_frames=n_frames, quantile=quantile)[:, ::3]
+    return heat.cpu().numpy(), mask.cpu().numpy()
+
+
+def saliency_grid(policy, obs: np.ndarray, action: np.ndarray, z: np.ndarray,
+                  path: str | os.PathLike, quantile: float = 0.9,
+                  title: str = "") -> Path:
+    """One row per observation: the newest frame, its saliency mask, the heatmap overlaid."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if obs.ndim != 4 or obs.shape[1] % 3:
+        raise ValueError(
+            f"Saliency pictures need stacked RGB pixels (B, 3k, H, W), got {obs.shape}."
+        )
+    heat, mask = saliency_maps(policy, obs, action, z, quantile)
+    n = len(obs)
+    fig, axes = plt.subplots(n, 3, figsize=(5.4, 1.9 * n), squeeze=False)
+    for i in range(n):
+        frame = obs[i, -3:].transpose(1, 2, 0)
+        h = heat[i, -1]
+        h = h / (h.max() + 1e-12)
+        masked = frame * mask[i, -1][..., None]
+        axes[i, 0].imshow(frame)
+        axes[i, 1].imshow(masked.astype(np.uint8))
+        axes[i, 2].imshow(frame)
+        axes[i, 2].imshow(h, cmap="jet", alpha=0.5)
+        for ax in axes[i]:
+            ax.set_xticks([])
+            ax.set_yticks([])
+    for ax, label in zip(axes[0], ["observation", f"mask (top {1 - quantile:.0%})", "attention"]):
+        ax.set_title(label, fontsize=8)
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    os.replace(tmp, path)
+    return path
+
+
+def record_episode(model, env, z: np.ndarray, path: str | os.PathLike, seed: int = 0,
+                   fps: int = 30, size: int = 256,
+                   max_steps: int | None = None) -> tuple[Path, float]:
+    """Run one zero-shot episode with skill z, write it as .gif or .mp4; return (path, return)."""
+    import imageio.v2 as imageio
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    obs, _ = env.reset(seed=seed)
+    model.set_skill(z)
+    frames, total, steps = [], 0.0, 0
+    unwrapped = env.unwrapped
+    while True:
+        frames.append(_upscale(unwrapped.render_frame(), size))
+        action, _ = model.predict(obs)
+        obs, reward, terminated, truncated, _ = env.step(action)
+        total += float(reward)
+        steps += 1
+        if terminated or truncated or (max_steps and steps >= max_steps):
+            break
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    if path.suffix == ".gif":
+        imageio.mimsave(tmp, frames, duration=1000 / fps, loop=0)
+    else:
+        try:
+            imageio.mimsave(tmp, frames, fps=fps)
+        except (ValueError, RuntimeError, ImportError) as exc:
+            raise RuntimeError(
+                f"Could not write {path.suffix} ({exc}); install `imageio[ffmpeg]` or use .gif."
+            ) from exc
+    os.replace(tmp, path)
+    return path, total
+
+
+def _upscale(frame: np.ndarray, size: int) -> np.ndarray:
+    k = max(1, size // frame.shape[0])
+    return np.repeat(np.repeat(frame, k, axis=0), k, axis=1)
