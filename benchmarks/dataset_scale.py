@@ -99,7 +99,8 @@ def bench_sampling(ds: OfflineDataset, batch_size: int, seconds: float) -> dict:
         n += 1
     wall = time.perf_counter() - t0
     assert batch["obs"].shape == (batch_size, 9, 64, 64)
-    return {"batches": n, "batches_per_s": n / wall, "ms_median": 1e3 * float(np.median(times)),
+    return {"n_frames": ds.n_steps, "batches": n, "batches_per_s": n / wall,
+            "ms_median": 1e3 * float(np.median(times)),
             "ms_p95": 1e3 * float(np.percentile(times, 95)), "rss_start_gib": rss0,
             "rss_peak_gib": rss_peak_gib(), "peak_is_phase": peak_reset,
             "lifetime_peak_gib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20}
@@ -115,8 +116,10 @@ def bench_render(work: Path, episodes: int, steps: int) -> list[tuple]:
             shutil.rmtree(data / "pixels", ignore_errors=True)
             rep = render_dataset(data, "walker", render_quality=quality, workers=workers,
                                  progress=False)
+            busy = rep.worker_seconds / min(workers, episodes)  # start-up excluded
             rows.append((quality, workers, rep.rendered_frames, rep.seconds,
-                         rep.frames_per_second, rep.frames_per_worker_second))
+                         rep.frames_per_second, rep.rendered_frames / busy,
+                         rep.frames_per_worker_second))
     return rows
 
 
@@ -152,7 +155,7 @@ def main() -> None:
 
     per_batch = 1.0 / s["batches_per_s"]
     print()
-    print(f"Sampling, {args.frames:,} frames memory-mapped, batch {args.batch_size} "
+    print(f"Sampling, {s['n_frames']:,} frames on disk, batch {args.batch_size} "
           f"(obs + next_obs + future_obs + goal, each (B, 9, 64, 64) uint8):")
     print("| metric | value |")
     print("| --- | --- |")
@@ -168,10 +171,11 @@ def main() -> None:
         print()
         print(f"Rendering walker, {args.render_episodes} episodes x {args.render_steps + 1} "
               "frames (wall includes worker start-up):")
-        print("| look | workers | frames | wall s | frames/s (wall) | frames/s per worker |")
-        print("| --- | --- | --- | --- | --- | --- |")
-        for q, w, n, sec, fps, fpw in render_rows:
-            print(f"| {q} | {w} | {n} | {sec:.1f} | {fps:.0f} | {fpw:.0f} |")
+        print("| look | workers | frames | wall s | frames/s (wall) | frames/s (excl. start-up) "
+              "| frames/s per worker |")
+        print("| --- | --- | --- | --- | --- | --- | --- |")
+        for q, w, n, sec, fps, busy, fpw in render_rows:
+            print(f"| {q} | {w} | {n} | {sec:.1f} | {fps:.0f} | {busy:.0f} | {fpw:.0f} |")
     if not ok:
         sys.exit(1)
 

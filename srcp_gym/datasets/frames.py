@@ -435,7 +435,14 @@ def render_frames(buffer_dir: str | os.PathLike, pixels_dir: str | os.PathLike,
     fresh = not (meta and meta.get("version") == STORE_VERSION and meta["episodes"] == plan
                  and normalize_settings(meta["settings"]) == settings
                  and (partial / FRAMES_FILE).exists())
+    stale = None
     if fresh:
+        # A partial render of another episode list (the buffer changed meanwhile): keep its
+        # finished episodes as a source to copy from, then start a partial for this list.
+        if meta and meta.get("version") == STORE_VERSION and (partial / FRAMES_FILE).exists() \
+                and normalize_settings(meta["settings"]) == settings:
+            stale = partial.with_name(f"{partial.name}.stale-{os.getpid()}")
+            os.replace(partial, stale)
         shutil.rmtree(partial, ignore_errors=True)
         partial.mkdir(parents=True)
         frames = np.lib.format.open_memmap(partial / FRAMES_FILE, mode="w+", dtype=np.uint8,
@@ -448,28 +455,19 @@ def render_frames(buffer_dir: str | os.PathLike, pixels_dir: str | os.PathLike,
     done_log = partial / DONE_FILE
     done = _read_done(done_log) & {e["name"] for e in plan}
 
-    # Copy what an older complete store of the same look already has.
+    # Copy what an older complete store, or an outdated partial one, of this look already has.
+    sources = []
     if old_meta and old_meta.get("complete") and \
             normalize_settings(old_meta["settings"]) == settings:
-        old_rows = {(e["name"], e["size"], e["n_steps"]): e["offset"]
-                    for e in old_meta["episodes"]}
-        reuse = [(e, old_rows[(e["name"], e["size"], e["n_steps"])]) for e in plan
-                 if e["name"] not in done and (e["name"], e["size"], e["n_steps"]) in old_rows]
-        if reuse:
-            old = FrameStore(target)
-            dst = np.lib.format.open_memmap(partial / FRAMES_FILE, mode="r+")
-            for e, src in reuse:
-                dst[e["offset"]:e["offset"] + e["n_steps"]] = old.read(src, src + e["n_steps"])
-            dst.flush()
-            with open(done_log, "a") as log:
-                for e, _ in reuse:
-                    log.write(e["name"] + "\n")
-                    done.add(e["name"])
-                log.flush()
-                os.fsync(log.fileno())
-            report.reused_episodes = len(reuse)
-            del dst
-            old.close()
+        sources.append((target, old_meta["episodes"]))
+    if stale is not None:
+        finished = _read_done(stale / DONE_FILE)
+        stale_meta = read_meta(stale) or {"episodes": []}
+        sources.append((stale, [e for e in stale_meta["episodes"] if e["name"] in finished]))
+    for source, episodes in sources:
+        report.reused_episodes += _copy_episodes(source, episodes, plan, partial, done)
+    if stale is not None:
+        shutil.rmtree(stale, ignore_errors=True)
 
     todo = [e for e in plan if e["name"] not in done]
     if max_episodes is not None:
@@ -548,6 +546,30 @@ def build_store(directory: str | os.PathLike, settings: Mapping[str, Any],
     _write_json_atomic(partial / META_FILE, meta)
     _finalize_if_complete(directory)
     return FrameStore(directory)
+
+
+def _copy_episodes(source: Path, episodes: Sequence[Mapping[str, Any]],
+                   plan: Sequence[Mapping[str, Any]], partial: Path, done: set[str]) -> int:
+    """Copy the frames of plan episodes found in ``source`` (same name, size and length) into
+    the partial store, logging them done. Returns how many were copied."""
+    rows = {(e["name"], e["size"], e["n_steps"]): e["offset"] for e in episodes}
+    reuse = [(e, rows[(e["name"], e["size"], e["n_steps"])]) for e in plan
+             if e["name"] not in done and (e["name"], e["size"], e["n_steps"]) in rows]
+    if not reuse:
+        return 0
+    src = np.load(source / FRAMES_FILE, mmap_mode="r")
+    dst = np.lib.format.open_memmap(partial / FRAMES_FILE, mode="r+")
+    for e, offset in reuse:
+        dst[e["offset"]:e["offset"] + e["n_steps"]] = src[offset:offset + e["n_steps"]]
+    dst.flush()
+    del src, dst
+    with open(partial / DONE_FILE, "a") as log:
+        for e, _ in reuse:
+            log.write(e["name"] + "\n")
+            done.add(e["name"])
+        log.flush()
+        os.fsync(log.fileno())
+    return len(reuse)
 
 
 def _read_done(path: Path) -> set[str]:

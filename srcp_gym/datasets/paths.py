@@ -44,12 +44,14 @@ def locate(name_or_path: str | os.PathLike, domain: str, root: str | os.PathLike
            ) -> DatasetLocation:
     """Resolve a dataset name (``rnd`` -> ``<root>/<domain>/rnd``) or a path.
 
-    A path may point at the dataset directory (holding ``buffer/``), at the buffer directory
-    itself, or at a directory of ``*.npz`` files. Nothing is checked for existence here.
+    A path (a ``PathLike``, or a string with a ``/`` or starting with ``.`` or ``~``) may point
+    at the dataset directory (holding ``buffer/``), at the buffer directory itself, or at a
+    directory of ``*.npz`` files; a plain name is always looked up under the root. Nothing is
+    checked for existence here.
     """
     raw = os.fspath(name_or_path)
     candidate = Path(raw).expanduser()
-    if _looks_like_path(raw) or candidate.exists():
+    if isinstance(name_or_path, os.PathLike) or _looks_like_path(raw):
         if candidate.name == BUFFER_DIR:
             return DatasetLocation(candidate.parent, candidate, candidate.parent.name,
                                    (candidate,))

@@ -140,6 +140,19 @@ def test_killed_render_resumes_to_the_same_frames(tmp_path):
                                   load_dataset(src, "walker", "pixels").frames.array)
 
 
+def test_episodes_added_during_an_interrupted_render_keep_its_progress(walker_fast, tmp_path):
+    data = copy_buffer(walker_fast, tmp_path / "ds")
+    render_dataset(data, "walker", render_quality="fast", workers=0, max_episodes=2,
+                   progress=False)
+    collect("walker", "random", 5, out=data, workers=0, max_episode_steps=9, progress=False)
+    report = render_dataset(data, "walker", render_quality="fast", workers=0, progress=False)
+    assert report.complete and report.reused_episodes == 2 and report.rendered_episodes == 3
+    got = load_dataset(data, "walker", "pixels", render_quality="fast")
+    ref = load_dataset(walker_fast, "walker", "pixels", render_quality="fast")
+    np.testing.assert_array_equal(got.frames.array[:ref.n_steps], ref.frames.array)
+    assert not list((data / "pixels").glob("*.stale-*"))
+
+
 def test_render_settings_must_match_the_env(walker_fast, tmp_path):
     with pytest.raises(FramesNotRenderedError, match="render_quality='fast'") as err:
         load_dataset(walker_fast, "walker", "pixels")  # default look: not rendered
