@@ -1,11 +1,19 @@
-"""The `srcp` command line (`python -m srcp_sb3` too)."""
+"""The `srcp` command line (`python -m srcp_sb3` too).
+
+Every subcommand takes `--config FILE` (JSON or TOML; keys are the flag names with
+underscores); flags given on the command line override it.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+
+from .evaluation import DEFAULT_EPISODES, DEFAULT_INFERENCE_TRANSITIONS
+from .methods import METHODS
 
 
 def _cmd_envs(args: argparse.Namespace) -> int:
@@ -29,11 +37,11 @@ def render_domain_grid(out: Path, frames_per_domain: int = 6, seed: int = 0,
     domains = list(srcp_gym.DOMAINS)
     fig, axes = plt.subplots(len(domains), frames_per_domain,
                              figsize=(1.6 * frames_per_domain, 1.7 * len(domains)))
+    stride = 10
     for row, domain in enumerate(domains):
         env = srcp_gym.SRCPEnv(domain, render_quality=quality)
         env.action_space.seed(seed)
         env.reset(seed=seed)
-        stride = 10
         for col in range(frames_per_domain):
             ax = axes[row, col]
             ax.imshow(env.render_frame())
@@ -48,42 +56,223 @@ def render_domain_grid(out: Path, frames_per_domain: int = 6, seed: int = 0,
     fig.suptitle("srcp_gym: 64x64 observations under random actions", fontsize=9)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix(".tmp.png")
+    tmp = out.with_name(f".{out.stem}.tmp.png")
     fig.savefig(tmp, dpi=110)
     plt.close(fig)
     tmp.replace(out)
     return out
 
 
-def _cmd_demo(args: argparse.Namespace) -> int:
-    out = Path(args.out)
-    path = render_domain_grid(out / "domains.png", quality=args.render_quality)
-    print(f"Wrote {path}")
+def _run_config(args: argparse.Namespace):
+    from .runs import RunConfig
+
+    return RunConfig(
+        domain=args.domain, dataset=args.dataset, method=args.method, steps=args.steps,
+        seed=args.seed, obs_type=args.obs_type, batch_size=args.batch_size,
+        checkpoint_every=args.checkpoint_every, render_quality=args.render_quality,
+        dataset_root=args.root, device=args.device, policy_kwargs=args.policy_kwargs or {},
+        hyperparameters=args.hyperparameters or {})
+
+
+def _cmd_pretrain(args: argparse.Namespace) -> int:
+    from .runs import pretrain
+
+    cfg = _run_config(args)
+    out = Path(args.out or f"runs/{cfg.method}_{cfg.domain}_{Path(cfg.dataset).name}_s{cfg.seed}")
+    pretrain(cfg, out, resume=args.resume, progress_bar=not args.no_progress,
+             verbose=args.verbose)
+    print(f"Run saved in {out} (model.zip, checkpoints/, progress.csv).")
     return 0
+
+
+def _cmd_eval(args: argparse.Namespace) -> int:
+    from .runs import evaluate_run
+
+    path = evaluate_run(args.run, tasks=args.tasks, n_episodes=args.episodes,
+                        n_inference=args.inference_transitions, n_envs=args.envs,
+                        seed=args.seed, checkpoint=args.checkpoint,
+                        max_episode_steps=args.max_episode_steps,
+                        progress_bar=not args.no_progress)
+    from .evaluation import ZeroShotResult
+
+    result = ZeroShotResult.load(path)
+    for task, returns in result.returns.items():
+        print(f"{task:>20}: {sum(returns) / len(returns):8.1f} over {len(returns)} episode(s)")
+    print(f"Results in {path}")
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from .report import write_report
+
+    report = write_report(args.paths, args.out)
+    print(f"Report: {report}")
+    return 0
+
+
+def _cmd_saliency(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .runs import RunConfig, load_run_dataset, load_run_model
+    from .visualization import saliency_grid
+
+    cfg = RunConfig.load(args.run)
+    if cfg.obs_type != "pixels":
+        raise ValueError("Saliency pictures need a pixel run (obs_type='pixels').")
+    dataset = load_run_dataset(cfg)
+    _, model = load_run_model(args.run, dataset=dataset, device=cfg.device)
+    batch = dataset.sample(args.frames, np.random.default_rng(args.seed))
+    if args.task:
+        z = model.infer_skill(task=args.task)
+    else:
+        z = np.random.default_rng(args.seed).normal(size=model.z_dim)
+        z = z / np.linalg.norm(z) * np.sqrt(model.z_dim)
+    out = Path(args.out) / f"saliency_{cfg.domain}.png"
+    saliency_grid(model.policy, batch["obs"], batch["action"], z, out,
+                  quantile=model.saliency_quantile,
+                  title=f"{cfg.method} {cfg.domain} — skill: {args.task or 'random'}")
+    print(f"Saliency grid: {out}")
+    return 0
+
+
+def _cmd_video(args: argparse.Namespace) -> int:
+    from .runs import RunConfig, load_run_dataset, load_run_model, make_eval_env
+    from .visualization import record_episode
+
+    cfg = RunConfig.load(args.run)
+    dataset = load_run_dataset(cfg)
+    _, model = load_run_model(args.run, dataset=dataset, device=cfg.device)
+    z = model.infer_skill(task=args.task)
+    env = make_eval_env(cfg, args.task)
+    out = Path(args.out or Path(args.run) / f"{args.task}.gif")
+    path, ret = record_episode(model, env, z, out, seed=args.seed, max_steps=args.max_steps)
+    print(f"Episode return {ret:.1f}; video: {path}")
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from .demo import run_demo
+
+    report = run_demo(Path(args.out), quick=args.quick)
+    print(f"\nDemo report: {report}")
+    return 0
+
+
+def _load_config_file(path: str) -> dict:
+    p = Path(path)
+    if not p.exists():
+        raise FileNotFoundError(f"Config file {path} does not exist.")
+    if p.suffix == ".toml":
+        import tomllib
+
+        return tomllib.loads(p.read_text())
+    return json.loads(p.read_text())
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="srcp",
-        description="SRCP: visual zero-shot RL. Environments, datasets, pretraining, evaluation.",
+        description="SRCP: visual zero-shot RL. Collect and render datasets, pretrain SRCP or a "
+        "baseline, evaluate zero-shot, and report with tables and pictures.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    from srcp_gym.datasets.cli import add_subcommands
+
+    add_subcommands(sub)  # collect, render
+
+    p = sub.add_parser("pretrain", help="pretrain a method on a reward-free dataset",
+                       description="Offline pretraining with checkpoints every K steps; "
+                       "--resume continues from the last one with the same result as an "
+                       "uninterrupted run.")
+    p.add_argument("--domain", default="walker")
+    p.add_argument("--dataset", default="rnd", help="dataset name under the root, or a path")
+    p.add_argument("--root", default=None, help="dataset root (default $SRCP_DATA)")
+    p.add_argument("--method", default="srcp", choices=sorted(METHODS))
+    p.add_argument("--steps", type=int, default=500_000, help="gradient steps (paper: 500k)")
+    p.add_argument("--batch-size", type=int, default=512)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--obs-type", default="pixels", choices=["pixels", "states"])
+    p.add_argument("--render-quality", default="default", choices=["default", "fast"])
+    p.add_argument("--checkpoint-every", type=int, default=10_000)
+    p.add_argument("--device", default="auto")
+    p.add_argument("--policy-kwargs", type=json.loads, default=None,
+                   help="JSON dict of network sizes, e.g. '{\"sf_hidden_dim\": 256}'")
+    p.add_argument("--hyperparameters", type=json.loads, default=None,
+                   help="JSON dict of SRCP constructor arguments, e.g. '{\"sf_discount\": 0.99}'")
+    p.add_argument("--out", default=None, help="run folder (default runs/<method>_<domain>_...)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out")
+    p.add_argument("--verbose", type=int, default=1)
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=_cmd_pretrain)
+
+    p = sub.add_parser("eval", help="zero-shot evaluation of a run on its domain's tasks")
+    p.add_argument("--run", required=True, help="run folder written by `srcp pretrain`")
+    p.add_argument("--tasks", nargs="+", default=["all"])
+    p.add_argument("--episodes", type=int, default=DEFAULT_EPISODES,
+                   help="episodes per task (authors' final evaluation: 50)")
+    p.add_argument("--inference-transitions", type=int, default=DEFAULT_INFERENCE_TRANSITIONS,
+                   help="reward-labelled transitions for skill inference")
+    p.add_argument("--envs", type=int, default=1, help="parallel environments")
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--checkpoint", default=None, help="a checkpoint file instead of model.zip")
+    p.add_argument("--max-episode-steps", type=int, default=None)
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=_cmd_eval)
+
+    p = sub.add_parser("report", help="results table, bar chart, learning curves, saliency")
+    p.add_argument("paths", nargs="+", help="run folders and/or result .json files")
+    p.add_argument("--out", default="report")
+    p.set_defaults(func=_cmd_report)
+
+    p = sub.add_parser("saliency", help="saliency pictures (observation, mask, heatmap)")
+    p.add_argument("--run", required=True)
+    p.add_argument("--out", default="pics")
+    p.add_argument("--frames", type=int, default=4)
+    p.add_argument("--task", default=None, help="skill of this task (default: a random skill)")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=_cmd_saliency)
+
+    p = sub.add_parser("video", help="a gif/mp4 of one zero-shot episode")
+    p.add_argument("--run", required=True)
+    p.add_argument("--task", required=True)
+    p.add_argument("--out", default=None, help="output .gif or .mp4 (default <run>/<task>.gif)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--max-steps", type=int, default=None)
+    p.set_defaults(func=_cmd_video)
+
     p = sub.add_parser("envs", help="list the registered Gymnasium ids")
     p.set_defaults(func=_cmd_envs)
-    p = sub.add_parser("demo", help="the demo that `make demo` runs")
+    p = sub.add_parser("demo", help="the end-to-end demo that `make demo` runs")
     p.add_argument("--out", default="demo_output", help="output folder (default: demo_output)")
-    p.add_argument("--render-quality", default="default", choices=["default", "fast"])
+    p.add_argument("--quick", action="store_true", help="tiny sizes (for tests)")
     p.set_defaults(func=_cmd_demo)
+
+    for action in sub.choices.values():
+        action.add_argument("--config", default=None,
+                            help="JSON/TOML file of flag values (flags override it)")
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    return int(args.func(args) or 0)
+    if args.config:
+        sub = parser._subparsers._group_actions[0].choices[args.command]  # noqa: SLF001
+        values = {k.replace("-", "_"): v for k, v in _load_config_file(args.config).items()}
+        unknown = set(values) - set(vars(args))
+        if unknown:
+            parser.error(f"unknown keys in {args.config}: {sorted(unknown)}")
+        sub.set_defaults(**values)
+        args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, FileNotFoundError, FileExistsError) as exc:
+        print(f"srcp {args.command}: error: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":
