@@ -68,8 +68,8 @@ ENCODER_LOSSES = ("saliency_dynamics", "dynamics", "sr", "saliency_dynamics+sr",
 PRESETS: dict[str, dict[str, Any]] = {
     "srcp": {},
     "srcp_fb": {"features": "fb"},
-    "srcp_wo_se": {"encoder_loss": "sr"},
-    "srcp_wo_cp": {"actor": "ddpg"},
+    "srcp_no_se": {"encoder_loss": "sr"},
+    "srcp_no_cp": {"actor": "ddpg"},
     "hilp": {"encoder_loss": "sr", "actor": "ddpg"},
     "fb": {"features": "fb", "encoder_loss": "sr", "actor": "ddpg"},
     # The authors' cheetah runs: encoder trained by dynamics and SR losses (1:1).

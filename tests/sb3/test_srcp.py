@@ -118,7 +118,7 @@ def test_trunk_defaults_follow_the_authors():
     hilp = make_model("pixels", **PRESETS["hilp"])
     assert hilp.encoder_trunk is False and hilp.policy.encoder.repr_dim == hilp.policy.encoder.flat_dim
     assert make_model("pixels", **PRESETS["hilp"], encoder_trunk=True).encoder_trunk is True
-    assert make_model("pixels", **PRESETS["srcp_wo_cp"]).encoder_trunk is True
+    assert make_model("pixels", **PRESETS["srcp_no_cp"]).encoder_trunk is True
 
 
 def test_env_free_training_from_a_dataset(tmp_path):
@@ -387,8 +387,20 @@ def test_dataset_must_match_the_env():
         make_model(dataset=WrongActions())
     with pytest.raises(ValueError, match="observations"):
         make_model("pixels", dataset=ds)
+    with pytest.raises(ValueError, match="action"):
+        make_model(env=DatasetWrapper(gym.make("SRCP/WalkerStates-v0"), ds))
+
+    class OtherDomain:  # same shapes, other domain: the dataset's own check_env catches it
+        domain = "walker"
+
+        def __getattr__(self, name):
+            return getattr(ds, name)
+
+        def check_env(self, env):
+            type(ds).check_env(self, env)
+
     with pytest.raises(ValueError, match="domain"):
-        make_model(env=DatasetWrapper(gym.make("SRCP/WalkerStates-v0"), ds)).learn(1)
+        make_model(env=DatasetWrapper(gym.make("SRCP/PointMassMazeStates-v0"), OtherDomain()))
 
 
 def test_no_dataset_is_a_clear_error():

@@ -1,0 +1,204 @@
+"""Milliseconds per SRCP gradient step on pixels, against the same agent as HILP.
+
+Each (method, batch size) runs in its own subprocess so the reported peak memory is
+that configuration's own. The networks are the authors' full-size ones (DESIGN §4);
+batches come from a synthetic in-memory uint8 dataset, so the time is the update
+itself plus a cheap index gather.
+
+    python benchmarks/train_step.py                      # SRCP and HILP at batch 64 and 256
+    python benchmarks/train_step.py --batch-sizes 64 --steps 3 --warmup 1   # quick
+    python benchmarks/train_step.py --methods srcp hilp hilp_trunk --device cuda
+
+"hilp" is SRCP's class with the saliency-dynamics encoder off (SR-trained encoder), a
+DDPG actor and the authors' HILP encoder (no trunk); "hilp_trunk" is the same with the
+512-d trunk SRCP uses.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import time
+
+# Reference numbers: the authors' agents on this 2-core CPU (DESIGN §6), ms per update.
+AUTHORS_MS = {"srcp": {64: 1434, 256: 4726, 512: 11302}, "hilp": {64: 3088, 256: 7640, 512: 15208}}
+
+
+def method_kwargs(method: str) -> dict:
+    from srcp_sb3.srcp import PRESETS
+
+    if method == "hilp_trunk":
+        return {**PRESETS["hilp"], "encoder_trunk": True}
+    return dict(PRESETS[method])
+
+
+class SyntheticPixels:
+    """Minimal OfflineDataset: random uint8 frame stacks, sampled by index."""
+
+    domain = "synthetic"
+    obs_type = "pixels"
+    frame_stack = 3
+    render_settings = None
+
+    def __init__(self, n: int = 1024, shape=(9, 64, 64), action_dim: int = 6, seed: int = 0):
+        import numpy as np
+
+        rng = np.random.default_rng(seed)
+        self.observation_shape = tuple(shape)
+        self.action_dim = action_dim
+        self.n_episodes = 1
+        self.n_transitions = n - 1
+        self._obs = rng.integers(0, 256, (n, *shape), dtype=np.uint8)
+        self._act = rng.uniform(-1, 1, (n, action_dim)).astype(np.float32)
+
+    def sample(self, batch_size, rng, p_randomgoal=0.375, future_discount=0.99):
+        import numpy as np
+
+        i = rng.integers(0, self.n_transitions, batch_size)
+        j = np.minimum(i + rng.geometric(1 - future_discount, batch_size), self.n_transitions)
+        return {
+            "obs": self._obs[i],
+            "action": self._act[i],
+            "next_obs": self._obs[i + 1],
+            "discount": np.ones(batch_size, np.float32),
+            "future_obs": self._obs[j],
+            "goal": self._obs[j],
+        }
+
+
+def peak_memory_mb(device) -> float:
+    import torch
+
+    if device.type == "cuda":
+        return torch.cuda.max_memory_allocated(device) / 2**20
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
+
+
+def run_single(method: str, batch: int, steps: int, warmup: int, device: str,
+               channels_last: bool, threads: int | None) -> dict:
+    import numpy as np
+    import torch
+    from stable_baselines3.common.logger import configure
+
+    from srcp_sb3 import SRCP
+
+    if threads:
+        torch.set_num_threads(threads)
+    ds = SyntheticPixels()
+    model = SRCP("CnnPolicy", None, dataset=ds, batch_size=batch, seed=0, device=device,
+                 policy_kwargs={"channels_last": channels_last}, **method_kwargs(method))
+    model.set_logger(configure(None, []))
+    dev = model.device
+    n_params = sum(p.numel() for p in model.policy.parameters())
+
+    def sync():
+        if dev.type == "cuda":
+            torch.cuda.synchronize(dev)
+
+    times = []
+    for i in range(warmup + steps):
+        sync()
+        t = time.perf_counter()
+        model.train(gradient_steps=1, batch_size=batch)
+        sync()
+        if i >= warmup:
+            times.append(1000 * (time.perf_counter() - t))
+
+    # The saliency pass alone (guided forward/backward + mask), for SRCP configurations.
+    saliency_ms = None
+    if model.uses_saliency:
+        p = model.policy
+        data = model._batch_to_tensors(ds.sample(batch, np.random.default_rng(1)))
+        z = torch.randn(batch, model.z_dim, device=dev)
+        sal = []
+        for i in range(warmup + max(1, steps // 2)):
+            sync()
+            t = time.perf_counter()
+            p.saliency_obs(p.augment(data["obs"], None, 3), data["action"], z)
+            sync()
+            if i >= warmup:
+                sal.append(1000 * (time.perf_counter() - t))
+        saliency_ms = statistics.median(sal)
+    return {
+        "method": method,
+        "batch": batch,
+        "ms_median": statistics.median(times),
+        "ms_min": min(times),
+        "saliency_ms": saliency_ms,
+        "peak_mb": peak_memory_mb(dev),
+        "params_m": n_params / 1e6,
+        "device": str(dev),
+        "threads": torch.get_num_threads(),
+        "losses_finite": all(np.isfinite(v) for v in model.last_losses.values()),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--batch-sizes", type=int, nargs="+", default=[64, 256])
+    ap.add_argument("--methods", nargs="+", default=["srcp", "hilp"],
+                    help="srcp, hilp, hilp_trunk or any SRCP preset name")
+    ap.add_argument("--steps", type=int, default=10, help="timed gradient steps")
+    ap.add_argument("--warmup", type=int, default=2, help="untimed gradient steps first")
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
+    ap.add_argument("--channels-last", action="store_true", help="channels-last convolutions")
+    ap.add_argument("--json", help="also write the results to this file")
+    ap.add_argument("--single", nargs=2, metavar=("METHOD", "BATCH"), help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+
+    if args.single:
+        res = run_single(args.single[0], int(args.single[1]), args.steps, args.warmup,
+                         args.device, args.channels_last, args.threads)
+        print("RESULT " + json.dumps(res))
+        return 0
+
+    results = []
+    for batch in args.batch_sizes:
+        for method in args.methods:
+            cmd = [sys.executable, os.path.abspath(__file__), "--single", method, str(batch),
+                   "--steps", str(args.steps), "--warmup", str(args.warmup),
+                   "--device", args.device]
+            if args.threads:
+                cmd += ["--threads", str(args.threads)]
+            if args.channels_last:
+                cmd.append("--channels-last")
+            out = subprocess.run(cmd, capture_output=True, text=True)
+            lines = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")]
+            if out.returncode != 0 or not lines:
+                print(out.stdout + out.stderr, file=sys.stderr)
+                return 1
+            res = json.loads(lines[-1][len("RESULT "):])
+            results.append(res)
+            sal = f"{res['saliency_ms']:.0f}" if res["saliency_ms"] is not None else "-"
+            ref = AUTHORS_MS.get(method, {}).get(batch)
+            speedup = f"{ref / res['ms_median']:.2f}x" if ref else "-"
+            print(f"{method:>11} batch {batch:>4}: {res['ms_median']:8.1f} ms/step "
+                  f"(min {res['ms_min']:.1f}; saliency pass {sal} ms) peak {res['peak_mb']:7.0f} MB"
+                  f"  params {res['params_m']:.1f}M  vs authors' {ref or '-'} ms: {speedup}",
+                  flush=True)
+    by = {(r["method"], r["batch"]): r for r in results}
+    for batch in args.batch_sizes:
+        if ("srcp", batch) in by and ("hilp", batch) in by:
+            ratio = by["srcp", batch]["ms_median"] / by["hilp", batch]["ms_median"]
+            print(f"batch {batch}: SRCP/HILP time ratio {ratio:.2f} (paper: 1.01)")
+        if ("srcp", batch) in by and ("hilp_trunk", batch) in by:
+            ratio = by["srcp", batch]["ms_median"] / by["hilp_trunk", batch]["ms_median"]
+            print(f"batch {batch}: SRCP/HILP(trunk) time ratio {ratio:.2f}")
+    if results:
+        r = results[0]
+        print(f"device {r['device']}, torch threads {r['threads']}, "
+              f"{args.steps} timed steps after {args.warmup} warm-up")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(results, f, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,90 @@
+"""`make demo`: the whole SRCP pipeline on a small walker dataset, on a CPU, in minutes.
+
+collect (random-skill agent) → render pixels → pretrain SRCP → zero-shot eval on all four
+tasks → saliency grid, episode gif → report. Re-running resumes wherever it stopped.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+
+@dataclass(frozen=True)
+class DemoSizes:
+    episodes: int = 16
+    episode_steps: int = 250
+    train_steps: int = 600
+    batch_size: int = 32
+    eval_episodes: int = 2
+    inference_transitions: int = 2000
+    checkpoint_every: int = 200
+
+
+QUICK = DemoSizes(episodes=3, episode_steps=20, train_steps=4, batch_size=4, eval_episodes=1,
+                  inference_transitions=40, checkpoint_every=2)
+DOMAIN, LOOK = "walker", "fast"
+
+
+def _stage(name: str, t0: float) -> None:
+    print(f"\n=== {name} (t = {time.perf_counter() - t0:.0f} s)", flush=True)
+
+
+def run_demo(out: Path, quick: bool = False) -> Path:
+    from srcp_gym.datasets.collect import collect
+
+    from .cli import render_domain_grid
+    from .report import write_report
+    from .runs import (
+        RunConfig,
+        evaluate_run,
+        load_run_dataset,
+        load_run_model,
+        make_eval_env,
+        pretrain,
+    )
+    from .visualization import record_episode, saliency_grid
+
+    sizes = QUICK if quick else DemoSizes()
+    out = Path(out)
+    t0 = time.perf_counter()
+    data = out / "data" / DOMAIN / "random_skill"
+    run = out / "runs" / "srcp_walker"
+
+    _stage(f"1/6 collect {sizes.episodes} reward-free walker episodes", t0)
+    collect(DOMAIN, "random_skill", sizes.episodes, out=data,
+            max_episode_steps=sizes.episode_steps, workers=0 if quick else None)
+
+    _stage("2/6 pretrain SRCP (pixels are rendered from physics first)", t0)
+    cfg = RunConfig(domain=DOMAIN, dataset=str(data), method="srcp", steps=sizes.train_steps,
+                    seed=0, obs_type="pixels", batch_size=sizes.batch_size,
+                    checkpoint_every=sizes.checkpoint_every, render_quality=LOOK)
+    if not (run / "model.zip").exists():
+        pretrain(cfg, run, resume=(run / "config.json").exists(), verbose=0)
+
+    _stage(f"3/6 zero-shot evaluation, {sizes.eval_episodes} episode(s) per task", t0)
+    result = evaluate_run(run, n_episodes=sizes.eval_episodes,
+                          n_inference=sizes.inference_transitions,
+                          max_episode_steps=sizes.episode_steps)
+    print(f"results: {result}")
+
+    _stage("4/6 saliency pictures", t0)
+    import numpy as np
+
+    dataset = load_run_dataset(cfg)
+    _, model = load_run_model(run, dataset=dataset)
+    batch = dataset.sample(4, np.random.default_rng(0))
+    z = model.infer_skill(task="walk", n_samples=sizes.inference_transitions)
+    saliency_grid(model.policy, batch["obs"], batch["action"], z, run / "saliency.png",
+                  quantile=model.saliency_quantile, title="SRCP walker, skill for 'walk'")
+
+    _stage("5/6 a zero-shot 'walk' episode as a gif, and the domains", t0)
+    record_episode(model, make_eval_env(cfg, "walk", max_episode_steps=sizes.episode_steps), z,
+                   out / "walk.gif", max_steps=sizes.episode_steps)
+    render_domain_grid(out / "domains.png", quality=LOOK)
+
+    _stage("6/6 report", t0)
+    report = write_report([run], out / "report")
+    _stage(f"done: {report}", t0)
+    return report
