@@ -847,8 +847,9 @@ class SRCP(OffPolicyAlgorithm):
             raise ValueError(f"got {len(r)} rewards for {len(arr)} observations")
         if len(r) == 0 or not np.all(np.isfinite(r)):
             raise ValueError("rewards must be a non-empty array of finite values")
-        phi = self.basic_features(arr)
-        r_t = torch.as_tensor(r, device=phi.device)
+        # The regression runs on the CPU: CUDA's lstsq needs full-rank, tall systems.
+        phi = self.basic_features(arr).cpu()
+        r_t = torch.as_tensor(r)
         if self.features_type == "hilp":
             q = self.reward_quantile if quantile is _DEFAULT else quantile
             z = infer_skill_from_rewards(phi, r_t, q)
