@@ -1,27 +1,25 @@
 """The paper's methods as configurations of one agent (DESIGN.md §5).
 
-| method      | features / SR | encoder trained by | actor         |
-| ----------- | ------------- | ------------------ | ------------- |
-| srcp        | HILP φ + ψ    | saliency dynamics  | consistency   |
-| srcp_fb     | FB            | saliency dynamics  | consistency   |
-| srcp_no_se  | HILP φ + ψ    | SR losses          | consistency   |
-| srcp_no_cp  | HILP φ + ψ    | saliency dynamics  | DDPG          |
-| hilp        | HILP φ + ψ    | SR losses          | DDPG          |
-| fb          | FB            | SR (FB) losses     | DDPG          |
+| method      | features / SR | encoder trained by | actor         | class      |
+| ----------- | ------------- | ------------------ | ------------- | ---------- |
+| srcp        | HILP φ + ψ    | saliency dynamics  | consistency   | `SRCP`     |
+| srcp_fb     | FB            | saliency dynamics  | consistency   | `SRCPFB`   |
+| srcp_no_se  | HILP φ + ψ    | SR losses          | consistency   |            |
+| srcp_no_cp  | HILP φ + ψ    | saliency dynamics  | DDPG          |            |
+| hilp        | HILP φ + ψ    | SR losses          | DDPG          | `HILP`     |
+| fb          | FB            | FB losses          | DDPG          | `FB`       |
+
+Each class is `SRCP` with that row's switches as defaults; any switch can still be passed.
+HILP and FB default to the authors' encoder without the 512-d trunk.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
-METHODS: dict[str, dict[str, Any]] = {
-    "srcp": {},
-    "srcp_fb": {"features": "fb"},
-    "srcp_no_se": {"encoder_loss": "sr"},
-    "srcp_no_cp": {"actor": "ddpg"},
-    "hilp": {"encoder_loss": "sr", "actor": "ddpg"},
-    "fb": {"features": "fb", "encoder_loss": "sr", "actor": "ddpg"},
-}
+from .srcp.srcp import PRESETS, SRCP
+
+METHODS = PRESETS
 
 
 def method_kwargs(method: str) -> dict[str, Any]:
@@ -29,3 +27,28 @@ def method_kwargs(method: str) -> dict[str, Any]:
         return dict(METHODS[method])
     except KeyError:
         raise ValueError(f"Unknown method {method!r}; valid methods are {list(METHODS)}.") from None
+
+
+class _Configured(SRCP):
+    method: ClassVar[str]
+
+    def __init__(self, policy, env=None, *args, **kwargs):
+        super().__init__(policy, env, *args, **{**METHODS[self.method], **kwargs})
+
+
+class HILP(_Configured):
+    """HILP: Hilbert features φ + successor features ψ, SR-trained encoder, DDPG actor."""
+
+    method = "hilp"
+
+
+class FB(_Configured):
+    """Forward-backward representations, FB-trained encoder, DDPG actor."""
+
+    method = "fb"
+
+
+class SRCPFB(_Configured):
+    """SRCP(FB): FB inside SRCP (saliency-dynamics encoder, consistency policy)."""
+
+    method = "srcp_fb"
