@@ -417,12 +417,20 @@ class SRCP(OffPolicyAlgorithm):
         self.policy = self.policy.to(self.device)
         self.actor = self.policy.actor
         self._generator = torch.Generator(device=self.device)
-        if self.seed is not None:
+        saved = getattr(self, "_generator_state", None)
+        if saved is not None and saved[0] == self.device.type:
+            self._generator.set_state(saved[1])  # a resumed run continues the same noise
+        elif self.seed is not None:
             self._generator.manual_seed(int(self.seed))
         else:
             self._generator.seed()
         if self._np_rng is None:
             self._np_rng = np.random.default_rng(self.seed)
+
+    def save(self, path, exclude=None, include=None) -> None:  # type: ignore[override]
+        """SB3 ``save``, plus the training noise generator so ``learn`` resumes exactly."""
+        self._generator_state = (self.device.type, self._generator.get_state())
+        super().save(path, exclude=exclude, include=include)
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "_dataset", "_generator", "actor"]
