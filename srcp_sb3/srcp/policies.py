@@ -239,11 +239,16 @@ class SRCPPolicy(BasePolicy):
         if unknown:
             raise ValueError(f"lr_scales has unknown optimizer names {sorted(unknown)}")
 
+        opt_kwargs = dict(self.optimizer_kwargs)
+        if self.optimizer_class is torch.optim.Adam and not {"fused", "foreach"} & set(opt_kwargs):
+            # One kernel per step instead of ~10 passes over 25M parameters: ~30% of a CPU step.
+            opt_kwargs["fused"] = True
+
         def make(name: str, *modules: nn.Module | None) -> torch.optim.Optimizer | None:
             params = [p for m in modules if m is not None for p in m.parameters()]
             if not params:
                 return None
-            opt = self.optimizer_class(params, lr=lr * scales[name], **self.optimizer_kwargs)
+            opt = self.optimizer_class(params, lr=lr * scales[name], **opt_kwargs)
             for group in opt.param_groups:
                 group["lr_scale"] = scales[name]
             return opt
