@@ -15,11 +15,11 @@ from pathlib import Path
 class DemoSizes:
     episodes: int = 16
     episode_steps: int = 250
-    train_steps: int = 150
+    train_steps: int = 120
     batch_size: int = 32
-    eval_episodes: int = 2
+    eval_episodes: int = 1
     inference_transitions: int = 2000
-    checkpoint_every: int = 50
+    checkpoint_every: int = 40
 
 
 QUICK = DemoSizes(episodes=3, episode_steps=20, train_steps=4, batch_size=4, eval_episodes=1,

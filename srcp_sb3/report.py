@@ -85,7 +85,8 @@ def learning_curves(run_dirs: Sequence[Path], path: Path) -> Path | None:
             if key in log:
                 steps = log["time/total_timesteps"]
                 ok = ~np.isnan(log[key])
-                ax.plot(steps[ok], log[key][ok], label=name, lw=1)
+                marker = "." if ok.sum() < 30 else None  # a short run is a few points
+                ax.plot(steps[ok], log[key][ok], label=name, lw=1, marker=marker)
         ax.set_title(key, fontsize=8)
         ax.tick_params(labelsize=6)
     for ax in list(axes.flat)[len(keys):]:

@@ -173,7 +173,7 @@ def pretrain(cfg: RunConfig, out: str | os.PathLike, resume: bool = False,
         callbacks.append(callback)
     if remaining > 0:
         model.learn(remaining, callback=callbacks, progress_bar=progress_bar,
-                    reset_num_timesteps=False)
+                    reset_num_timesteps=False, log_interval=max(1, min(1000, cfg.steps // 50)))
     save_atomic(model, run / "model.zip")
     return model
 
