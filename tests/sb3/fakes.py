@@ -8,22 +8,11 @@ every step, so it can be relabelled for any task of the domain.
 from __future__ import annotations
 
 import functools
-import importlib.util
-import sys
 
 import gymnasium as gym
 import numpy as np
 
 import srcp_gym  # noqa: F401  (registers the SRCP/* ids)
-
-# Under pytest, tests/ is on sys.path, so tests/gym/ is importable as a namespace package
-# called "gym". SB3's save() probes `import gym` for its version and crashes on it; make
-# that import fail cleanly instead (OpenAI gym is not a dependency).
-_spec = importlib.util.find_spec("gym") if "gym" not in sys.modules else None
-if "gym" not in sys.modules and (_spec is None or _spec.origin is None):
-    sys.modules["gym"] = None  # type: ignore[assignment]
-elif "gym" in sys.modules and not hasattr(sys.modules["gym"], "__version__"):
-    sys.modules["gym"] = None  # type: ignore[assignment]
 
 
 class FakeDataset:
@@ -166,12 +155,12 @@ STATE_ID = "SRCP/PointMassMazeStates-v0"
 PIXEL_KWARGS = {"image_size": 32, "render_quality": "fast"}
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def tiny_pixel_dataset() -> FakeDataset:
     return FakeDataset(PIXEL_ID, n_episodes=2, episode_len=30, seed=0, hold=5, **PIXEL_KWARGS)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def tiny_state_dataset() -> FakeDataset:
     return FakeDataset(STATE_ID, n_episodes=4, episode_len=50, seed=0, hold=5)
 

@@ -116,7 +116,8 @@ def test_every_preset_trains(preset):
 def test_trunk_defaults_follow_the_authors():
     assert make_model("pixels").policy.encoder.repr_dim == TINY_POLICY["repr_dim"]
     hilp = make_model("pixels", **PRESETS["hilp"])
-    assert hilp.encoder_trunk is False and hilp.policy.encoder.repr_dim == hilp.policy.encoder.flat_dim
+    assert hilp.encoder_trunk is False
+    assert hilp.policy.encoder.repr_dim == hilp.policy.encoder.flat_dim
     assert make_model("pixels", **PRESETS["hilp"], encoder_trunk=True).encoder_trunk is True
     assert make_model("pixels", **PRESETS["srcp_no_cp"]).encoder_trunk is True
 
