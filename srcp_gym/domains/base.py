@@ -22,6 +22,15 @@ def quiet_absl():
         logging.set_verbosity(level)
 
 
+def at_least(value: float, bound: float, margin: float, value_at_margin: float = 0.0,
+             sigmoid: str = "linear") -> float:
+    """``tolerance(value, (bound, inf), margin, value_at_margin, sigmoid)`` as a float."""
+    from dm_control.utils import rewards
+
+    return float(rewards.tolerance(value, bounds=(bound, float("inf")), margin=margin,
+                                   value_at_margin=value_at_margin, sigmoid=sigmoid))
+
+
 def flatten_observation(obs: Mapping[str, np.ndarray]) -> np.ndarray:
     """Flatten a dm_control observation dict in key order, as dm_control's `flatten_observation`."""
     parts = [np.asarray(v, dtype=np.float32).ravel() for v in obs.values()]

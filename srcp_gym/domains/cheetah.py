@@ -5,22 +5,12 @@ from __future__ import annotations
 from collections import OrderedDict
 
 from dm_control.suite import cheetah as suite_cheetah
-from dm_control.utils import rewards
 from lxml import etree
 
-from .base import Domain, quiet_absl
+from .base import Domain, at_least, quiet_absl
 
 WALK_SPEED, RUN_SPEED = 2.0, 10.0
 GROUND_SIZE = 200
-
-
-def _speed_reward(speed: float, target: float) -> float:
-    return float(
-        rewards.tolerance(
-            speed, bounds=(target, float("inf")), margin=target, value_at_margin=0,
-            sigmoid="linear",
-        )
-    )
 
 
 class Cheetah(Domain):
@@ -55,8 +45,8 @@ class Cheetah(Domain):
     def task_rewards(self, physics=None) -> dict[str, float]:
         v = (physics or self.physics).speed()
         return {
-            "walk": _speed_reward(v, WALK_SPEED),
-            "walk_backward": _speed_reward(-v, WALK_SPEED),
-            "run": _speed_reward(v, RUN_SPEED),
-            "run_backward": _speed_reward(-v, RUN_SPEED),
+            "walk": at_least(v, WALK_SPEED, WALK_SPEED),
+            "walk_backward": at_least(-v, WALK_SPEED, WALK_SPEED),
+            "run": at_least(v, RUN_SPEED, RUN_SPEED),
+            "run_backward": at_least(-v, RUN_SPEED, RUN_SPEED),
         }

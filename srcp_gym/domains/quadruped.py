@@ -7,9 +7,8 @@ from collections import OrderedDict
 import numpy as np
 from dm_control.suite import common
 from dm_control.suite import quadruped as suite_quadruped
-from dm_control.utils import rewards
 
-from .base import Domain
+from .base import Domain, at_least
 
 TIME_LIMIT = 20.0
 WALK_SPEED, RUN_SPEED = 0.5, 5.0
@@ -24,21 +23,7 @@ FLOOR_SIZE = {
 
 
 def upright_reward(physics) -> float:
-    return float(
-        rewards.tolerance(
-            physics.torso_upright(), bounds=(1, float("inf")), sigmoid="linear", margin=2,
-            value_at_margin=0,
-        )
-    )
-
-
-def _move_reward(velocity: float, speed: float) -> float:
-    return float(
-        rewards.tolerance(
-            velocity, bounds=(speed, float("inf")), margin=speed, value_at_margin=0.5,
-            sigmoid="linear",
-        )
-    )
+    return at_least(physics.torso_upright(), 1.0, 2.0)
 
 
 class Quadruped(Domain):
@@ -72,13 +57,9 @@ class Quadruped(Domain):
         upright = upright_reward(p)
         vx = p.torso_velocity()[0]
         com_height = p.named.data.sensordata["center_of_mass"][2]
-        jump = rewards.tolerance(
-            com_height, bounds=(JUMP_HEIGHT, float("inf")), margin=JUMP_HEIGHT,
-            value_at_margin=0.5, sigmoid="linear",
-        )
         return {
             "stand": upright,
-            "walk": upright * _move_reward(vx, WALK_SPEED),
-            "run": upright * _move_reward(vx, RUN_SPEED),
-            "jump": upright * float(jump),
+            "walk": upright * at_least(vx, WALK_SPEED, WALK_SPEED, 0.5),
+            "run": upright * at_least(vx, RUN_SPEED, RUN_SPEED, 0.5),
+            "jump": upright * at_least(com_height, JUMP_HEIGHT, JUMP_HEIGHT, 0.5),
         }

@@ -6,32 +6,17 @@ from collections import OrderedDict
 
 from dm_control.suite import walker as suite_walker
 from dm_control.suite.utils import randomizers
-from dm_control.utils import rewards
 
-from .base import Domain
+from .base import Domain, at_least
 
 STAND_HEIGHT = 1.2
 WALK_SPEED, RUN_SPEED, SPIN_SPEED = 1.0, 8.0, 5.0
 
 
 def stand_reward(physics) -> float:
-    standing = rewards.tolerance(
-        physics.torso_height(), bounds=(STAND_HEIGHT, float("inf")), margin=STAND_HEIGHT / 2
-    )
+    standing = at_least(physics.torso_height(), STAND_HEIGHT, STAND_HEIGHT / 2, 0.1, "gaussian")
     upright = (1 + physics.torso_upright()) / 2
     return float((3 * standing + upright) / 4)
-
-
-def _move(value: float, speed: float, margin: float, value_at_margin: float) -> float:
-    return float(
-        rewards.tolerance(
-            value,
-            bounds=(speed, float("inf")),
-            margin=margin,
-            value_at_margin=value_at_margin,
-            sigmoid="linear",
-        )
-    )
 
 
 class Walker(Domain):
@@ -60,7 +45,7 @@ class Walker(Domain):
         angmom = p.named.data.subtree_angmom["torso"][1]
         return {
             "stand": stand,
-            "walk": stand * (5 * _move(vx, WALK_SPEED, WALK_SPEED / 2, 0.5) + 1) / 6,
-            "run": stand * (5 * _move(vx, RUN_SPEED, RUN_SPEED / 2, 0.5) + 1) / 6,
-            "flip": stand * (5 * _move(angmom, SPIN_SPEED, SPIN_SPEED, 0.0) + 1) / 6,
+            "walk": stand * (5 * at_least(vx, WALK_SPEED, WALK_SPEED / 2, 0.5) + 1) / 6,
+            "run": stand * (5 * at_least(vx, RUN_SPEED, RUN_SPEED / 2, 0.5) + 1) / 6,
+            "flip": stand * (5 * at_least(angmom, SPIN_SPEED, SPIN_SPEED) + 1) / 6,
         }
