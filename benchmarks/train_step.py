@@ -8,6 +8,13 @@ itself plus a cheap index gather.
     python benchmarks/train_step.py                      # SRCP and HILP at batch 64 and 256
     python benchmarks/train_step.py --batch-sizes 64 --steps 3 --warmup 1   # quick
     python benchmarks/train_step.py --methods srcp hilp hilp_trunk --device cuda
+    python benchmarks/train_step.py --tune-malloc    # glibc keeps freed memory (see below)
+
+On CPU the convolutions run channels-last (SRCP's CPU default; ``--channels-first`` turns
+it off). ``--tune-malloc`` runs the workers with ``MALLOC_MMAP_THRESHOLD_`` and
+``MALLOC_TRIM_THRESHOLD_`` raised, so glibc reuses freed activation buffers instead of
+unmapping them and page-faulting them back in on every step (a large share of the system
+time at batch 256). Export the same variables to get that speed in training runs.
 
 "hilp" is SRCP's class with the saliency-dynamics encoder off (SR-trained encoder), a
 DDPG actor and the authors' HILP encoder (no trunk); "hilp_trunk" is the same with the
@@ -79,8 +86,11 @@ def peak_memory_mb(device) -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
 
 
+MALLOC_ENV = {"MALLOC_MMAP_THRESHOLD_": str(2**30), "MALLOC_TRIM_THRESHOLD_": str(2**36)}
+
+
 def run_single(method: str, batch: int, steps: int, warmup: int, device: str,
-               channels_last: bool, threads: int | None) -> dict:
+               channels_last: bool | None, threads: int | None) -> dict:
     import numpy as np
     import torch
     from stable_baselines3.common.logger import configure
@@ -90,8 +100,9 @@ def run_single(method: str, batch: int, steps: int, warmup: int, device: str,
     if threads:
         torch.set_num_threads(threads)
     ds = SyntheticPixels()
+    policy_kwargs = {} if channels_last is None else {"channels_last": channels_last}
     model = SRCP("CnnPolicy", None, dataset=ds, batch_size=batch, seed=0, device=device,
-                 policy_kwargs={"channels_last": channels_last}, **method_kwargs(method))
+                 policy_kwargs=policy_kwargs, **method_kwargs(method))
     model.set_logger(configure(None, []))
     dev = model.device
     n_params = sum(p.numel() for p in model.policy.parameters())
@@ -133,6 +144,8 @@ def run_single(method: str, batch: int, steps: int, warmup: int, device: str,
         "peak_mb": peak_memory_mb(dev),
         "params_m": n_params / 1e6,
         "device": str(dev),
+        "channels_last": model.policy.encoder.channels_last,
+        "malloc_tuned": all(os.environ.get(k) == v for k, v in MALLOC_ENV.items()),
         "threads": torch.get_num_threads(),
         "losses_finite": all(np.isfinite(v) for v in model.last_losses.values()),
     }
@@ -147,14 +160,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--warmup", type=int, default=2, help="untimed gradient steps first")
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
-    ap.add_argument("--channels-last", action="store_true", help="channels-last convolutions")
+    ap.add_argument("--channels-first", action="store_true",
+                    help="NCHW convolutions (default: channels-last on CPU)")
+    ap.add_argument("--tune-malloc", action="store_true",
+                    help="run the workers with glibc's mmap/trim thresholds raised")
     ap.add_argument("--json", help="also write the results to this file")
     ap.add_argument("--single", nargs=2, metavar=("METHOD", "BATCH"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
 
     if args.single:
         res = run_single(args.single[0], int(args.single[1]), args.steps, args.warmup,
-                         args.device, args.channels_last, args.threads)
+                         args.device, False if args.channels_first else None, args.threads)
         print("RESULT " + json.dumps(res))
         return 0
 
@@ -166,9 +182,10 @@ def main(argv: list[str] | None = None) -> int:
                    "--device", args.device]
             if args.threads:
                 cmd += ["--threads", str(args.threads)]
-            if args.channels_last:
-                cmd.append("--channels-last")
-            out = subprocess.run(cmd, capture_output=True, text=True)
+            if args.channels_first:
+                cmd.append("--channels-first")
+            env = {**os.environ, **MALLOC_ENV} if args.tune_malloc else None
+            out = subprocess.run(cmd, capture_output=True, text=True, env=env)
             lines = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")]
             if out.returncode != 0 or not lines:
                 print(out.stdout + out.stderr, file=sys.stderr)
@@ -192,7 +209,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"batch {batch}: SRCP/HILP(trunk) time ratio {ratio:.2f}")
     if results:
         r = results[0]
-        print(f"device {r['device']}, torch threads {r['threads']}, "
+        print(f"device {r['device']}, torch threads {r['threads']}, channels-last "
+              f"{r['channels_last']}, malloc tuned {r['malloc_tuned']}, "
               f"{args.steps} timed steps after {args.warmup} warm-up")
     if args.json:
         with open(args.json, "w") as f:

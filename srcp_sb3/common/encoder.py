@@ -56,7 +56,11 @@ class PixelEncoder(nn.Module):
             self.convnet.to(memory_format=torch.channels_last)
 
     def forward(self, obs: Tensor) -> Tensor:
-        x = obs.to(param_dtype(self)) / 255.0 - 0.5
+        x = obs.to(param_dtype(self))
+        # In place on the fresh float copy of integer frames (saves two full-size
+        # temporaries per pass); out of place when x is the caller's tensor or needs grad.
+        x = x.div_(255.0) if x is not obs and not x.requires_grad else x / 255.0
+        x = x.sub_(0.5)
         if self.channels_last:
             x = x.contiguous(memory_format=torch.channels_last)
         h = self.convnet(x).flatten(1)

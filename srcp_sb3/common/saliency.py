@@ -78,9 +78,9 @@ def guided_attribution(
         Float tensor shaped like ``obs``. Parameter ``.grad`` fields are left untouched.
     """
     x = obs.detach()
-    if not x.is_floating_point():
-        x = x.float()
-    x = x.clone().requires_grad_(True)
+    # One float copy to differentiate (``float()`` of integer frames already is one).
+    x = x.float() if not x.is_floating_point() else x.clone()
+    x.requires_grad_(True)
     with torch.enable_grad(), guided_relu(*modules):
         q = q_fn(x)
         (grad,) = torch.autograd.grad(q.sum(), x)

@@ -404,6 +404,8 @@ class SRCP(OffPolicyAlgorithm):
             raise ValueError(
                 f"Set {clash} as SRCP constructor arguments, not in policy_kwargs."
             )
+        # Channels-last convolutions are much faster on CPU (oneDNN); keep NCHW elsewhere.
+        user.setdefault("channels_last", self.device.type == "cpu")
         scales = {"features": self.phi_lr_scale if self.features_type == "hilp" else 1.0}
         scales.update(user.pop("lr_scales", None) or {})
         self.policy = self.policy_class(  # type: ignore[assignment]
