@@ -26,7 +26,9 @@ lint: install
 	$(VENV)/bin/ruff check .
 
 bench: install
-	$(PY) benchmarks/env_throughput.py
+	$(PY) benchmarks/env_throughput.py --steps 200
+	$(PY) benchmarks/dataset_scale.py --frames 100000 --seconds 10
+	$(PY) benchmarks/train_step.py --batch-sizes 64 --steps 3 --warmup 1
 
 demo: install
 	$(PY) -m srcp_sb3 demo
