@@ -54,6 +54,8 @@ from srcp_sb3.common.skills import (
 from srcp_sb3.common.successor_features import min_q, sf_loss, sf_target, soft_update
 from srcp_sb3.common.torch_utils import frozen, randperm
 from srcp_sb3.srcp.policies import (
+    ACTORS,
+    FEATURES,
     CnnPolicy,
     MlpPolicy,
     SRCPPolicy,
@@ -192,12 +194,11 @@ class SRCP(OffPolicyAlgorithm):
         device: torch.device | str = "auto",
         _init_setup_model: bool = True,
     ) -> None:
-        if features not in ("hilp", "fb"):
-            raise ValueError(f"features must be 'hilp' or 'fb', got {features!r}")
-        if actor not in ("consistency", "ddpg"):
-            raise ValueError(f"actor must be 'consistency' or 'ddpg', got {actor!r}")
-        if encoder_loss not in ENCODER_LOSSES:
-            raise ValueError(f"encoder_loss must be one of {ENCODER_LOSSES}, got {encoder_loss!r}")
+        # Checked before SB3 builds anything, so a typo fails fast with the valid choices.
+        for name, value, valid in (("features", features, FEATURES), ("actor", actor, ACTORS),
+                                   ("encoder_loss", encoder_loss, ENCODER_LOSSES)):
+            if value not in valid:
+                raise ValueError(f"{name} must be one of {valid}, got {value!r}")
         if batch_size < 2:
             raise ValueError(f"batch_size must be at least 2, got {batch_size}")
         super().__init__(
