@@ -23,7 +23,8 @@ class SRCPEnv(gym.Env):
     truncation at the domain's time limit, never by termination.
 
     ``info`` at every step and at reset holds ``task_rewards`` (all tasks of the domain, from
-    the same physics state) and ``physics`` (the state vector of ``physics.get_state()``).
+    the same physics state) and ``physics`` (the state vector of ``physics.get_state()``);
+    domains with goal states (point-mass maze) add ``goal_distance`` per task.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
@@ -125,6 +126,22 @@ class SRCPEnv(gym.Env):
             self._frames.clear()
             self._frames.extend([frame] * self.frame_stack)
 
+    def goal_observation(self, task: str | None = None) -> np.ndarray:
+        """The observation at ``task``'s goal (default: this env's task), at rest.
+
+        Only domains with goal states have one (point-mass maze). The env's own state and
+        frame stack are left as they were. Pixel goals show this env's target marker, so
+        make the env with the goal's task.
+        """
+        goal = self.domain.goal_state(task or self.task)
+        saved, frames = self.domain.get_state(), list(self._frames)
+        self.set_physics_state(goal)
+        obs = self._observation()
+        self.domain.set_state(saved)
+        self._frames.clear()
+        self._frames.extend(frames)
+        return obs
+
     def render_frame(self) -> np.ndarray:
         """The current observation camera image, (H, W, 3) uint8."""
         return self._render_obs_frame()
@@ -166,4 +183,8 @@ class SRCPEnv(gym.Env):
         return self.domain.observation()
 
     def _info(self) -> dict[str, Any]:
-        return {"task_rewards": self.domain.task_rewards(), "physics": self.domain.get_state()}
+        info = {"task_rewards": self.domain.task_rewards(), "physics": self.domain.get_state()}
+        distances = self.domain.goal_distances()
+        if distances is not None:
+            info["goal_distance"] = distances
+        return info

@@ -69,7 +69,9 @@ def _run_config(args: argparse.Namespace):
     return RunConfig(
         domain=args.domain, dataset=args.dataset, method=args.method, steps=args.steps,
         seed=args.seed, obs_type=args.obs_type, batch_size=args.batch_size,
-        checkpoint_every=args.checkpoint_every, render_quality=args.render_quality,
+        checkpoint_every=args.checkpoint_every, eval_every=args.eval_every,
+        eval_episodes=args.eval_episodes, eval_inference=args.eval_inference,
+        render_quality=args.render_quality,
         dataset_root=args.root, device=args.device, policy_kwargs=args.policy_kwargs or {},
         hyperparameters=args.hyperparameters or {})
 
@@ -86,18 +88,23 @@ def _cmd_pretrain(args: argparse.Namespace) -> int:
 
 
 def _cmd_eval(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from .runs import evaluate_run
 
     path = evaluate_run(args.run, tasks=args.tasks, n_episodes=args.episodes,
                         n_inference=args.inference_transitions, n_envs=args.envs,
                         seed=args.seed, checkpoint=args.checkpoint,
                         max_episode_steps=args.max_episode_steps,
-                        progress_bar=not args.no_progress)
+                        progress_bar=not args.no_progress, protocol=args.protocol)
     from .evaluation import ZeroShotResult
 
     result = ZeroShotResult.load(path)
     for task, returns in result.returns.items():
-        print(f"{task:>20}: {sum(returns) / len(returns):8.1f} over {len(returns)} episode(s)")
+        line = f"{task:>20}: {sum(returns) / len(returns):8.1f} over {len(returns)} episode(s)"
+        if task in result.success:
+            line += f", reached the goal in {100 * np.mean(result.success[task]):.0f}%"
+        print(line)
     print(f"Results in {path}")
     return 0
 
@@ -194,6 +201,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--obs-type", default="pixels", choices=["pixels", "states"])
     p.add_argument("--render-quality", default="default", choices=["default", "fast"])
     p.add_argument("--checkpoint-every", type=int, default=10_000)
+    p.add_argument("--eval-every", type=int, default=0,
+                   help="zero-shot evaluation every K steps, logged as eval/<task> (0: off)")
+    p.add_argument("--eval-episodes", type=int, default=1, help="episodes per task (--eval-every)")
+    p.add_argument("--eval-inference", type=int, default=DEFAULT_INFERENCE_TRANSITIONS,
+                   help="labelled transitions for skill inference (--eval-every)")
     p.add_argument("--device", default="auto")
     p.add_argument("--policy-kwargs", type=json.loads, default=None,
                    help="JSON dict of network sizes, e.g. '{\"sf_hidden_dim\": 256}'")
@@ -212,6 +224,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="episodes per task (authors' final evaluation: 50)")
     p.add_argument("--inference-transitions", type=int, default=DEFAULT_INFERENCE_TRANSITIONS,
                    help="reward-labelled transitions for skill inference")
+    p.add_argument("--protocol", default="reward", choices=["reward", "goal"],
+                   help="reward: z from labelled transitions (every domain); goal: z from each "
+                   "task's goal observation (point_mass_maze)")
     p.add_argument("--envs", type=int, default=1, help="parallel environments")
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--checkpoint", default=None, help="a checkpoint file instead of model.zip")
@@ -270,7 +285,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, FileExistsError) as exc:
+    except (ValueError, FileNotFoundError, FileExistsError, ImportError) as exc:
         print(f"srcp {args.command}: error: {exc}", file=sys.stderr)
         return 1
 

@@ -133,6 +133,12 @@ def write_report(paths: Sequence[str | os.PathLike], out: str | os.PathLike) -> 
              "## Returns", "", to_markdown(table), ""]
     bar_chart(table, out / "returns.png")
     lines += ["![returns per task](returns.png)", ""]
+    success = aggregate([r for r in results if r.success], metric="success")
+    if success:
+        (out / "goal_success.csv").write_text(to_csv(success))
+        lines += ["## Goal reaching", "",
+                  "Share of episodes (%) that came within the goal radius, mean ± std over seeds.",
+                  "", to_markdown(success), ""]
     curves = learning_curves(run_dirs, out / "learning_curves.png")
     if curves:
         lines += ["## Training", "", "![learning curves](learning_curves.png)", ""]

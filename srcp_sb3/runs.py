@@ -1,7 +1,8 @@
 """Run folders: `srcp pretrain` (checkpointed, resumable), `srcp eval`, saliency and video.
 
 A run folder holds ``config.json``, ``checkpoints/step_*.zip`` (the latest two), the SB3 CSV
-log ``progress*.csv``, the final ``model.zip`` and ``eval/*.json``.
+log ``progress*.csv`` (with ``eval/<task>`` columns when ``eval_every`` is set, and
+``evaluations.npz``), the final ``model.zip`` and ``eval/*.json``.
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ from .evaluation import (
     DEFAULT_EPISODES,
     DEFAULT_INFERENCE_TRANSITIONS,
     ZeroShotResult,
+    ZeroShotTaskEvalCallback,
+    evaluate_goal_reaching,
     evaluate_zero_shot,
     write_json_atomic,
 )
@@ -41,6 +44,9 @@ class RunConfig:
     obs_type: str = "pixels"
     batch_size: int = 512
     checkpoint_every: int = 10_000
+    eval_every: int = 0  # 0: no evaluation during training
+    eval_episodes: int = 1
+    eval_inference: int = DEFAULT_INFERENCE_TRANSITIONS
     render_quality: str = "default"
     dataset_root: str | None = None
     device: str = "auto"
@@ -68,7 +74,8 @@ class RunConfig:
         d = dataclasses.asdict(self)
         d.pop("steps")
         d.pop("device")
-        d.pop("checkpoint_every")
+        for key in ("checkpoint_every", "eval_every", "eval_episodes", "eval_inference"):
+            d.pop(key)  # they do not change the trained parameters
         return d
 
 
@@ -169,6 +176,14 @@ def pretrain(cfg: RunConfig, out: str | os.PathLike, resume: bool = False,
     model.set_logger(configure(str(run), ["stdout", "csv"] if verbose else ["csv"]))
     remaining = cfg.steps - model.num_timesteps
     callbacks = [CheckpointEvery(run, cfg.checkpoint_every)]
+    if cfg.eval_every > 0:
+        import srcp_gym
+
+        callbacks.append(ZeroShotTaskEvalCallback(
+            dataset, _EnvFactory(cfg, None), srcp_gym.DOMAINS[cfg.domain].tasks,
+            eval_freq=cfg.eval_every, n_episodes=cfg.eval_episodes,
+            n_inference=cfg.eval_inference, seed=cfg.seed, log_path=run / "evaluations.npz",
+            verbose=verbose))
     if callback is not None:
         callbacks.append(callback)
     if remaining > 0:
@@ -206,28 +221,46 @@ def _check_model_matches(model, cfg: RunConfig, path: Path) -> None:
     env.close()
 
 
+PROTOCOLS = ("reward", "goal")
+
+
 def evaluate_run(run: str | os.PathLike, tasks: list[str] | None = None,
                  n_episodes: int = DEFAULT_EPISODES,
                  n_inference: int = DEFAULT_INFERENCE_TRANSITIONS, n_envs: int = 1,
                  seed: int | None = None, checkpoint: str | None = None,
-                 max_episode_steps: int | None = None, progress_bar: bool = True) -> Path:
-    """Zero-shot evaluation of a run on its domain's tasks; writes ``eval/<...>.json``."""
+                 max_episode_steps: int | None = None, progress_bar: bool = True,
+                 protocol: str = "reward") -> Path:
+    """Zero-shot evaluation of a run on its domain's tasks; writes ``eval/<...>.json``.
+
+    ``protocol="reward"`` infers z from ``n_inference`` labelled transitions; ``"goal"``
+    (point-mass maze) conditions on each task's goal observation.
+    """
     import srcp_gym
 
+    if protocol not in PROTOCOLS:
+        raise ValueError(f"Unknown protocol {protocol!r}; valid: {list(PROTOCOLS)}.")
     run = Path(run)
     cfg = RunConfig.load(run)
-    dataset = load_run_dataset(cfg)
-    _, model = load_run_model(run, dataset=dataset, checkpoint=checkpoint, device=cfg.device)
     all_tasks = list(srcp_gym.DOMAINS[cfg.domain].tasks)
     tasks = all_tasks if not tasks or tasks == ["all"] else tasks
     unknown = set(tasks) - set(all_tasks)
     if unknown:
         raise ValueError(f"Unknown task(s) {sorted(unknown)} for {cfg.domain}; valid: {all_tasks}.")
-    result = evaluate_zero_shot(
-        model, dataset, _EnvFactory(cfg, max_episode_steps), tasks, method=cfg.method,
-        dataset_name=Path(cfg.dataset).name, seed=cfg.seed if seed is None else seed,
-        n_episodes=n_episodes, n_inference=min(n_inference, dataset.n_transitions),
-        n_envs=n_envs, progress_bar=progress_bar)
+    if protocol == "goal" and srcp_gym.DOMAINS[cfg.domain].goal_radius is None:
+        raise ValueError(f"Goal reaching is defined for point_mass_maze, not {cfg.domain}; "
+                         "use --protocol reward.")
+    dataset = load_run_dataset(cfg)
+    _, model = load_run_model(run, dataset=dataset, checkpoint=checkpoint, device=cfg.device)
+    common = dict(method=cfg.method, dataset_name=Path(cfg.dataset).name,
+                  seed=cfg.seed if seed is None else seed, n_episodes=n_episodes,
+                  n_envs=n_envs, progress_bar=progress_bar)
+    make_env = _EnvFactory(cfg, max_episode_steps)
+    if protocol == "goal":
+        result = evaluate_goal_reaching(model, make_env, tasks, dataset=dataset, **common)
+    else:
+        result = evaluate_zero_shot(model, dataset, make_env, tasks,
+                                    n_inference=min(n_inference, dataset.n_transitions),
+                                    **common)
     result.meta["steps"] = int(model.num_timesteps)
     return result.save(run / "eval" / result.filename)
 

@@ -75,6 +75,9 @@ def saliency_grid(policy, obs: np.ndarray, action: np.ndarray, z: np.ndarray,
     return path
 
 
+VIDEO_FORMATS = (".gif", ".mp4")
+
+
 def record_episode(model, env, z: np.ndarray, path: str | os.PathLike, seed: int = 0,
                    fps: int = 30, size: int = 256,
                    max_steps: int | None = None) -> tuple[Path, float]:
@@ -82,6 +85,14 @@ def record_episode(model, env, z: np.ndarray, path: str | os.PathLike, seed: int
     import imageio.v2 as imageio
 
     path = Path(path)
+    if path.suffix not in VIDEO_FORMATS:
+        raise ValueError(f"Video file {path} must end in one of {list(VIDEO_FORMATS)}.")
+    if path.suffix == ".mp4":
+        try:
+            import imageio_ffmpeg  # noqa: F401
+        except ImportError:
+            raise ImportError("Writing .mp4 needs ffmpeg: `pip install 'srcp[video]'` (or "
+                               "imageio-ffmpeg), or write a .gif.") from None
     path.parent.mkdir(parents=True, exist_ok=True)
     obs, _ = env.reset(seed=seed)
     model.set_skill(z)
@@ -101,10 +112,8 @@ def record_episode(model, env, z: np.ndarray, path: str | os.PathLike, seed: int
     else:
         try:
             imageio.mimsave(tmp, frames, fps=fps)
-        except (ValueError, RuntimeError, ImportError) as exc:
-            raise RuntimeError(
-                f"Could not write {path.suffix} ({exc}); install `imageio[ffmpeg]` or use .gif."
-            ) from exc
+        except (ValueError, RuntimeError, ImportError, OSError) as exc:
+            raise RuntimeError(f"Could not write {path} ({exc}); write a .gif instead.") from exc
     os.replace(tmp, path)
     return path, total
 

@@ -49,6 +49,7 @@ class Domain:
     camera_id: int | str = 0
     time_limit: float = 0.0
     control_timestep: float = 0.0
+    goal_radius: float | None = None  # set by domains with goal states (goal-reaching tasks)
 
     def __init__(self, task: str):
         if task not in self.tasks:
@@ -74,6 +75,17 @@ class Domain:
     def task_rewards(self, physics=None) -> dict[str, float]:
         """Rewards of all tasks of the domain at the (given or current) physics state."""
         raise NotImplementedError
+
+    def goal_state(self, task: str) -> np.ndarray:
+        """Physics state at ``task``'s goal, for goal-reaching evaluation."""
+        raise ValueError(
+            f"Domain {self.name!r} has no goal states; goal-reaching evaluation is defined for "
+            "point_mass_maze. Use the reward-based (default) protocol."
+        )
+
+    def goal_distances(self, physics=None) -> dict[str, float] | None:
+        """Distance to the goal of every task, for domains with goal states."""
+        return None
 
     # -- shared -------------------------------------------------------------------------------
     @property

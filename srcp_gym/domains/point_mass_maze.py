@@ -22,8 +22,7 @@ TARGET_SIZE = 0.015
 START_X, START_Y = (-0.29, -0.15), (0.15, 0.29)
 
 
-def reach_reward(mass_pos: np.ndarray, target: np.ndarray, control: np.ndarray) -> float:
-    dist = float(np.linalg.norm(np.asarray(mass_pos) - np.asarray(target)))
+def reach_reward(dist: float, control: np.ndarray) -> float:
     near = rewards.tolerance(dist, bounds=(0, TARGET_SIZE), margin=TARGET_SIZE)
     small_control = rewards.tolerance(control, margin=1, value_at_margin=0, sigmoid="quadratic")
     return float(near * (np.mean(small_control) + 4) / 5)
@@ -35,6 +34,7 @@ class PointMassMaze(Domain):
     camera_id = 0
     time_limit = 20.0
     control_timestep = 0.02
+    goal_radius = TARGET_SIZE
 
     def make_physics(self):
         physics = mujoco.Physics.from_xml_path(str(ASSET))
@@ -52,6 +52,21 @@ class PointMassMaze(Domain):
 
     def task_rewards(self, physics=None) -> dict[str, float]:
         p = physics or self.physics
-        pos = p.named.data.geom_xpos["pointmass"]
         ctrl = p.control()
-        return {t: reach_reward(pos, np.asarray(xyz), ctrl) for t, xyz in TARGETS.items()}
+        return {t: reach_reward(d, ctrl) for t, d in self.goal_distances(p).items()}
+
+    def goal_distances(self, physics=None) -> dict[str, float]:
+        pos = (physics or self.physics).named.data.geom_xpos["pointmass"]
+        return {t: float(np.linalg.norm(pos - np.asarray(xyz))) for t, xyz in TARGETS.items()}
+
+    def goal_state(self, task: str) -> np.ndarray:
+        """The mass at rest on ``task``'s target; the current state is left as it was."""
+        if task not in TARGETS:
+            raise ValueError(f"Unknown task {task!r} for {self.name}; valid: {list(TARGETS)}.")
+        saved, p = self.get_state(), self.physics
+        with p.reset_context():
+            p.named.data.qpos["root_x"], p.named.data.qpos["root_y"] = TARGETS[task][:2]
+            p.data.qvel[:] = 0.0
+        goal = self.get_state()
+        self.set_state(saved)
+        return goal

@@ -64,6 +64,8 @@ class ZeroShotEvalCallback(BaseCallback):
         self.evaluations.append((self.num_timesteps, results))
         for key, value in results.items():
             self.logger.record(f"{self.prefix}/{key}", value)
+        self.logger.record("time/total_timesteps", self.num_timesteps)
+        self.logger.dump(self.num_timesteps)
         if self.verbose >= 1:
             shown = ", ".join(f"{k}={v:.4g}" for k, v in results.items())
             print(f"[{self.prefix}] step {self.num_timesteps}: {shown}")

@@ -835,9 +835,10 @@ class SRCP(OffPolicyAlgorithm):
     ) -> np.ndarray:
         """Zero-shot skill z_r for a reward, shape ``(z_dim,)``.
 
-        Either ``task=`` (``n_samples`` transitions, default ``inference_samples``, drawn
-        from the dataset and relabelled for the task) or ``rewards=`` with ``obs=``, the
-        observations the rewards were received in (the transitions' next observations).
+        Either ``task=`` (``n_samples`` transitions, default ``inference_samples`` or the
+        whole dataset if it is smaller, drawn from the dataset and relabelled for the task) or
+        ``rewards=`` with ``obs=``, the observations the rewards were received in (the
+        transitions' next observations).
         HILP: ``√d·normalize(lstsq(φ(f(obs)), r))`` over rewards ≥ the ``quantile``
         (default ``reward_quantile``); FB: ``√d·normalize(mean(r·B(f(obs))))``.
         ``seed`` seeds the dataset draw (default: the model's seed).
@@ -846,9 +847,10 @@ class SRCP(OffPolicyAlgorithm):
             if rewards is not None or obs is not None:
                 raise ValueError("give either task= or rewards= with obs=, not both")
             rng = np.random.default_rng(self.seed if seed is None else seed)
-            data = self._require_dataset().sample_labelled(
-                n_samples or self.inference_samples, task, rng
-            )
+            dataset = self._require_dataset()
+            if n_samples is None:  # the default never asks for more than the dataset holds
+                n_samples = min(self.inference_samples, dataset.n_transitions)
+            data = dataset.sample_labelled(n_samples, task, rng)
             obs, rewards = data["next_obs"], data["reward"]
         elif rewards is None or obs is None:
             raise ValueError("infer_skill needs task=..., or rewards=... together with obs=...")

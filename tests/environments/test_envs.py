@@ -254,3 +254,46 @@ def test_sb3_subproc_vec_env():
     assert r.shape == (2,) and set(infos[0]["task_rewards"]) == {
         "walk", "walk_backward", "run", "run_backward"}
     venv.close()
+
+
+# ----- goal states (point-mass maze goal reaching) -------------------------------------
+MAZE_TARGETS = {"reach_top_left": (-0.15, 0.15), "reach_top_right": (0.15, 0.15),
+                "reach_bottom_left": (-0.15, -0.15), "reach_bottom_right": (0.15, -0.15)}
+
+
+@pytest.mark.parametrize("task", list(MAZE_TARGETS))
+def test_maze_goal_observation_is_the_mass_at_rest_on_the_target(task):
+    env = srcp_gym.SRCPEnv("point_mass_maze", task, obs_type="states")
+    obs, _ = env.reset(seed=3)
+    goal = env.goal_observation()
+    np.testing.assert_allclose(goal[:2], MAZE_TARGETS[task], atol=1e-9)
+    np.testing.assert_array_equal(goal[2:], 0.0)
+    # The env is left where it was: the episode continues exactly as without the call.
+    twin = srcp_gym.SRCPEnv("point_mass_maze", task, obs_type="states")
+    twin.reset(seed=3)
+    a = np.array([0.3, -0.7], np.float32)
+    np.testing.assert_array_equal(env.step(a)[0], twin.step(a)[0])
+    env.set_physics_state(env.domain.goal_state(task))
+    info = env.step(np.zeros(2, np.float32))[4]
+    assert info["goal_distance"][task] < 1e-3
+    others = [d for t, d in info["goal_distance"].items() if t != task]
+    assert min(others) > 0.29
+
+
+def test_maze_pixel_goal_is_a_still_frame_stack_and_keeps_the_episode():
+    env = srcp_gym.SRCPEnv("point_mass_maze", "reach_bottom_right", image_size=32,
+                           render_quality="fast")
+    obs, _ = env.reset(seed=0)
+    obs1 = env.step(np.ones(2, np.float32))[0]
+    goal = env.goal_observation()
+    assert goal.shape == obs.shape == (9, 32, 32)
+    np.testing.assert_array_equal(goal[:3], goal[6:])  # three copies of one frame
+    assert not np.array_equal(goal[6:], obs1[6:])
+    np.testing.assert_array_equal(env._observation(), obs1)  # frame stack untouched
+
+
+def test_goal_states_exist_only_for_the_maze():
+    env = srcp_gym.SRCPEnv("walker", "walk", obs_type="states")
+    with pytest.raises(ValueError, match="point_mass_maze"):
+        env.goal_observation()
+    assert "goal_distance" not in env.reset(seed=0)[1]

@@ -119,3 +119,87 @@ def test_demo_quick(tmp_path):
     assert (tmp_path / "walk.gif").exists()
     np.testing.assert_equal(len(json.loads(next(
         (tmp_path / "runs" / "srcp_walker" / "eval").glob("*.json")).read_text())["returns"]), 4)
+
+
+def test_goal_protocol_eval_and_report(maze_data, tmp_path, capsys):
+    run = tmp_path / "run"
+    assert main(pretrain_args(maze_data, run, 2)) == 0
+    assert main(["eval", "--run", str(run), "--protocol", "goal", "--tasks", "reach_top_left",
+                 "--episodes", "2", "--max-episode-steps", "10", "--no-progress"]) == 0
+    assert "reached the goal in" in capsys.readouterr().out
+    result = json.loads(next((run / "eval").glob("*_goal.json")).read_text())
+    assert result["protocol"] == "goal" and len(result["success"]["reach_top_left"]) == 2
+    assert main(["report", str(run), "--out", str(tmp_path / "rep")]) == 0
+    text = (tmp_path / "rep" / "report.md").read_text()
+    assert "## Goal reaching" in text and "reach_top_left (goal)" in text
+
+
+def test_pretrain_with_eval_every_logs_eval_returns(maze_data, tmp_path):
+    from srcp_sb3.report import read_progress
+
+    run = tmp_path / "run"
+    assert main(pretrain_args(maze_data, run, 4, "--eval-every", "2", "--eval-inference", "30",
+                              "--hyperparameters", json.dumps({"z_dim": 4}))) == 0
+    log = read_progress(run)
+    assert np.isfinite(log["eval/reach_top_left"]).sum() == 2
+    saved = np.load(run / "evaluations.npz")
+    assert saved["results"].shape == (2, 4, 1)
+    # Evaluating while training changes nothing about the trained parameters.
+    plain = tmp_path / "plain"
+    assert main(pretrain_args(maze_data, plain, 4)) == 0
+    a, b = params(run), params(plain)
+    for k in a:
+        torch.testing.assert_close(a[k], b[k], rtol=0, atol=0, msg=k)
+
+
+@pytest.fixture(scope="module")
+def pixel_run(tmp_path_factory):
+    """A 2-step pixel run on a tiny rendered maze dataset."""
+    base = tmp_path_factory.mktemp("pix")
+    data = base / "maze"
+    assert main(["collect", "--domain", "point_mass_maze", "--agent", "random",
+                 "--episodes", "2", "--max-episode-steps", "12", "--out", str(data),
+                 "--workers", "0", "--no-progress"]) == 0
+    run = base / "run"
+    assert main(["pretrain", "--domain", "point_mass_maze", "--dataset", str(data),
+                 "--render-quality", "fast", "--steps", "2", "--batch-size", "4",
+                 "--checkpoint-every", "2", "--policy-kwargs", json.dumps(TINY),
+                 "--hyperparameters", json.dumps({"z_dim": 4}), "--out", str(run),
+                 "--verbose", "0", "--no-progress"]) == 0
+    return run
+
+
+def test_saliency_command_writes_a_png_grid(pixel_run, tmp_path, capsys):
+    out = tmp_path / "pics"
+    assert main(["saliency", "--run", str(pixel_run), "--out", str(out), "--frames", "2",
+                 "--task", "reach_top_left"]) == 0
+    png = out / "saliency_point_mass_maze.png"
+    assert str(png) in capsys.readouterr().out
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    import matplotlib.image as mpimg
+
+    h, w = mpimg.imread(png).shape[:2]
+    assert w > h  # frames in rows, observation | mask | heatmap in columns
+
+
+@pytest.mark.parametrize("suffix", [".gif", ".mp4"])
+def test_video_command_writes_an_episode(pixel_run, tmp_path, capsys, suffix):
+    import imageio.v3 as iio
+
+    out = tmp_path / f"ep{suffix}"
+    assert main(["video", "--run", str(pixel_run), "--task", "reach_top_left",
+                 "--out", str(out), "--max-steps", "6"]) == 0
+    assert "Episode return" in capsys.readouterr().out
+    frames = iio.imread(out, index=None)
+    assert frames.shape[0] == 6 and frames.shape[-1] == 3
+    assert not list(tmp_path.glob(".*tmp*"))  # written atomically, no leftovers
+
+
+def test_video_and_saliency_errors(pixel_run, maze_data, tmp_path, capsys):
+    assert main(["video", "--run", str(pixel_run), "--task", "reach_top_left",
+                 "--out", str(tmp_path / "ep.avi")]) == 1
+    assert ".gif" in capsys.readouterr().err
+    run = tmp_path / "states"
+    assert main(pretrain_args(maze_data, run, 1)) == 0
+    assert main(["saliency", "--run", str(run)]) == 1
+    assert "pixel run" in capsys.readouterr().err

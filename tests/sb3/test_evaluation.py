@@ -8,8 +8,10 @@ import pytest
 import srcp_gym
 from srcp_sb3.evaluation import (
     ZeroShotResult,
+    ZeroShotTaskEvalCallback,
     aggregate,
     check_render_match,
+    evaluate_goal_reaching,
     evaluate_zero_shot,
     to_csv,
     to_markdown,
@@ -143,3 +145,97 @@ def test_report_errors(tmp_path):
     bad.write_text(json.dumps({"x": 1}))
     with pytest.raises(ValueError, match="not a zero-shot result"):
         ZeroShotResult.load(bad)
+
+
+# ----- goal reaching ---------------------------------------------------------------------
+class GoalSeeker:
+    """z = goal − obs on maze states; acts as a PD controller on z (gain 0: stands still)."""
+
+    z_dim = 4
+
+    def __init__(self, gain=20.0):
+        self.gain, self.calls, self.z = gain, 0, None
+
+    def skill_for_goal(self, goal_obs, obs):
+        self.calls += 1
+        assert np.asarray(goal_obs).shape == np.asarray(obs).shape
+        return np.asarray(goal_obs) - np.asarray(obs)
+
+    def set_skill(self, z):
+        self.z = np.asarray(z)
+        return self
+
+    def predict(self, obs, deterministic=False):
+        action = self.gain * self.z[:, :2] + 2.0 * self.z[:, 2:]
+        return np.clip(action, -1, 1).astype(np.float32), None
+
+
+def make_maze_100(task):
+    return srcp_gym.SRCPEnv("point_mass_maze", task, obs_type="states", max_episode_steps=100)
+
+
+@pytest.mark.parametrize("n_envs", [1, 2])
+def test_goal_reaching_conditions_on_the_goal_every_step_and_scores_success(n_envs):
+    seeker = GoalSeeker()
+    result = evaluate_goal_reaching(seeker, make_maze_100, ["reach_top_left"], n_episodes=3,
+                                    n_envs=n_envs, progress_bar=False)
+    assert result.protocol == "goal" and result.filename.endswith("_goal.json")
+    assert result.success == {"reach_top_left": [1.0, 1.0, 1.0]}
+    assert all(r > 10 for r in result.returns["reach_top_left"])
+    if n_envs == 1:
+        assert seeker.calls == 3 * 100  # a new skill from the current observation each step
+    still = evaluate_goal_reaching(GoalSeeker(gain=0.0), make_maze_100, ["reach_top_left"],
+                                   n_episodes=3, progress_bar=False)
+    assert still.success == {"reach_top_left": [0.0, 0.0, 0.0]}
+    assert min(still.meta["min_goal_distance"]["reach_top_left"]) > 0.015
+
+
+def test_goal_reaching_needs_a_domain_with_goals():
+    def make_walker(task):
+        return srcp_gym.SRCPEnv("walker", task, obs_type="states", max_episode_steps=5)
+
+    with pytest.raises(ValueError, match="point_mass_maze"):
+        evaluate_goal_reaching(GoalSeeker(), make_walker, ["walk"], n_episodes=1,
+                               progress_bar=False)
+
+
+def test_goal_rows_and_success_table_are_kept_apart():
+    reward = ZeroShotResult(method="srcp", domain="point_mass_maze", dataset="d", seed=0,
+                            obs_type="states", n_inference=10, returns={"reach_top_left": [10]})
+    goal = ZeroShotResult(method="srcp", domain="point_mass_maze", dataset="d", seed=0,
+                          obs_type="states", n_inference=0, protocol="goal",
+                          returns={"reach_top_left": [30]}, success={"reach_top_left": [1, 0]})
+    md = to_markdown(aggregate([reward, goal]))
+    assert "| point_mass_maze | reach_top_left | 10.0 ± 0.0 |" in md
+    assert "| point_mass_maze | reach_top_left (goal) | 30.0 ± 0.0 |" in md
+    assert "| point_mass_maze | **average** | **10.0** |" in md
+    assert "| point_mass_maze | **average (goal)** | **30.0** |" in md
+    assert aggregate([reward, goal], metric="success") == {
+        "srcp": {("point_mass_maze", "reach_top_left (goal)"): [50.0]}}
+
+
+# ----- the evaluation callback -----------------------------------------------------------
+def test_eval_callback_logs_every_task_during_learn(tmp_path):
+    from fakes import TINY_ALGO, TINY_POLICY, make_env, tiny_state_dataset
+    from stable_baselines3.common.logger import configure
+
+    from srcp_sb3 import SRCP
+    from srcp_sb3.report import read_progress
+
+    model = SRCP("MlpPolicy", make_env(), seed=0, policy_kwargs=dict(TINY_POLICY), **TINY_ALGO)
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    tasks = ["reach_top_left", "reach_bottom_right"]
+    cb = ZeroShotTaskEvalCallback(tiny_state_dataset(), make_maze, tasks, eval_freq=2,
+                                  n_episodes=2, n_inference=50, log_path=tmp_path / "ev.npz")
+    model.learn(4, callback=cb, log_interval=0)
+    assert [t for t, _ in cb.evaluations] == [2, 4]
+    for _, res in cb.evaluations:
+        assert set(res) == {*tasks, "mean_return"}
+        assert res["mean_return"] == pytest.approx(np.mean([res[t] for t in tasks]))
+    saved = np.load(tmp_path / "ev.npz")
+    assert saved["results"].shape == (2, 2, 2)  # evaluations × tasks × episodes
+    np.testing.assert_array_equal(saved["timesteps"], [2, 4])
+    log = read_progress(tmp_path)
+    np.testing.assert_array_equal(log["time/total_timesteps"], [2, 4])
+    np.testing.assert_allclose(log["eval/reach_top_left"],
+                               [r["reach_top_left"] for _, r in cb.evaluations])

@@ -1,0 +1,103 @@
+"""SRCP vs HILP vs FB, side by side, on a small state dataset this 2-core CPU can train on.
+
+Collects a reward-free walker dataset with the random-skill agent (states; the observation
+is the 24-d walker state), pretrains every method with the same budget and seeds, evaluates
+each zero-shot on all four walker tasks with the paper's protocol (z from 10,000 labelled
+transitions, stochastic sampler), and prints the table (mean ± std over seeds per task,
+domain average) and the training time per method.
+
+    python benchmarks/zero_shot_small.py                  # the committed numbers (~1 h)
+    python benchmarks/zero_shot_small.py --steps 20 --seeds 0 --episodes 4 --eval-episodes 1 \
+        --max-episode-steps 50 --out /tmp/zs_quick        # a smoke run in a minute
+
+Everything uses the authors' hyperparameters (DESIGN §4/§5: learning rate 1e-4, τ, the loss
+weights) except the sizes: batch 256 instead of 512, and hidden widths of 256 instead of
+1024/512, so that a run takes minutes. Each run is a run folder under ``--out``; an
+interrupted benchmark resumes where it stopped (finished runs and evaluations are kept).
+``--threads`` limits torch's threads per run (default 1, so the machine stays usable).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+SMALL_NETWORKS = dict(
+    repr_dim=128, encoder_hidden_dim=256, icm_hidden_dim=256, sf_hidden_dim=256,
+    sf_embed_dim=128, phi_hidden_dim=256, backward_hidden_dim=256, actor_hidden_dim=256,
+    actor_embed_dim=128,
+)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--domain", default="walker")
+    parser.add_argument("--methods", nargs="+", default=["srcp", "hilp", "fb"])
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    parser.add_argument("--episodes", type=int, default=100, help="dataset episodes")
+    parser.add_argument("--max-episode-steps", type=int, default=None,
+                        help="shorter episodes (dataset and evaluation), for smoke runs")
+    parser.add_argument("--steps", type=int, default=3000, help="gradient steps per run")
+    parser.add_argument("--batch-size", type=int, default=256)
+    parser.add_argument("--eval-episodes", type=int, default=5)
+    parser.add_argument("--inference-transitions", type=int, default=10_000)
+    parser.add_argument("--full-networks", action="store_true",
+                        help="the authors' widths instead of 256")
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--out", default="bench_runs/zero_shot_small")
+    args = parser.parse_args()
+
+    import torch
+
+    from srcp_gym.datasets.collect import collect
+    from srcp_sb3.evaluation import ZeroShotResult, aggregate, to_markdown
+    from srcp_sb3.runs import RunConfig, evaluate_run, pretrain
+
+    torch.set_num_threads(args.threads)
+    out = Path(args.out)
+    data = out / "data" / args.domain / "random_skill"
+    t = time.perf_counter()
+    collect(args.domain, "random_skill", args.episodes, out=data,
+            max_episode_steps=args.max_episode_steps, progress=False)
+    print(f"dataset: {args.episodes} episodes in {data} ({time.perf_counter() - t:.0f} s)")
+
+    results, train_s = [], {}
+    for method in args.methods:
+        for seed in args.seeds:
+            run = out / "runs" / f"{method}_s{seed}"
+            cfg = RunConfig(domain=args.domain, dataset=str(data), method=method,
+                            steps=args.steps, seed=seed, obs_type="states",
+                            batch_size=args.batch_size, checkpoint_every=max(1, args.steps // 3),
+                            device="cpu",
+                            policy_kwargs={} if args.full_networks else dict(SMALL_NETWORKS))
+            timing = run / "train_time.json"
+            if not (run / "model.zip").exists():
+                done_before = json.loads(timing.read_text())["seconds"] if timing.exists() else 0
+                t = time.perf_counter()
+                pretrain(cfg, run, resume=(run / "config.json").exists(), progress_bar=False,
+                         verbose=0)
+                seconds = done_before + time.perf_counter() - t
+                timing.write_text(json.dumps({"seconds": seconds}))
+            train_s.setdefault(method, []).append(json.loads(timing.read_text())["seconds"])
+            evals = sorted((run / "eval").glob("*.json"))
+            path = evals[-1] if evals else evaluate_run(
+                run, n_episodes=args.eval_episodes, n_inference=args.inference_transitions,
+                max_episode_steps=args.max_episode_steps, progress_bar=False)
+            result = ZeroShotResult.load(path)
+            results.append(result)
+            means = ", ".join(f"{k} {result.mean(k):.1f}" for k in result.returns)
+            print(f"{method} seed {seed}: {train_s[method][-1]:.0f} s training; {means}",
+                  flush=True)
+
+    print(f"\nZero-shot returns on {args.domain} (states), {len(args.seeds)} seeds, "
+          f"{args.steps} steps at batch {args.batch_size}, {args.eval_episodes} episodes/task:\n")
+    print(to_markdown(aggregate(results)))
+    print("| method | training time per run (s) |\n| --- | --- |")
+    for method, secs in train_s.items():
+        print(f"| {method} | {sum(secs) / len(secs):.0f} |")
+
+
+if __name__ == "__main__":
+    main()
