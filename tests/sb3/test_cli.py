@@ -203,3 +203,38 @@ def test_video_and_saliency_errors(pixel_run, maze_data, tmp_path, capsys):
     assert main(pretrain_args(maze_data, run, 1)) == 0
     assert main(["saliency", "--run", str(run)]) == 1
     assert "pixel run" in capsys.readouterr().err
+
+
+def test_killed_pretraining_resumes_to_the_uninterrupted_result(maze_data, tmp_path):
+    """SIGKILL mid-run (no chance to clean up), then --resume: same parameters as no kill."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    steps, every = 60, 10
+    run = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "srcp_sb3", *pretrain_args(maze_data, run, steps)]
+    cmd[cmd.index("--checkpoint-every") + 1] = str(every)
+    # Same thread count as this process: float sums depend on it.
+    env = {**os.environ, "OMP_NUM_THREADS": str(torch.get_num_threads())}
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    deadline = time.monotonic() + 300
+    while not checkpoints(run) and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    saved = [s for s, _ in checkpoints(run)]
+    assert saved and saved[-1] < steps, "the run finished before it could be killed"
+    assert not (run / "model.zip").exists()
+
+    resume = pretrain_args(maze_data, run, steps, "--resume")
+    resume[resume.index("--checkpoint-every") + 1] = str(every)
+    assert main(resume) == 0
+    full = pretrain_args(maze_data, tmp_path / "full", steps)
+    full[full.index("--checkpoint-every") + 1] = str(every)
+    assert main(full) == 0
+    a, b = params(run), params(tmp_path / "full")
+    for k in a:
+        torch.testing.assert_close(a[k], b[k], rtol=0, atol=0, msg=k)
