@@ -188,8 +188,8 @@ def evaluate_zero_shot(
     make_env: Callable[[str], gym.Env],
     tasks: Sequence[str],
     *,
-    method: str = "srcp",
-    dataset_name: str = "",
+    method: str | None = None,
+    dataset_name: str | None = None,
     seed: int = 0,
     n_episodes: int = DEFAULT_EPISODES,
     n_inference: int = DEFAULT_INFERENCE_TRANSITIONS,
@@ -208,8 +208,9 @@ def evaluate_zero_shot(
     obs_type = probe.unwrapped.obs_type
     probe.close()
     rng = np.random.default_rng(seed)
-    result = ZeroShotResult(method=method, domain=domain, dataset=dataset_name, seed=seed,
-                            obs_type=obs_type, n_inference=n_inference)
+    result = ZeroShotResult(method=_method_name(model, method),
+                            domain=domain, dataset=_dataset_name(dataset, dataset_name),
+                            seed=seed, obs_type=obs_type, n_inference=n_inference)
     with tqdm(total=len(tasks) * n_episodes, desc=f"zero-shot {domain}", unit="ep",
               disable=not progress_bar) as bar:
         for k, task in enumerate(tasks):
@@ -227,8 +228,8 @@ def evaluate_goal_reaching(
     tasks: Sequence[str],
     *,
     dataset=None,
-    method: str = "srcp",
-    dataset_name: str = "",
+    method: str | None = None,
+    dataset_name: str | None = None,
     seed: int = 0,
     n_episodes: int = DEFAULT_EPISODES,
     n_envs: int = 1,
@@ -249,7 +250,8 @@ def evaluate_goal_reaching(
     probe.close()
     if domain.goal_radius is None:
         domain.goal_state(tasks[0])  # raises the domain's explanation
-    result = ZeroShotResult(method=method, domain=domain.name, dataset=dataset_name, seed=seed,
+    result = ZeroShotResult(method=_method_name(model, method), domain=domain.name,
+                            dataset=_dataset_name(dataset, dataset_name), seed=seed,
                             obs_type=obs_type, n_inference=0, protocol="goal")
     with tqdm(total=len(tasks) * n_episodes, desc=f"goal reaching {domain.name}", unit="ep",
               disable=not progress_bar) as bar:
@@ -318,6 +320,16 @@ class ZeroShotTaskEvalCallback(ZeroShotEvalCallback):
         np.savez(tmp, timesteps=np.asarray(self._timesteps),
                  results=np.asarray(self._returns), tasks=np.asarray(self.tasks))
         os.replace(tmp, self.log_path)
+
+
+def _method_name(model, given: str | None) -> str:
+    return given if given is not None else str(getattr(model, "method", "srcp"))
+
+
+def _dataset_name(dataset, given: str | None) -> str:
+    if given is not None:
+        return given
+    return str(getattr(getattr(dataset, "location", None), "name", "") or "")
 
 
 def _bind(fn, task):

@@ -30,25 +30,25 @@ def method_kwargs(method: str) -> dict[str, Any]:
 
 
 class _Configured(SRCP):
-    method: ClassVar[str]
+    preset: ClassVar[str]
 
     def __init__(self, policy, env=None, *args, **kwargs):
-        super().__init__(policy, env, *args, **{**METHODS[self.method], **kwargs})
+        super().__init__(policy, env, *args, **{**METHODS[self.preset], **kwargs})
 
 
 class HILP(_Configured):
     """HILP: Hilbert features φ + successor features ψ, SR-trained encoder, DDPG actor."""
 
-    method = "hilp"
+    preset = "hilp"
 
 
 class FB(_Configured):
     """Forward-backward representations, FB-trained encoder, DDPG actor."""
 
-    method = "fb"
+    preset = "fb"
 
 
 class SRCPFB(_Configured):
     """SRCP(FB): FB inside SRCP (saliency-dynamics encoder, consistency policy)."""
 
-    method = "srcp_fb"
+    preset = "srcp_fb"

@@ -799,6 +799,18 @@ class SRCP(OffPolicyAlgorithm):
         """The skill ``predict`` uses (``None`` until ``set_skill``)."""
         return self.policy.skill
 
+    @property
+    def method(self) -> str:
+        """The name in ``PRESETS`` of this model's switches ("custom" if none matches)."""
+        current = {"features": self.features_type, "encoder_loss": self.encoder_loss,
+                   "actor": self.actor_type}
+        defaults = {"features": "hilp", "encoder_loss": "saliency_dynamics",
+                    "actor": "consistency"}
+        for name, switches in PRESETS.items():
+            if {**defaults, **switches} == current:
+                return name
+        return "custom"
+
     def set_skill(self: SelfSRCP, z: np.ndarray | Tensor | None) -> SelfSRCP:
         """Condition ``predict`` on skill ``z`` of shape ``(z_dim,)`` or ``(n_envs, z_dim)``."""
         self.policy.set_skill(z, n_envs=self.n_envs if self.env is not None else None)

@@ -36,6 +36,14 @@ def test_switches_can_still_be_overridden():
     model = HILP("MlpPolicy", make_env("states"), seed=0, policy_kwargs=dict(TINY_POLICY),
                  actor="consistency", **TINY_ALGO)
     assert model.actor_type == "consistency" and model.encoder_loss == "sr"
+    assert model.method == "srcp_no_se"  # the name follows the switches, not the class
+
+
+@pytest.mark.parametrize("name", sorted(METHODS))
+def test_model_names_its_method_for_result_files(name):
+    model = SRCP("MlpPolicy", make_env("states"), seed=0, policy_kwargs=dict(TINY_POLICY),
+                 **method_kwargs(name), **TINY_ALGO)
+    assert model.method == name
 
 
 def test_hilp_class_equals_srcp_with_hilp_switches():
