@@ -103,7 +103,10 @@ def check_render_match(dataset, env: gym.Env) -> None:
 def infer_task_skill(model, dataset, task: str, n: int, rng: np.random.Generator) -> np.ndarray:
     """z for `task` from exactly `n` reward-labelled dataset transitions."""
     batch = dataset.sample_labelled(n, task, rng)
-    return np.asarray(model.infer_skill(rewards=batch["reward"], obs=batch["next_obs"]))
+    try:
+        return np.asarray(model.infer_skill(rewards=batch["reward"], obs=batch["next_obs"]))
+    except ValueError as exc:
+        raise ValueError(f"Cannot infer a skill for task {task!r}: {exc}") from exc
 
 
 @dataclass

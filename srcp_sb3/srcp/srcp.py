@@ -872,6 +872,13 @@ class SRCP(OffPolicyAlgorithm):
             raise ValueError(f"got {len(r)} rewards for {len(arr)} observations")
         if len(r) == 0 or not np.all(np.isfinite(r)):
             raise ValueError("rewards must be a non-empty array of finite values")
+        if np.ptp(r) == 0:
+            # lstsq / mean(r·B) would give z = 0, the CFG null skill: a silent non-answer.
+            raise ValueError(
+                f"All {len(r)} rewards are equal ({r[0]:g}): the reward never varies on these "
+                "transitions, so they say nothing about the task. Use more transitions "
+                "(n_samples / --inference-transitions) or data that reaches the task."
+            )
         # The regression runs on the CPU: CUDA's lstsq needs full-rank, tall systems.
         phi = self.basic_features(arr).cpu()
         r_t = torch.as_tensor(r)

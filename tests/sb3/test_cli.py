@@ -14,17 +14,29 @@ TINY = {"repr_dim": 16, "encoder_hidden_dim": 16, "icm_hidden_dim": 16, "sf_hidd
         "actor_hidden_dim": 16, "actor_embed_dim": 16, "t_dim": 8}
 
 
+def collect_args(domain, out, episodes=3, steps=40, agent="random_skill"):
+    return ["collect", "--domain", domain, "--agent", agent, "--episodes", str(episodes),
+            "--max-episode-steps", str(steps), "--out", str(out), "--workers", "0",
+            "--no-progress"]
+
+
 @pytest.fixture(scope="module")
-def maze_data(tmp_path_factory):
-    out = tmp_path_factory.mktemp("data") / "maze"
-    assert main(["collect", "--domain", "point_mass_maze", "--agent", "random_skill",
-                 "--episodes", "3", "--max-episode-steps", "40", "--out", str(out),
-                 "--workers", "0", "--no-progress"]) == 0
+def walker_data(tmp_path_factory):
+    """Walker states: every task's reward varies, so skills can be inferred from it."""
+    out = tmp_path_factory.mktemp("data") / "walker"
+    assert main(collect_args("walker", out)) == 0
     return out
 
 
-def pretrain_args(data, out, steps, *extra):
-    return ["pretrain", "--domain", "point_mass_maze", "--dataset", str(data),
+@pytest.fixture(scope="module")
+def maze_data(tmp_path_factory):
+    out = tmp_path_factory.mktemp("data") / "maze"
+    assert main(collect_args("point_mass_maze", out)) == 0
+    return out
+
+
+def pretrain_args(data, out, steps, *extra, domain="walker"):
+    return ["pretrain", "--domain", domain, "--dataset", str(data),
             "--obs-type", "states", "--steps", str(steps), "--batch-size", "16",
             "--checkpoint-every", "3", "--policy-kwargs", json.dumps(TINY),
             "--hyperparameters", json.dumps({"z_dim": 4}), "--out", str(out),
@@ -44,13 +56,13 @@ def test_help_lists_every_subcommand(capsys):
         assert cmd in text
 
 
-def test_pretrain_resume_equals_uninterrupted(maze_data, tmp_path):
+def test_pretrain_resume_equals_uninterrupted(walker_data, tmp_path):
     full, part = tmp_path / "full", tmp_path / "part"
-    assert main(pretrain_args(maze_data, full, 6)) == 0
-    assert main(pretrain_args(maze_data, part, 3)) == 0
+    assert main(pretrain_args(walker_data, full, 6)) == 0
+    assert main(pretrain_args(walker_data, part, 3)) == 0
     assert [s for s, _ in checkpoints(part)] == [3]
     # Continue the interrupted run to 6 steps from its checkpoint.
-    assert main(pretrain_args(maze_data, part, 6, "--resume")) == 0
+    assert main(pretrain_args(walker_data, part, 6, "--resume")) == 0
     a, b = params(full), params(part)
     assert a.keys() == b.keys()
     for k in a:
@@ -58,34 +70,33 @@ def test_pretrain_resume_equals_uninterrupted(maze_data, tmp_path):
     assert [s for s, _ in checkpoints(full)] == [3, 6]
 
 
-def test_pretrain_refuses_to_overwrite_and_checks_resume_settings(maze_data, tmp_path, capsys):
+def test_pretrain_refuses_to_overwrite_and_checks_resume_settings(walker_data, tmp_path, capsys):
     run = tmp_path / "run"
-    assert main(pretrain_args(maze_data, run, 3)) == 0
-    assert main(pretrain_args(maze_data, run, 3)) == 1
+    assert main(pretrain_args(walker_data, run, 3)) == 0
+    assert main(pretrain_args(walker_data, run, 3)) == 1
     assert "--resume" in capsys.readouterr().err
-    bad = pretrain_args(maze_data, run, 6, "--resume", "--seed", "5")
+    bad = pretrain_args(walker_data, run, 6, "--resume", "--seed", "5")
     assert main(bad) == 1
     assert "different settings" in capsys.readouterr().err
 
 
-def test_eval_report_and_errors(maze_data, tmp_path, capsys):
+def test_eval_report_and_errors(walker_data, tmp_path, capsys):
     run = tmp_path / "run"
-    assert main(pretrain_args(maze_data, run, 3)) == 0
+    assert main(pretrain_args(walker_data, run, 3)) == 0
     assert main(["eval", "--run", str(run), "--episodes", "2", "--inference-transitions", "50",
                  "--max-episode-steps", "10", "--no-progress"]) == 0
     result = json.loads(next((run / "eval").glob("*.json")).read_text())
-    assert set(result["returns"]) == {"reach_top_left", "reach_top_right", "reach_bottom_left",
-                                      "reach_bottom_right"}
+    assert set(result["returns"]) == {"stand", "walk", "run", "flip"}
     assert all(len(v) == 2 for v in result["returns"].values())
     assert result["n_inference"] == 50
     assert main(["report", str(run), "--out", str(tmp_path / "rep")]) == 0
     text = (tmp_path / "rep" / "report.md").read_text()
-    assert "| point_mass_maze | reach_top_left |" in text
+    assert "| walker | walk |" in text
     assert (tmp_path / "rep" / "returns.png").exists()
 
     assert main(["eval", "--run", str(tmp_path / "nope")]) == 1
     assert "not a run folder" in capsys.readouterr().err
-    # A checkpoint of another domain: the run says cheetah, the model is a maze model.
+    # A checkpoint of another domain: the run says cheetah, the model is a walker model.
     cfg = RunConfig.load(run)
     cfg.domain = "cheetah"
     cfg.save(run)
@@ -93,9 +104,9 @@ def test_eval_report_and_errors(maze_data, tmp_path, capsys):
         load_run_model(run)
 
 
-def test_config_file_sets_flags(maze_data, tmp_path):
+def test_config_file_sets_flags(walker_data, tmp_path):
     conf = tmp_path / "sweep.json"
-    args = pretrain_args(maze_data, tmp_path / "run", 2)
+    args = pretrain_args(walker_data, tmp_path / "run", 2)
     conf.write_text(json.dumps({"steps": 3, "seed": 7}))
     drop = args.index("--steps")
     args = args[:drop] + args[drop + 2:] + ["--config", str(conf)]
@@ -121,9 +132,9 @@ def test_demo_quick(tmp_path):
         (tmp_path / "runs" / "srcp_walker" / "eval").glob("*.json")).read_text())["returns"]), 4)
 
 
-def test_goal_protocol_eval_and_report(maze_data, tmp_path, capsys):
+def test_goal_protocol_eval_and_report(maze_data, walker_data, tmp_path, capsys):
     run = tmp_path / "run"
-    assert main(pretrain_args(maze_data, run, 2)) == 0
+    assert main(pretrain_args(maze_data, run, 2, domain="point_mass_maze")) == 0
     assert main(["eval", "--run", str(run), "--protocol", "goal", "--tasks", "reach_top_left",
                  "--episodes", "2", "--max-episode-steps", "10", "--no-progress"]) == 0
     assert "reached the goal in" in capsys.readouterr().out
@@ -132,21 +143,25 @@ def test_goal_protocol_eval_and_report(maze_data, tmp_path, capsys):
     assert main(["report", str(run), "--out", str(tmp_path / "rep")]) == 0
     text = (tmp_path / "rep" / "report.md").read_text()
     assert "## Goal reaching" in text and "reach_top_left (goal)" in text
+    walker_run = tmp_path / "walker"
+    assert main(pretrain_args(walker_data, walker_run, 1)) == 0
+    assert main(["eval", "--run", str(walker_run), "--protocol", "goal"]) == 1
+    assert "point_mass_maze" in capsys.readouterr().err
 
 
-def test_pretrain_with_eval_every_logs_eval_returns(maze_data, tmp_path):
+def test_pretrain_with_eval_every_logs_eval_returns(walker_data, tmp_path):
     from srcp_sb3.report import read_progress
 
     run = tmp_path / "run"
-    assert main(pretrain_args(maze_data, run, 4, "--eval-every", "2", "--eval-inference", "30",
+    assert main(pretrain_args(walker_data, run, 4, "--eval-every", "2", "--eval-inference", "30",
                               "--hyperparameters", json.dumps({"z_dim": 4}))) == 0
     log = read_progress(run)
-    assert np.isfinite(log["eval/reach_top_left"]).sum() == 2
+    assert np.isfinite(log["eval/walk"]).sum() == 2
     saved = np.load(run / "evaluations.npz")
     assert saved["results"].shape == (2, 4, 1)
     # Evaluating while training changes nothing about the trained parameters.
     plain = tmp_path / "plain"
-    assert main(pretrain_args(maze_data, plain, 4)) == 0
+    assert main(pretrain_args(walker_data, plain, 4)) == 0
     a, b = params(run), params(plain)
     for k in a:
         torch.testing.assert_close(a[k], b[k], rtol=0, atol=0, msg=k)
@@ -154,14 +169,12 @@ def test_pretrain_with_eval_every_logs_eval_returns(maze_data, tmp_path):
 
 @pytest.fixture(scope="module")
 def pixel_run(tmp_path_factory):
-    """A 2-step pixel run on a tiny rendered maze dataset."""
+    """A 2-step pixel run on a tiny rendered walker dataset."""
     base = tmp_path_factory.mktemp("pix")
-    data = base / "maze"
-    assert main(["collect", "--domain", "point_mass_maze", "--agent", "random",
-                 "--episodes", "2", "--max-episode-steps", "12", "--out", str(data),
-                 "--workers", "0", "--no-progress"]) == 0
+    data = base / "walker"
+    assert main(collect_args("walker", data, episodes=2, steps=12)) == 0
     run = base / "run"
-    assert main(["pretrain", "--domain", "point_mass_maze", "--dataset", str(data),
+    assert main(["pretrain", "--domain", "walker", "--dataset", str(data),
                  "--render-quality", "fast", "--steps", "2", "--batch-size", "4",
                  "--checkpoint-every", "2", "--policy-kwargs", json.dumps(TINY),
                  "--hyperparameters", json.dumps({"z_dim": 4}), "--out", str(run),
@@ -172,8 +185,8 @@ def pixel_run(tmp_path_factory):
 def test_saliency_command_writes_a_png_grid(pixel_run, tmp_path, capsys):
     out = tmp_path / "pics"
     assert main(["saliency", "--run", str(pixel_run), "--out", str(out), "--frames", "2",
-                 "--task", "reach_top_left"]) == 0
-    png = out / "saliency_point_mass_maze.png"
+                 "--task", "walk"]) == 0
+    png = out / "saliency_walker.png"
     assert str(png) in capsys.readouterr().out
     assert png.read_bytes()[:4] == b"\x89PNG"
     import matplotlib.image as mpimg
@@ -187,7 +200,7 @@ def test_video_command_writes_an_episode(pixel_run, tmp_path, capsys, suffix):
     import imageio.v3 as iio
 
     out = tmp_path / f"ep{suffix}"
-    assert main(["video", "--run", str(pixel_run), "--task", "reach_top_left",
+    assert main(["video", "--run", str(pixel_run), "--task", "walk",
                  "--out", str(out), "--max-steps", "6"]) == 0
     assert "Episode return" in capsys.readouterr().out
     frames = iio.imread(out, index=None)
@@ -195,17 +208,17 @@ def test_video_command_writes_an_episode(pixel_run, tmp_path, capsys, suffix):
     assert not list(tmp_path.glob(".*tmp*"))  # written atomically, no leftovers
 
 
-def test_video_and_saliency_errors(pixel_run, maze_data, tmp_path, capsys):
-    assert main(["video", "--run", str(pixel_run), "--task", "reach_top_left",
+def test_video_and_saliency_errors(pixel_run, walker_data, tmp_path, capsys):
+    assert main(["video", "--run", str(pixel_run), "--task", "walk",
                  "--out", str(tmp_path / "ep.avi")]) == 1
     assert ".gif" in capsys.readouterr().err
     run = tmp_path / "states"
-    assert main(pretrain_args(maze_data, run, 1)) == 0
+    assert main(pretrain_args(walker_data, run, 1)) == 0
     assert main(["saliency", "--run", str(run)]) == 1
     assert "pixel run" in capsys.readouterr().err
 
 
-def test_killed_pretraining_resumes_to_the_uninterrupted_result(maze_data, tmp_path):
+def test_killed_pretraining_resumes_to_the_uninterrupted_result(walker_data, tmp_path):
     """SIGKILL mid-run (no chance to clean up), then --resume: same parameters as no kill."""
     import os
     import signal
@@ -215,7 +228,7 @@ def test_killed_pretraining_resumes_to_the_uninterrupted_result(maze_data, tmp_p
 
     steps, every = 60, 10
     run = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "srcp_sb3", *pretrain_args(maze_data, run, steps)]
+    cmd = [sys.executable, "-m", "srcp_sb3", *pretrain_args(walker_data, run, steps)]
     cmd[cmd.index("--checkpoint-every") + 1] = str(every)
     # Same thread count as this process: float sums depend on it.
     env = {**os.environ, "OMP_NUM_THREADS": str(torch.get_num_threads())}
@@ -229,10 +242,10 @@ def test_killed_pretraining_resumes_to_the_uninterrupted_result(maze_data, tmp_p
     assert saved and saved[-1] < steps, "the run finished before it could be killed"
     assert not (run / "model.zip").exists()
 
-    resume = pretrain_args(maze_data, run, steps, "--resume")
+    resume = pretrain_args(walker_data, run, steps, "--resume")
     resume[resume.index("--checkpoint-every") + 1] = str(every)
     assert main(resume) == 0
-    full = pretrain_args(maze_data, tmp_path / "full", steps)
+    full = pretrain_args(walker_data, tmp_path / "full", steps)
     full[full.index("--checkpoint-every") + 1] = str(every)
     assert main(full) == 0
     a, b = params(run), params(tmp_path / "full")

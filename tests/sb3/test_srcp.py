@@ -350,6 +350,19 @@ def test_infer_skill_paths_agree():
         model.infer_skill("reach_top_left", rewards=np.ones(3))
 
 
+@pytest.mark.parametrize("features", ["hilp", "fb"])
+def test_constant_rewards_are_an_error_not_the_null_skill(features):
+    """A sparse task never reached in the sample would otherwise give z = 0 (CFG's ∅)."""
+    model = make_model(features=features).learn(1, log_interval=0)
+    obs = sample_obs("states", 50)
+    with pytest.raises(ValueError, match="All 50 rewards are equal.*more transitions"):
+        model.infer_skill(rewards=np.zeros(50), obs=obs)
+    rewards = np.zeros(50)
+    rewards[3] = 1.0
+    z = model.infer_skill(rewards=rewards, obs=obs)
+    assert np.isclose(np.linalg.norm(z), np.sqrt(8), atol=1e-4)
+
+
 def test_skill_for_goal():
     model = make_model().learn(1, log_interval=0)
     obs = sample_obs("states", 4)
