@@ -4,7 +4,8 @@ Collects a reward-free walker dataset with the random-skill agent (states; the o
 is the 24-d walker state), pretrains every method with the same budget and seeds, evaluates
 each zero-shot on all four walker tasks with the paper's protocol (z from 10,000 labelled
 transitions, stochastic sampler), and prints the table (mean ± std over seeds per task,
-domain average) and the training time per method.
+domain average) and the training time per method. A "random actions" column, evaluated
+the same way, shows what no learning gets.
 
     python benchmarks/zero_shot_small.py                  # the committed numbers (~1 h)
     python benchmarks/zero_shot_small.py --steps 20 --seeds 0 --episodes 4 --eval-episodes 1 \
@@ -24,11 +25,56 @@ import json
 import time
 from pathlib import Path
 
+import numpy as np
+
 SMALL_NETWORKS = dict(
     repr_dim=128, encoder_hidden_dim=256, icm_hidden_dim=256, sf_hidden_dim=256,
     sf_embed_dim=128, phi_hidden_dim=256, backward_hidden_dim=256, actor_hidden_dim=256,
     actor_embed_dim=128,
 )
+
+
+class RandomActions:
+    """Reference column: uniform random actions, evaluated with the same protocol."""
+
+    method = "random actions"
+
+    def __init__(self, action_dim: int, seed: int) -> None:
+        self.action_dim, self.rng = action_dim, np.random.default_rng(seed)
+
+    def infer_skill(self, rewards, obs):
+        return np.zeros(1)
+
+    def set_skill(self, z):
+        return self
+
+    def predict(self, obs, deterministic=False):
+        return self.rng.uniform(-1, 1, (len(obs), self.action_dim)).astype(np.float32), None
+
+
+def random_reference(cfg, seeds, n_episodes, max_episode_steps, out: Path):
+    """ZeroShotResults of random actions per seed, cached as JSON under ``out``."""
+    from srcp_sb3.evaluation import ZeroShotResult, evaluate_zero_shot
+    from srcp_sb3.runs import _EnvFactory, load_run_dataset
+
+    results = []
+    for seed in seeds:
+        path = out / f"random_seed{seed}.json"
+        if not path.exists():
+            dataset = load_run_dataset(cfg)
+            result = evaluate_zero_shot(
+                RandomActions(dataset.action_dim, seed), dataset,
+                _EnvFactory(cfg, max_episode_steps), list(_tasks(cfg.domain)), seed=seed,
+                n_episodes=n_episodes, n_inference=10, progress_bar=False)
+            result.save(path)
+        results.append(ZeroShotResult.load(path))
+    return results
+
+
+def _tasks(domain: str):
+    import srcp_gym
+
+    return srcp_gym.DOMAINS[domain].tasks
 
 
 def main() -> None:
@@ -91,6 +137,8 @@ def main() -> None:
             print(f"{method} seed {seed}: {train_s[method][-1]:.0f} s training; {means}",
                   flush=True)
 
+    results += random_reference(cfg, args.seeds, args.eval_episodes, args.max_episode_steps,
+                                out / "reference")
     print(f"\nZero-shot returns on {args.domain} (states), {len(args.seeds)} seeds, "
           f"{args.steps} steps at batch {args.batch_size}, {args.eval_episodes} episodes/task:\n")
     print(to_markdown(aggregate(results)))
