@@ -29,28 +29,22 @@ def _gen_device(generator: torch.Generator | None, device: torch.device) -> torc
     return generator.device if generator is not None else device
 
 
-def randn(
-    shape: Sequence[int],
-    *,
-    device: torch.device,
-    dtype: torch.dtype = torch.float32,
-    generator: torch.Generator | None = None,
-) -> Tensor:
+def _draw(fn, shape: Sequence[int], device: torch.device, dtype: torch.dtype,
+          generator: torch.Generator | None) -> Tensor:
+    gd = _gen_device(generator, device)
+    return fn(tuple(shape), generator=generator, device=gd, dtype=dtype).to(device)
+
+
+def randn(shape: Sequence[int], *, device: torch.device, dtype: torch.dtype = torch.float32,
+          generator: torch.Generator | None = None) -> Tensor:
     """Standard normal samples on ``device``, drawn from ``generator`` if given."""
-    gd = _gen_device(generator, device)
-    return torch.randn(tuple(shape), generator=generator, device=gd, dtype=dtype).to(device)
+    return _draw(torch.randn, shape, device, dtype, generator)
 
 
-def rand(
-    shape: Sequence[int],
-    *,
-    device: torch.device,
-    dtype: torch.dtype = torch.float32,
-    generator: torch.Generator | None = None,
-) -> Tensor:
+def rand(shape: Sequence[int], *, device: torch.device, dtype: torch.dtype = torch.float32,
+         generator: torch.Generator | None = None) -> Tensor:
     """Uniform [0, 1) samples on ``device``, drawn from ``generator`` if given."""
-    gd = _gen_device(generator, device)
-    return torch.rand(tuple(shape), generator=generator, device=gd, dtype=dtype).to(device)
+    return _draw(torch.rand, shape, device, dtype, generator)
 
 
 def randint(
