@@ -139,14 +139,14 @@ def rollouts(model, make_env: Callable[[], gym.Env], z: np.ndarray | None, n_epi
         venv.seed(seed)
         obs = venv.reset()
         if z is not None:
-            model.set_skill(np.broadcast_to(z, (n_envs, len(z))).copy())
+            model.set_skill(np.asarray(z))  # one skill, broadcast over the envs
         running = np.zeros(n_envs)
         closest = np.full(n_envs, np.inf)
         started = n_envs
         active = np.ones(n_envs, bool)
         while len(out.returns) < n_episodes:
             if skill_fn is not None:
-                model.set_skill(skill_fn(obs))
+                model.set_skill(skill_fn(obs), n_envs=n_envs)
             actions, _ = model.predict(obs, deterministic=deterministic)
             obs, rewards, dones, infos = venv.step(actions)
             running += rewards * active

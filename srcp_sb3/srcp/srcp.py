@@ -811,9 +811,16 @@ class SRCP(OffPolicyAlgorithm):
                 return name
         return "custom"
 
-    def set_skill(self: SelfSRCP, z: np.ndarray | Tensor | None) -> SelfSRCP:
-        """Condition ``predict`` on skill ``z`` of shape ``(z_dim,)`` or ``(n_envs, z_dim)``."""
-        self.policy.set_skill(z, n_envs=self.n_envs if self.env is not None else None)
+    def set_skill(self: SelfSRCP, z: np.ndarray | Tensor | None,
+                  n_envs: int | None = None) -> SelfSRCP:
+        """Condition ``predict`` on skill ``z`` of shape ``(z_dim,)`` or ``(n_envs, z_dim)``.
+
+        ``n_envs`` is the number of rows allowed (default: the model's env count), e.g. for
+        a batch of evaluation envs that is not the model's own.
+        """
+        if n_envs is None and self.env is not None:
+            n_envs = self.n_envs
+        self.policy.set_skill(z, n_envs=n_envs)
         return self
 
     def _as_obs_batch(self, obs: Any, name: str) -> tuple[np.ndarray, bool]:

@@ -67,7 +67,7 @@ def test_protocol_uses_exactly_n_transitions_and_runs_all_episodes():
     assert data.drawn == [123, 123] and model.inferred_with == [123, 123]
     assert set(result.returns) == set(tasks)
     assert all(len(v) == 3 for v in result.returns.values())
-    assert model.z.shape == (1, 3)
+    assert model.z.shape == (3,)
 
 
 def test_episode_return_is_the_envs_sum_of_rewards():
@@ -161,7 +161,8 @@ class GoalSeeker:
         assert np.asarray(goal_obs).shape == np.asarray(obs).shape
         return np.asarray(goal_obs) - np.asarray(obs)
 
-    def set_skill(self, z):
+    def set_skill(self, z, n_envs=None):
+        assert np.asarray(z).shape == (n_envs, 4)
         self.z = np.asarray(z)
         return self
 
@@ -214,28 +215,55 @@ def test_goal_rows_and_success_table_are_kept_apart():
         "srcp": {("point_mass_maze", "reach_top_left (goal)"): [50.0]}}
 
 
-# ----- the evaluation callback -----------------------------------------------------------
-def test_eval_callback_logs_every_task_during_learn(tmp_path):
-    from fakes import TINY_ALGO, TINY_POLICY, make_env, tiny_state_dataset
-    from stable_baselines3.common.logger import configure
+# ----- with a real model ----------------------------------------------------------------
+WALKER_TASKS = ["stand", "walk", "run", "flip"]
+
+
+@pytest.fixture(scope="module")
+def walker_model():
+    """A tiny SRCP bound to its own (single) env, on walker states: dense rewards."""
+    import gymnasium as gym
+    from fakes import TINY_ALGO, TINY_POLICY, DatasetWrapper, FakeDataset
 
     from srcp_sb3 import SRCP
+
+    data = FakeDataset("SRCP/WalkerStates-v0", n_episodes=2, episode_len=40, seed=0)
+    env = DatasetWrapper(gym.make("SRCP/WalkerStates-v0", max_episode_steps=40), data)
+    model = SRCP("MlpPolicy", env, seed=0, policy_kwargs=dict(TINY_POLICY), **TINY_ALGO)
+    return model, data
+
+
+def make_walker(task):
+    return srcp_gym.SRCPEnv("walker", task, obs_type="states", max_episode_steps=12)
+
+
+def test_parallel_evaluation_of_a_model_with_its_own_env(walker_model):
+    model, data = walker_model
+    result = evaluate_zero_shot(model, data, make_walker, ["walk"], n_episodes=3,
+                                n_inference=60, n_envs=2, progress_bar=False)
+    assert len(result.returns["walk"]) == 3 and result.method == "srcp"
+    assert model.n_envs == 1  # evaluating in 2 envs did not need the model's env to change
+
+
+# ----- the evaluation callback -----------------------------------------------------------
+def test_eval_callback_logs_every_task_during_learn(walker_model, tmp_path):
+    from stable_baselines3.common.logger import configure
+
     from srcp_sb3.report import read_progress
 
-    model = SRCP("MlpPolicy", make_env(), seed=0, policy_kwargs=dict(TINY_POLICY), **TINY_ALGO)
+    model, data = walker_model
     model.set_logger(configure(str(tmp_path), ["csv"]))
-    tasks = ["reach_top_left", "reach_bottom_right"]
-    cb = ZeroShotTaskEvalCallback(tiny_state_dataset(), make_maze, tasks, eval_freq=2,
-                                  n_episodes=2, n_inference=50, log_path=tmp_path / "ev.npz")
-    model.learn(4, callback=cb, log_interval=0)
-    assert [t for t, _ in cb.evaluations] == [2, 4]
+    start = model.num_timesteps
+    cb = ZeroShotTaskEvalCallback(data, make_walker, WALKER_TASKS, eval_freq=2, n_episodes=2,
+                                  n_inference=50, log_path=tmp_path / "ev.npz")
+    model.learn(4, callback=cb, log_interval=0, reset_num_timesteps=False)
+    assert [t for t, _ in cb.evaluations] == [start + 2, start + 4]
     for _, res in cb.evaluations:
-        assert set(res) == {*tasks, "mean_return"}
-        assert res["mean_return"] == pytest.approx(np.mean([res[t] for t in tasks]))
+        assert set(res) == {*WALKER_TASKS, "mean_return"}
+        assert res["mean_return"] == pytest.approx(np.mean([res[t] for t in WALKER_TASKS]))
     saved = np.load(tmp_path / "ev.npz")
-    assert saved["results"].shape == (2, 2, 2)  # evaluations × tasks × episodes
-    np.testing.assert_array_equal(saved["timesteps"], [2, 4])
+    assert saved["results"].shape == (2, 4, 2)  # evaluations × tasks × episodes
+    np.testing.assert_array_equal(saved["timesteps"], [start + 2, start + 4])
     log = read_progress(tmp_path)
-    np.testing.assert_array_equal(log["time/total_timesteps"], [2, 4])
-    np.testing.assert_allclose(log["eval/reach_top_left"],
-                               [r["reach_top_left"] for _, r in cb.evaluations])
+    np.testing.assert_array_equal(log["time/total_timesteps"], [start + 2, start + 4])
+    np.testing.assert_allclose(log["eval/walk"], [r["walk"] for _, r in cb.evaluations])
