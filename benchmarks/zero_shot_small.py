@@ -146,6 +146,12 @@ def main() -> None:
     for method, secs in train_s.items():
         print(f"| {method} | {sum(secs) / len(secs):.0f} |")
 
+    from srcp_sb3.report import write_report
+
+    report = write_report([*sorted((out / "runs").iterdir()),
+                           *sorted((out / "reference").glob("*.json"))], out / "report")
+    print(f"\nReport with the bar chart and learning curves: {report}")
+
 
 if __name__ == "__main__":
     main()

@@ -82,19 +82,23 @@ def learning_curves(run_dirs: Sequence[Path], path: Path) -> Path | None:
     ncol = min(3, len(keys))
     nrow = -(-len(keys) // ncol)
     fig, axes = plt.subplots(nrow, ncol, figsize=(3.4 * ncol, 2.4 * nrow), squeeze=False)
+    # One colour per run in every panel (panels hold different subsets of the runs).
+    colors = {name: f"C{i % 10}" for i, name in enumerate(logs)}
     for ax, key in zip(axes.flat, keys):
         for name, log in logs.items():
             if key in log:
                 steps = log["time/total_timesteps"]
                 ok = ~np.isnan(log[key])
                 marker = "." if ok.sum() < 30 else None  # a short run is a few points
-                ax.plot(steps[ok], log[key][ok], label=name, lw=1, marker=marker)
+                ax.plot(steps[ok], log[key][ok], color=colors[name], lw=1, marker=marker)
         ax.set_title(key, fontsize=8)
         ax.tick_params(labelsize=6)
     for ax in list(axes.flat)[len(keys):]:
         ax.axis("off")
-    axes.flat[0].legend(fontsize=6)
-    fig.tight_layout()
+    handles = [plt.Line2D([], [], color=c, lw=1.5) for c in colors.values()]
+    fig.legend(handles, list(colors), loc="lower center", ncol=min(6, len(colors)), fontsize=7,
+               frameon=False)
+    fig.tight_layout(rect=(0, 0.04 + 0.02 * (len(colors) // 7), 1, 1))
     result = _save(fig, path)
     plt.close(fig)
     return result
