@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import os
 import shutil
 from collections.abc import Sequence
@@ -69,11 +70,20 @@ def read_progress(run_dir: Path) -> dict[str, np.ndarray]:
     return {k: np.asarray(v) for k, v in cols.items()}
 
 
+def _run_group(run_dir: Path) -> str:
+    """Runs of one method share a colour: the method from config.json, else the folder."""
+    try:
+        return str(json.loads((run_dir / "config.json").read_text())["method"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return run_dir.name
+
+
 def learning_curves(run_dirs: Sequence[Path], path: Path) -> Path | None:
     logs = {Path(d).name: read_progress(Path(d)) for d in run_dirs}
     logs = {k: v for k, v in logs.items() if "time/total_timesteps" in v}
     if not logs:
         return None
+    group = {Path(d).name: _run_group(Path(d)) for d in run_dirs}
     keys = sorted({k for v in logs.values() for k in v
                    if (k.startswith("train/") and "loss" in k) or k.startswith("eval/")})
     if not keys:
@@ -82,15 +92,17 @@ def learning_curves(run_dirs: Sequence[Path], path: Path) -> Path | None:
     ncol = min(3, len(keys))
     nrow = -(-len(keys) // ncol)
     fig, axes = plt.subplots(nrow, ncol, figsize=(3.4 * ncol, 2.4 * nrow), squeeze=False)
-    # One colour per run in every panel (panels hold different subsets of the runs).
-    colors = {name: f"C{i % 10}" for i, name in enumerate(logs)}
+    # One colour per method in every panel (panels hold different subsets of the runs).
+    groups = sorted({group[name] for name in logs})
+    colors = {g: f"C{i % 10}" for i, g in enumerate(groups)}
     for ax, key in zip(axes.flat, keys):
         for name, log in logs.items():
             if key in log:
                 steps = log["time/total_timesteps"]
                 ok = ~np.isnan(log[key])
                 marker = "." if ok.sum() < 30 else None  # a short run is a few points
-                ax.plot(steps[ok], log[key][ok], color=colors[name], lw=1, marker=marker)
+                ax.plot(steps[ok], log[key][ok], color=colors[group[name]], lw=1, alpha=0.8,
+                        marker=marker)
         ax.set_title(key, fontsize=8)
         ax.tick_params(labelsize=6)
     for ax in list(axes.flat)[len(keys):]:

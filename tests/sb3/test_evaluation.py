@@ -267,3 +267,19 @@ def test_eval_callback_logs_every_task_during_learn(walker_model, tmp_path):
     log = read_progress(tmp_path)
     np.testing.assert_array_equal(log["time/total_timesteps"], [start + 2, start + 4])
     np.testing.assert_allclose(log["eval/walk"], [r["walk"] for _, r in cb.evaluations])
+
+
+def test_learning_curves_colour_runs_by_method(tmp_path):
+    from srcp_sb3.report import _run_group, learning_curves
+
+    runs = []
+    for name, method in (("a_s0", "hilp"), ("a_s1", "hilp"), ("b", None)):
+        run = tmp_path / name
+        run.mkdir()
+        if method:
+            (run / "config.json").write_text(json.dumps({"method": method}))
+        (run / "progress.csv").write_text("time/total_timesteps,train/sf_loss\n1,2.0\n2,1.0\n")
+        runs.append(run)
+    assert [_run_group(r) for r in runs] == ["hilp", "hilp", "b"]
+    png = learning_curves(runs, tmp_path / "curves.png")
+    assert png.read_bytes()[:4] == b"\x89PNG"
