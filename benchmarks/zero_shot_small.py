@@ -7,7 +7,8 @@ transitions, stochastic sampler), and prints the table (mean ± std over seeds p
 domain average) and the training time per method. A "random actions" column, evaluated
 the same way, shows what no learning gets.
 
-    python benchmarks/zero_shot_small.py                  # the committed numbers (~1 h)
+    python benchmarks/zero_shot_small.py                  # README numbers, 3000 steps (~40 min)
+    python benchmarks/zero_shot_small.py --steps 8000     # README numbers, 8000 steps (~1.5 h)
     python benchmarks/zero_shot_small.py --steps 20 --seeds 0 --episodes 4 --eval-episodes 1 \
         --max-episode-steps 50 --out /tmp/zs_quick        # a smoke run in a minute
 
