@@ -93,7 +93,8 @@ def main() -> None:
     parser.add_argument("--full-networks", action="store_true",
                         help="the authors' widths instead of 256")
     parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--out", default="bench_runs/zero_shot_small")
+    parser.add_argument("--out", default=None,
+                        help="output folder (default bench_runs/zero_shot_small_<steps>)")
     args = parser.parse_args()
 
     import torch
@@ -103,7 +104,7 @@ def main() -> None:
     from srcp_sb3.runs import RunConfig, evaluate_run, pretrain
 
     torch.set_num_threads(args.threads)
-    out = Path(args.out)
+    out = Path(args.out or f"bench_runs/zero_shot_small_{args.steps}")
     data = out / "data" / args.domain / "random_skill"
     t = time.perf_counter()
     collect(args.domain, "random_skill", args.episodes, out=data,
@@ -120,6 +121,9 @@ def main() -> None:
                             device="cpu",
                             policy_kwargs={} if args.full_networks else dict(SMALL_NETWORKS))
             timing = run / "train_time.json"
+            if (run / "config.json").exists() and RunConfig.load(run).steps != args.steps:
+                raise SystemExit(f"{run} was trained for {RunConfig.load(run).steps} steps, not "
+                                 f"{args.steps}: use another --out.")
             if not (run / "model.zip").exists():
                 done_before = json.loads(timing.read_text())["seconds"] if timing.exists() else 0
                 t = time.perf_counter()
