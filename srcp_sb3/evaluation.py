@@ -285,7 +285,8 @@ class ZeroShotTaskEvalCallback(ZeroShotEvalCallback):
     ``self.evaluations`` and, with ``log_path``, in an ``.npz`` like SB3's (``timesteps``,
     ``results`` of shape (n_evals, n_tasks, n_episodes), ``tasks``), rewritten atomically.
     The skill-inference sample is the same at every evaluation (``seed``), so the curve
-    shows the model changing, not the sample.
+    shows the model changing, not the sample. A resumed run appends to an existing
+    ``log_path`` (evaluations after the resume point are dropped, as they are redone).
     """
 
     def __init__(self, dataset, make_env: Callable[[str], gym.Env], tasks: Sequence[str],
@@ -303,6 +304,29 @@ class ZeroShotTaskEvalCallback(ZeroShotEvalCallback):
         self.log_path = Path(log_path) if log_path is not None else None
         self._timesteps: list[int] = []
         self._returns: list[list[list[float]]] = []
+
+    def _on_training_start(self) -> None:
+        self._load_earlier()
+        super()._on_training_start()
+
+    def _load_earlier(self) -> None:
+        """A resumed run keeps the evaluations already in ``log_path`` (up to now)."""
+        if self.log_path is None or not self.log_path.exists() or self._timesteps:
+            return
+        try:
+            with np.load(self.log_path) as old:
+                steps, results, tasks = old["timesteps"], old["results"], list(old["tasks"])
+        except (OSError, ValueError, KeyError) as exc:
+            raise ValueError(f"{self.log_path} is not an evaluations file ({exc}); move it "
+                             "away or choose another log_path.") from exc
+        if tasks != self.tasks or (len(results) and results.shape[2] != self.n_episodes):
+            raise ValueError(
+                f"{self.log_path} holds evaluations of tasks {tasks} with "
+                f"{results.shape[2] if len(results) else '?'} episodes, not {self.tasks} with "
+                f"{self.n_episodes}: move it away or choose another log_path.")
+        keep = steps <= self.model.num_timesteps
+        self._timesteps = [int(t) for t in steps[keep]]
+        self._returns = results[keep].tolist()
 
     def _run(self, model) -> dict[str, float]:
         result = evaluate_zero_shot(

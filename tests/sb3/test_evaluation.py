@@ -283,3 +283,20 @@ def test_learning_curves_colour_runs_by_method(tmp_path):
     assert [_run_group(r) for r in runs] == ["hilp", "hilp", "b"]
     png = learning_curves(runs, tmp_path / "curves.png")
     assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_eval_callback_log_survives_a_resume(walker_model, tmp_path):
+    model, data = walker_model
+    log = tmp_path / "ev.npz"
+
+    def callback():
+        return ZeroShotTaskEvalCallback(data, make_walker, ["walk"], eval_freq=1, n_episodes=1,
+                                        n_inference=50, log_path=log)
+
+    start = model.num_timesteps
+    model.learn(2, callback=callback(), log_interval=0, reset_num_timesteps=False)
+    model.learn(1, callback=callback(), log_interval=0, reset_num_timesteps=False)
+    np.testing.assert_array_equal(np.load(log)["timesteps"], [start + 1, start + 2, start + 3])
+    other = ZeroShotTaskEvalCallback(data, make_walker, ["stand"], eval_freq=1, log_path=log)
+    with pytest.raises(ValueError, match="another log_path"):
+        model.learn(1, callback=other, log_interval=0, reset_num_timesteps=False)
