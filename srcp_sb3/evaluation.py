@@ -200,7 +200,8 @@ def evaluate_zero_shot(
     deterministic: bool = False,
     progress_bar: bool = True,
 ) -> ZeroShotResult:
-    """The paper's protocol: per task, z from `n_inference` transitions, then `n_episodes` runs.
+    """The paper's protocol: per task, z from `n_inference` transitions (the whole dataset if
+    it is smaller), then `n_episodes` runs.
 
     `make_env(task)` builds one evaluation env of that task; its render look must match the
     dataset's. The CFG sampler is stochastic by default (noise resampled every step).
@@ -210,6 +211,8 @@ def evaluate_zero_shot(
     domain = probe.unwrapped.domain.name
     obs_type = probe.unwrapped.obs_type
     probe.close()
+    # A dataset smaller than the budget is used whole.
+    n_inference = min(n_inference, getattr(dataset, "n_transitions", n_inference))
     rng = np.random.default_rng(seed)
     result = ZeroShotResult(method=_method_name(model, method),
                             domain=domain, dataset=_dataset_name(dataset, dataset_name),
@@ -331,9 +334,8 @@ class ZeroShotTaskEvalCallback(ZeroShotEvalCallback):
     def _run(self, model) -> dict[str, float]:
         result = evaluate_zero_shot(
             model, self.dataset, self.make_env, self.tasks, seed=self.seed,
-            n_episodes=self.n_episodes, n_inference=min(self.n_inference,
-                                                         self.dataset.n_transitions),
-            n_envs=self.n_envs, progress_bar=False)
+            n_episodes=self.n_episodes, n_inference=self.n_inference, n_envs=self.n_envs,
+            progress_bar=False)
         self._timesteps.append(int(model.num_timesteps))
         self._returns.append([result.returns[t] for t in self.tasks])
         if self.log_path is not None:

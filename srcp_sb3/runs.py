@@ -259,8 +259,7 @@ def evaluate_run(run: str | os.PathLike, tasks: list[str] | None = None,
         result = evaluate_goal_reaching(model, make_env, tasks, dataset=dataset, **common)
     else:
         result = evaluate_zero_shot(model, dataset, make_env, tasks,
-                                    n_inference=min(n_inference, dataset.n_transitions),
-                                    **common)
+                                    n_inference=n_inference, **common)
     result.meta["steps"] = int(model.num_timesteps)
     return result.save(run / "eval" / result.filename)
 

@@ -19,6 +19,7 @@ Component switches turn the same class into the paper's baselines and ablations
 
 from __future__ import annotations
 
+import inspect
 import io
 import pathlib
 import time
@@ -804,8 +805,8 @@ class SRCP(OffPolicyAlgorithm):
         """The name in ``PRESETS`` of this model's switches ("custom" if none matches)."""
         current = {"features": self.features_type, "encoder_loss": self.encoder_loss,
                    "actor": self.actor_type}
-        defaults = {"features": "hilp", "encoder_loss": "saliency_dynamics",
-                    "actor": "consistency"}
+        params = inspect.signature(SRCP.__init__).parameters
+        defaults = {k: params[k].default for k in current}
         for name, switches in PRESETS.items():
             if {**defaults, **switches} == current:
                 return name
