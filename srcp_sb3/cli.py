@@ -12,7 +12,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from .evaluation import DEFAULT_EPISODES, DEFAULT_INFERENCE_TRANSITIONS
+from .evaluation import DEFAULT_EPISODES, DEFAULT_INFERENCE_TRANSITIONS, DEFAULT_ROUNDS
 from .methods import METHODS
 
 
@@ -96,10 +96,14 @@ def _cmd_eval(args: argparse.Namespace) -> int:
                         n_inference=args.inference_transitions, n_envs=args.envs,
                         seed=args.seed, checkpoint=args.checkpoint,
                         max_episode_steps=args.max_episode_steps,
-                        progress_bar=not args.no_progress, protocol=args.protocol)
+                        progress_bar=not args.no_progress, protocol=args.protocol,
+                        n_rounds=args.rounds, deterministic=args.deterministic,
+                        goal_source=args.goal_source, skill_update=args.skill_update)
     from .evaluation import ZeroShotResult
 
     result = ZeroShotResult.load(path)
+    print(f"Actions: {result.mode}; {result.n_rounds} round(s) of {result.n_episodes} "
+          "episode(s) per task.")
     for task, returns in result.returns.items():
         line = f"{task:>20}: {sum(returns) / len(returns):8.1f} over {len(returns)} episode(s)"
         if task in result.success:
@@ -227,6 +231,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--protocol", default="reward", choices=["reward", "goal"],
                    help="reward: z from labelled transitions (every domain); goal: z from each "
                    "task's goal observation (point_mass_maze)")
+    p.add_argument("--rounds", type=int, default=DEFAULT_ROUNDS,
+                   help="rounds per task, each with a fresh skill inference (authors' final "
+                   "evaluation: 7 rounds of 50 episodes)")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--deterministic", dest="deterministic", action="store_const",
+                      const=True, default=None,
+                      help="act with the DDPG mean / a fixed sampler noise")
+    mode.add_argument("--stochastic", dest="deterministic", action="store_const", const=False,
+                      help="act with DDPG's training noise / fresh sampler noise every step "
+                      "(default: each actor as its authors evaluate it: DDPG deterministic, "
+                      "the consistency sampler stochastic)")
+    p.add_argument("--goal-source", default="dataset", choices=["dataset", "target"],
+                   help="goal protocol: the dataset observation with the highest task reward "
+                   "(authors') or the task's target state at rest")
+    p.add_argument("--skill-update", default="per_step", choices=["per_step", "per_episode"],
+                   help="goal protocol: recompute the goal skill every step or once per episode")
     p.add_argument("--envs", type=int, default=1, help="parallel environments")
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--checkpoint", default=None, help="a checkpoint file instead of model.zip")

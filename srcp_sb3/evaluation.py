@@ -1,10 +1,12 @@
 """Zero-shot evaluation (DESIGN.md §4): infer a skill per task, run the policy with it.
 
-Two protocols: ``reward`` (z from N reward-labelled dataset transitions; every domain) and
-``goal`` (z from a goal observation, recomputed every step; point-mass maze). Results are
-one JSON file per (method, domain, dataset, seed[, protocol]) holding every episode return;
-`aggregate` turns a set of them into the paper's table (mean ± std over seeds per task,
-domain average, one column per method).
+Two protocols: ``reward`` (z from N reward-labelled dataset transitions, afresh in each of
+``n_rounds`` rounds; every domain) and ``goal`` (z from a goal observation; point-mass
+maze). Each actor is evaluated the way its authors evaluate it unless told otherwise
+(``deterministic=None``: DDPG with its mean, the consistency sampler stochastically).
+Results are one JSON file per (method, domain, dataset, seed, protocol, settings) holding
+every episode return; `aggregate` turns a set of them into the paper's table (mean ± std
+over seeds per task, domain average, one column per method).
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import io
 import json
 import os
 import tempfile
+import warnings
 from collections import defaultdict
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field
@@ -28,7 +31,22 @@ from .common.callbacks import ZeroShotEvalCallback
 
 DEFAULT_INFERENCE_TRANSITIONS = 10_000
 DEFAULT_EPISODES = 10
+DEFAULT_ROUNDS = 1  # the authors' final evaluation: 7 rounds of 50 episodes
 GOAL_MARK = " (goal)"
+GOAL_SOURCES = ("dataset", "target")
+SKILL_UPDATES = ("per_step", "per_episode")
+
+
+def resolve_deterministic(model, deterministic: bool | None) -> bool:
+    """``None``: the actor's own evaluation mode (``model.eval_deterministic``; False when
+    the model does not say)."""
+    if deterministic is None:
+        return bool(getattr(model, "eval_deterministic", False))
+    return bool(deterministic)
+
+
+def mode_name(deterministic: bool | None) -> str:
+    return {True: "deterministic", False: "stochastic", None: "unrecorded"}[deterministic]
 
 
 @dataclass
@@ -45,6 +63,12 @@ class ZeroShotResult:
     meta: dict[str, Any] = field(default_factory=dict)
     protocol: str = "reward"
     success: dict[str, list[float]] = field(default_factory=dict)  # goal protocol: 1 = reached
+    deterministic: bool | None = None  # the action mode used (None: an older file)
+    n_rounds: int = 1
+    #: reward protocol: each round's returns (its own z); ``returns`` holds them all.
+    round_returns: dict[str, list[list[float]]] = field(default_factory=dict)
+    #: protocol options that change the numbers (goal source, skill update, checkpoint…).
+    settings: dict[str, Any] = field(default_factory=dict)
 
     def mean(self, task: str) -> float:
         return float(np.mean(self.returns[task]))
@@ -56,14 +80,72 @@ class ZeroShotResult:
     def load(cls, path: str | os.PathLike) -> ZeroShotResult:
         try:
             data = json.loads(Path(path).read_text())
-            return cls(**data)
-        except (OSError, json.JSONDecodeError, TypeError) as exc:
+            result = cls(**data)
+            result._validate()
+            return result
+        except (OSError, json.JSONDecodeError, TypeError, ValueError) as exc:
             raise ValueError(f"{path} is not a zero-shot result file ({exc}).") from exc
+
+    def _validate(self) -> None:
+        for name in ("method", "domain", "dataset", "obs_type", "protocol"):
+            if not isinstance(getattr(self, name), str):
+                raise ValueError(f"{name!r} must be a string")
+        for name in ("returns", "success"):
+            values = getattr(self, name)
+            if not isinstance(values, dict) or not all(
+                    isinstance(v, list) and v and all(isinstance(x, int | float) for x in v)
+                    for v in values.values()):
+                raise ValueError(f"{name!r} must map each task to a non-empty list of numbers")
+
+    @property
+    def mode(self) -> str:
+        """``"deterministic"`` or ``"stochastic"``: how the actor chose its actions."""
+        return mode_name(self.deterministic)
+
+    @property
+    def tag(self) -> str:
+        """Every evaluation setting, as a short name (part of ``filename``)."""
+        rounds = f"r{self.n_rounds}" if self.protocol == "reward" else ""
+        return "_".join(p for p in (self.protocol, f"ep{self.n_episodes}", rounds,
+                                    self.estimand) if p)
+
+    @property
+    def estimand(self) -> str:
+        """The settings that change what is measured (not how many episodes measure it):
+        the inference budget, the action mode and the protocol options."""
+        parts = [f"inf{self.n_inference}"] if self.protocol == "reward" else []
+        parts += [f"{k}-{v}" for k, v in sorted(self.settings.items())]
+        parts.append(self.mode if self.deterministic is not None else "")
+        return "_".join(p for p in parts if p)
+
+    @property
+    def n_episodes(self) -> int:
+        counts = {len(v) for v in self.returns.values()}
+        return max(counts, default=0) // max(1, self.n_rounds)
 
     @property
     def filename(self) -> str:
-        suffix = "" if self.protocol == "reward" else f"_{self.protocol}"
-        return f"{self.method}_{self.domain}_{self.dataset}_seed{self.seed}{suffix}.json"
+        """Named by the settings too: an evaluation with other settings keeps its own file."""
+        return f"{self.method}_{self.domain}_{self.dataset}_seed{self.seed}_{self.tag}.json"
+
+    def merged_into(self, older: ZeroShotResult) -> ZeroShotResult:
+        """This result plus the tasks of an ``older`` one with the same settings that this
+        one did not re-evaluate (a later ``srcp eval --tasks`` keeps the earlier tasks)."""
+        if older.filename != self.filename:
+            raise ValueError("only results with the same settings can be merged")
+        merged = ZeroShotResult(**{**asdict(older), **{k: v for k, v in asdict(self).items()
+                                                       if not isinstance(v, dict)}})
+        for name in ("returns", "success", "round_returns", "meta"):
+            old, new = getattr(older, name), getattr(self, name)
+            if name == "meta":
+                combined = {**old, **new}
+                for key, value in new.items():
+                    if isinstance(value, dict) and isinstance(old.get(key), dict):
+                        combined[key] = {**old[key], **value}
+            else:
+                combined = {**old, **new}
+            setattr(merged, name, combined)
+        return merged
 
     def label(self, task: str) -> str:
         """The task's row name in tables: goal-reaching rows are marked."""
@@ -120,10 +202,12 @@ class Episodes:
 def rollouts(model, make_env: Callable[[], gym.Env], z: np.ndarray | None, n_episodes: int,
              seed: int, n_envs: int = 1, deterministic: bool = False,
              progress: tqdm | None = None, skill_fn: Callable[[np.ndarray], np.ndarray] | None
-             = None, goal_task: str | None = None) -> Episodes:
+             = None, goal_task: str | None = None,
+             skill_update: str = "per_step") -> Episodes:
     """Run `n_episodes` episodes of the skill-conditioned policy, `n_envs` at a time.
 
-    The skill is `z` throughout, or `skill_fn(obs)` ((n_envs, z_dim)) recomputed every step.
+    The skill is `z` throughout, or `skill_fn(obs)` ((n_envs, z_dim)) recomputed every step
+    (``skill_update="per_step"``) or at each episode's first step (``"per_episode"``).
     With `goal_task`, each episode also records its closest distance to that task's goal
     (from ``info["goal_distance"]``).
     """
@@ -131,6 +215,8 @@ def rollouts(model, make_env: Callable[[], gym.Env], z: np.ndarray | None, n_epi
 
     if (z is None) == (skill_fn is None):
         raise ValueError("Give either a fixed skill z or a skill_fn, not both.")
+    if skill_update not in SKILL_UPDATES:
+        raise ValueError(f"skill_update must be one of {SKILL_UPDATES}, got {skill_update!r}")
     n_envs = max(1, min(n_envs, n_episodes))
     fns = [make_env] * n_envs
     venv = SubprocVecEnv(fns, start_method="forkserver") if n_envs > 1 else DummyVecEnv(fns)
@@ -144,14 +230,21 @@ def rollouts(model, make_env: Callable[[], gym.Env], z: np.ndarray | None, n_epi
         closest = np.full(n_envs, np.inf)
         started = n_envs
         active = np.ones(n_envs, bool)
+        fresh = np.ones(n_envs, bool)  # envs at an episode's first step
+        skills = None
         while len(out.returns) < n_episodes:
-            if skill_fn is not None:
-                model.set_skill(skill_fn(obs), n_envs=n_envs)
+            if skill_fn is not None and (skill_update == "per_step" or fresh.any()):
+                new = np.asarray(skill_fn(obs))
+                skills = new if skills is None or skill_update == "per_step" else \
+                    np.where(fresh[:, None], new, skills)
+                model.set_skill(skills, n_envs=n_envs)
+            fresh[:] = False
             actions, _ = model.predict(obs, deterministic=deterministic)
             obs, rewards, dones, infos = venv.step(actions)
             running += rewards * active
             if goal_task is not None:
                 closest = np.minimum(closest, [_goal_distance(i, goal_task) for i in infos])
+            fresh |= dones
             for i in np.flatnonzero(dones & active):
                 out.returns.append(float(running[i]))
                 out.min_goal_distance.append(float(closest[i]))
@@ -178,11 +271,11 @@ def _goal_distance(info: dict, task: str) -> float:
 
 
 def run_episodes(model, make_env: Callable[[], gym.Env], z: np.ndarray, n_episodes: int,
-                 seed: int, n_envs: int = 1, deterministic: bool = False,
+                 seed: int, n_envs: int = 1, deterministic: bool | None = None,
                  progress: tqdm | None = None) -> list[float]:
     """Returns of `n_episodes` episodes with the fixed skill `z`, `n_envs` at a time."""
-    return rollouts(model, make_env, z, n_episodes, seed, n_envs, deterministic,
-                    progress).returns
+    return rollouts(model, make_env, z, n_episodes, seed, n_envs,
+                    resolve_deterministic(model, deterministic), progress).returns
 
 
 def evaluate_zero_shot(
@@ -196,36 +289,79 @@ def evaluate_zero_shot(
     seed: int = 0,
     n_episodes: int = DEFAULT_EPISODES,
     n_inference: int = DEFAULT_INFERENCE_TRANSITIONS,
+    n_rounds: int = DEFAULT_ROUNDS,
     n_envs: int = 1,
-    deterministic: bool = False,
+    deterministic: bool | None = None,
     progress_bar: bool = True,
 ) -> ZeroShotResult:
-    """The paper's protocol: per task, z from `n_inference` transitions (the whole dataset if
-    it is smaller), then `n_episodes` runs.
+    """The paper's protocol: per task and round, z from `n_inference` fresh transitions (the
+    whole dataset if it is smaller), then `n_episodes` runs. The authors' final evaluation
+    is 7 rounds of 50 episodes.
 
     `make_env(task)` builds one evaluation env of that task; its render look must match the
-    dataset's. The CFG sampler is stochastic by default (noise resampled every step).
+    dataset's. ``deterministic=None`` acts as the actor's authors do (DDPG: the mean;
+    consistency: the stochastic sampler, noise resampled every step).
     """
+    _check_counts(n_episodes=n_episodes, n_rounds=n_rounds, n_envs=n_envs)
+    if n_inference < 1:
+        raise ValueError(f"n_inference must be at least 1, got {n_inference}")
     probe = make_env(tasks[0])
     check_render_match(dataset, probe)
     domain = probe.unwrapped.domain.name
     obs_type = probe.unwrapped.obs_type
     probe.close()
-    # A dataset smaller than the budget is used whole.
-    n_inference = min(n_inference, getattr(dataset, "n_transitions", n_inference))
+    deterministic = resolve_deterministic(model, deterministic)
+    available = getattr(dataset, "n_transitions", n_inference)
+    if n_inference > available:  # a dataset smaller than the budget is used whole
+        warnings.warn(f"The dataset holds {available} transitions, fewer than the "
+                      f"{n_inference} asked for skill inference: using all {available}.",
+                      stacklevel=2)
+        n_inference = available
     rng = np.random.default_rng(seed)
     result = ZeroShotResult(method=_method_name(model, method),
                             domain=domain, dataset=_dataset_name(dataset, dataset_name),
-                            seed=seed, obs_type=obs_type, n_inference=n_inference)
-    with tqdm(total=len(tasks) * n_episodes, desc=f"zero-shot {domain}", unit="ep",
+                            seed=seed, obs_type=obs_type, n_inference=n_inference,
+                            deterministic=deterministic, n_rounds=n_rounds)
+    with tqdm(total=len(tasks) * n_episodes * n_rounds, desc=f"zero-shot {domain}", unit="ep",
               disable=not progress_bar) as bar:
         for k, task in enumerate(tasks):
-            z = infer_task_skill(model, dataset, task, n_inference, rng)
-            result.returns[task] = run_episodes(
-                model, _bind(make_env, task), z, n_episodes, seed=seed + 1000 * k,
-                n_envs=n_envs, deterministic=deterministic, progress=bar)
-            result.meta.setdefault("skills", {})[task] = z.tolist()
+            per_round, skills = [], []
+            for r in range(n_rounds):
+                z = infer_task_skill(model, dataset, task, n_inference, rng)
+                per_round.append(run_episodes(
+                    model, _bind(make_env, task), z, n_episodes,
+                    seed=seed + 1000 * k + ROUND_SEED_STRIDE * r, n_envs=n_envs,
+                    deterministic=deterministic, progress=bar))
+                skills.append(z.tolist())
+            result.round_returns[task] = per_round
+            result.returns[task] = [x for returns in per_round for x in returns]
+            result.meta.setdefault("skills", {})[task] = skills[0] if n_rounds == 1 else skills
     return result
+
+
+#: Rounds of one task use episode seeds this far apart.
+ROUND_SEED_STRIDE = 100_003
+
+
+def _check_counts(**counts: int) -> None:
+    for name, value in counts.items():
+        if not isinstance(value, int | np.integer) or value < 1:
+            raise ValueError(f"{name} must be a positive integer, got {value!r}")
+
+
+def goal_from_dataset(model, dataset, task: str, n: int, rng: np.random.Generator
+                      ) -> np.ndarray:
+    """The authors' goal (``get_argmax_goal``): of ``n`` labelled dataset transitions, the
+    next observation with the highest reward for ``task``."""
+    batch = dataset.sample_labelled(n, task, rng)
+    rewards = np.asarray(batch["reward"]).reshape(-1)
+    best = int(np.argmax(rewards))
+    if not rewards[best] > 0:
+        raise ValueError(
+            f"No one of the {len(rewards)} sampled dataset transitions has a positive reward "
+            f"for {task!r}, so the dataset holds no goal for it: use goal_source='target' "
+            "(--goal-source target) or data that reaches the task.")
+    return np.asarray(batch["next_obs"][best])
 
 
 def evaluate_goal_reaching(
@@ -238,16 +374,30 @@ def evaluate_goal_reaching(
     dataset_name: str | None = None,
     seed: int = 0,
     n_episodes: int = DEFAULT_EPISODES,
+    n_inference: int = DEFAULT_INFERENCE_TRANSITIONS,
     n_envs: int = 1,
-    deterministic: bool = False,
+    deterministic: bool | None = None,
+    goal_source: str = "dataset",
+    skill_update: str = "per_step",
     progress_bar: bool = True,
 ) -> ZeroShotResult:
-    """Goal reaching (DESIGN.md §4): per task, the goal is the observation at the task's target.
+    """Goal reaching (DESIGN.md §4) on each task's goal observation.
 
-    Every step the skill is ``model.skill_for_goal(goal, obs)`` (HILP: √d·normalize(φ(g) − φ(s));
-    FB: B(g)). Records the task's return and whether the episode came within the domain's
-    ``goal_radius`` of the goal (``success``, 1 or 0).
+    ``goal_source``: ``"dataset"`` (the authors': the observation with the highest task reward
+    among ``n_inference`` labelled dataset transitions) or ``"target"`` (the observation of
+    the task's target state, at rest). The skill is ``model.skill_for_goal(goal, obs)``
+    (HILP: √d·normalize(φ(g) − φ(s)); FB: B(g)), recomputed every step (``"per_step"``, the
+    default for every method) or once per episode (``"per_episode"``; the authors do this
+    for SRCP and per step for HILP). Records the return and whether the episode came within
+    the domain's ``goal_radius`` of the task's target (``success``, 1 or 0).
     """
+    _check_counts(n_episodes=n_episodes, n_envs=n_envs)
+    if goal_source not in GOAL_SOURCES:
+        raise ValueError(f"goal_source must be one of {GOAL_SOURCES}, got {goal_source!r}")
+    if skill_update not in SKILL_UPDATES:
+        raise ValueError(f"skill_update must be one of {SKILL_UPDATES}, got {skill_update!r}")
+    if goal_source == "dataset" and dataset is None:
+        raise ValueError("goal_source='dataset' needs the dataset (dataset=...).")
     probe = make_env(tasks[0])
     if dataset is not None:
         check_render_match(dataset, probe)
@@ -256,15 +406,25 @@ def evaluate_goal_reaching(
     probe.close()
     if domain.goal_radius is None:
         domain.goal_state(tasks[0])  # raises the domain's explanation
+    deterministic = resolve_deterministic(model, deterministic)
+    if dataset is not None:
+        n_inference = min(n_inference, getattr(dataset, "n_transitions", n_inference))
+    rng = np.random.default_rng(seed)
     result = ZeroShotResult(method=_method_name(model, method), domain=domain.name,
                             dataset=_dataset_name(dataset, dataset_name), seed=seed,
-                            obs_type=obs_type, n_inference=0, protocol="goal")
+                            obs_type=obs_type,
+                            n_inference=n_inference if goal_source == "dataset" else 0,
+                            protocol="goal", deterministic=deterministic,
+                            settings={"goal": goal_source, "skill": skill_update})
     with tqdm(total=len(tasks) * n_episodes, desc=f"goal reaching {domain.name}", unit="ep",
               disable=not progress_bar) as bar:
         for k, task in enumerate(tasks):
-            env = make_env(task)
-            goal = env.unwrapped.goal_observation(task)
-            env.close()
+            if goal_source == "dataset":
+                goal = goal_from_dataset(model, dataset, task, n_inference, rng)
+            else:
+                env = make_env(task)
+                goal = env.unwrapped.goal_observation(task)
+                env.close()
 
             def skill_fn(obs, goal=goal):
                 return np.atleast_2d(model.skill_for_goal(np.repeat(goal[None], len(obs), 0),
@@ -272,7 +432,8 @@ def evaluate_goal_reaching(
 
             episodes = rollouts(model, _bind(make_env, task), None, n_episodes,
                                 seed=seed + 1000 * k, n_envs=n_envs, deterministic=deterministic,
-                                progress=bar, skill_fn=skill_fn, goal_task=task)
+                                progress=bar, skill_fn=skill_fn, goal_task=task,
+                                skill_update=skill_update)
             result.returns[task] = episodes.returns
             result.success[task] = [float(d <= domain.goal_radius)
                                     for d in episodes.min_goal_distance]
@@ -296,14 +457,15 @@ class ZeroShotTaskEvalCallback(ZeroShotEvalCallback):
                  eval_freq: int = 10_000, n_episodes: int = 1,
                  n_inference: int = DEFAULT_INFERENCE_TRANSITIONS, n_envs: int = 1,
                  seed: int = 0, log_path: str | os.PathLike | None = None,
-                 eval_at_start: bool = False, verbose: int = 0) -> None:
+                 eval_at_start: bool = False, deterministic: bool | None = None,
+                 verbose: int = 0) -> None:
         if not tasks:
             raise ValueError("ZeroShotTaskEvalCallback needs at least one task.")
         super().__init__(self._run, eval_freq=eval_freq, eval_at_start=eval_at_start,
                          prefix="eval", verbose=verbose)
         self.dataset, self.make_env, self.tasks = dataset, make_env, list(tasks)
         self.n_episodes, self.n_inference, self.n_envs = n_episodes, n_inference, n_envs
-        self.seed = seed
+        self.seed, self.deterministic = seed, deterministic
         self.log_path = Path(log_path) if log_path is not None else None
         self._timesteps: list[int] = []
         self._returns: list[list[list[float]]] = []
@@ -335,7 +497,7 @@ class ZeroShotTaskEvalCallback(ZeroShotEvalCallback):
         result = evaluate_zero_shot(
             model, self.dataset, self.make_env, self.tasks, seed=self.seed,
             n_episodes=self.n_episodes, n_inference=self.n_inference, n_envs=self.n_envs,
-            progress_bar=False)
+            deterministic=self.deterministic, progress_bar=False)
         self._timesteps.append(int(model.num_timesteps))
         self._returns.append([result.returns[t] for t in self.tasks])
         if self.log_path is not None:
@@ -371,18 +533,28 @@ def _bind(fn, task):
 # -- the table ---------------------------------------------------------------------------------
 def aggregate(results: Iterable[ZeroShotResult], metric: str = "return"
               ) -> dict[str, dict[tuple[str, str], list[float]]]:
-    """{method: {(domain, task): [per-seed mean, ...]}}; datasets are pooled like seeds.
+    """{method: {(domain, task): [per-seed mean, ...]}}; datasets are pooled like seeds, and
+    rounds like episodes.
 
     ``metric="return"`` (every result) or ``"success"`` (goal-reaching results only, in %).
+    A method evaluated with several settings of one protocol (other than the episode and
+    round counts) gets a column per setting, ``"method [estimand]"``, so that they are not
+    averaged together.
     """
     if metric not in ("return", "success"):
         raise ValueError(f"metric must be 'return' or 'success', got {metric!r}")
+    results = list(results)
+    tags: dict[tuple[str, str], set[str]] = defaultdict(set)
+    for r in results:
+        tags[(r.method, r.protocol)].add(r.estimand)
     table: dict[str, dict[tuple[str, str], list[float]]] = defaultdict(lambda: defaultdict(list))
     for r in results:
+        key = (r.method, r.protocol)
+        column = r.method if len(tags[key]) == 1 else f"{r.method} [{r.estimand}]"
         values = r.returns if metric == "return" else r.success
         for task, per_episode in values.items():
             scale = 100.0 if metric == "success" else 1.0  # success rates in percent
-            table[r.method][(r.domain, r.label(task))].append(scale * float(np.mean(per_episode)))
+            table[column][(r.domain, r.label(task))].append(scale * float(np.mean(per_episode)))
     return {m: dict(v) for m, v in table.items()}
 
 

@@ -21,6 +21,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from .evaluation import (
     DEFAULT_EPISODES,
     DEFAULT_INFERENCE_TRANSITIONS,
+    DEFAULT_ROUNDS,
     ZeroShotResult,
     ZeroShotTaskEvalCallback,
     evaluate_goal_reaching,
@@ -229,11 +230,16 @@ def evaluate_run(run: str | os.PathLike, tasks: list[str] | None = None,
                  n_inference: int = DEFAULT_INFERENCE_TRANSITIONS, n_envs: int = 1,
                  seed: int | None = None, checkpoint: str | None = None,
                  max_episode_steps: int | None = None, progress_bar: bool = True,
-                 protocol: str = "reward") -> Path:
+                 protocol: str = "reward", n_rounds: int = DEFAULT_ROUNDS,
+                 deterministic: bool | None = None, goal_source: str = "dataset",
+                 skill_update: str = "per_step") -> Path:
     """Zero-shot evaluation of a run on its domain's tasks; writes ``eval/<...>.json``.
 
-    ``protocol="reward"`` infers z from ``n_inference`` labelled transitions; ``"goal"``
-    (point-mass maze) conditions on each task's goal observation.
+    ``protocol="reward"`` infers z from ``n_inference`` labelled transitions, afresh in each
+    of ``n_rounds`` rounds; ``"goal"`` (point-mass maze) conditions on each task's goal
+    observation (``goal_source``, ``skill_update``). ``deterministic=None`` evaluates the
+    actor as its authors do. The file is named by the settings; an earlier file of the same
+    settings keeps the tasks this evaluation did not redo.
     """
     import srcp_gym
 
@@ -251,17 +257,49 @@ def evaluate_run(run: str | os.PathLike, tasks: list[str] | None = None,
                          "use --protocol reward.")
     dataset = load_run_dataset(cfg)
     _, model = load_run_model(run, dataset=dataset, checkpoint=checkpoint, device=cfg.device)
-    common = dict(method=cfg.method, dataset_name=Path(cfg.dataset).name,
+    common = dict(method=safe_name(cfg.method, "method"),
+                  dataset_name=safe_name(Path(cfg.dataset).name, "dataset"),
                   seed=cfg.seed if seed is None else seed, n_episodes=n_episodes,
-                  n_envs=n_envs, progress_bar=progress_bar)
+                  n_inference=n_inference, n_envs=n_envs, deterministic=deterministic,
+                  progress_bar=progress_bar)
     make_env = _EnvFactory(cfg, max_episode_steps)
     if protocol == "goal":
-        result = evaluate_goal_reaching(model, make_env, tasks, dataset=dataset, **common)
+        result = evaluate_goal_reaching(model, make_env, tasks, dataset=dataset,
+                                        goal_source=goal_source, skill_update=skill_update,
+                                        **common)
     else:
-        result = evaluate_zero_shot(model, dataset, make_env, tasks,
-                                    n_inference=n_inference, **common)
+        result = evaluate_zero_shot(model, dataset, make_env, tasks, n_rounds=n_rounds,
+                                    **common)
     result.meta["steps"] = int(model.num_timesteps)
-    return result.save(run / "eval" / result.filename)
+    if checkpoint:  # another model than the run's final one
+        result.settings["step"] = int(model.num_timesteps)
+    path = inside(run / "eval", result.filename)
+    if path.exists():
+        try:
+            result = result.merged_into(ZeroShotResult.load(path))
+        except ValueError:
+            pass  # an unreadable earlier file is replaced (atomically) by this one
+    return result.save(path)
+
+
+#: Names taken from files (method, dataset, task, domain) become parts of paths.
+SAFE_NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
+
+
+def safe_name(name: str, what: str) -> str:
+    """``name`` if it can be one path component, else a ValueError naming ``what``."""
+    if not isinstance(name, str) or not SAFE_NAME_RE.match(name) or ".." in name:
+        raise ValueError(f"The {what} name {name!r} cannot be part of a file name: use "
+                         "letters, digits and _ . + - only.")
+    return name
+
+
+def inside(folder: Path, name: str) -> Path:
+    """``folder / name``, refusing a name that would resolve outside ``folder``."""
+    path = (folder / name).resolve()
+    if path.parent != folder.resolve():
+        raise ValueError(f"{name!r} would be written outside {folder}.")
+    return folder / name
 
 
 class _EnvFactory:

@@ -2,13 +2,15 @@
 
 g(x, σ, s, z) = clamp(c_out(σ)·F(c_in(σ)·x, t(σ), s, z) + c_skip(σ)·x, −1, 1)
 maps a noisy action to a clean one; ``sample`` runs it once from pure noise
-at σ_max with CFG ``g(∅) + ω·(g(z) − g(∅))``, ∅ being the zero skill.
+at σ_max with classifier-free guidance, ∅ being the zero skill. The authors' guidance
+(``cm1.py``) mixes the branches *before* the clamp, ``clamp(g̃(∅) + ω·(g̃(z) − g̃(∅)))``
+with g̃ the unclamped output; the paper's text mixes the clamped outputs (``cfg_mix``).
 """
 
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 import torch
 from torch import Tensor, nn
@@ -21,6 +23,22 @@ SIGMA_MIN = 0.002
 SIGMA_MAX = 80.0
 RHO = 7.0
 N_LEVELS = 40
+#: Where classifier-free guidance mixes the branches: ``"raw"`` (authors' code: unclamped
+#: outputs, one clamp after) or ``"clamped"`` (paper text: clamp each branch, then mix).
+CFG_MIXES = ("raw", "clamped")
+
+
+def cfg_combine(g_cond: Tensor, g_uncond: Tensor, omega: float = 3.0, mix: str = "raw") -> Tensor:
+    """Guided action from the two branches' denoised outputs (before any clamp).
+
+    ``"raw"``: ``clamp(g_∅ + ω·(g_z − g_∅))``; ``"clamped"``: clamp each branch, mix, clamp.
+    Example: g_z = 0.9, g_∅ = 1.5, ω = 3 give −0.30 (raw) and +0.70 (clamped).
+    """
+    if mix == "clamped":
+        g_cond, g_uncond = g_cond.clamp(-1.0, 1.0), g_uncond.clamp(-1.0, 1.0)
+    elif mix != "raw":
+        raise ValueError(f"cfg_mix must be one of {CFG_MIXES}, got {mix!r}")
+    return (g_uncond + omega * (g_cond - g_uncond)).clamp(-1.0, 1.0)
 
 
 def karras_sigmas(
@@ -80,6 +98,8 @@ class ConsistencyPolicy(nn.Module):
     """
 
     _sigmas: Tensor
+    #: The authors evaluate with the stochastic sampler (fresh noise every step).
+    eval_deterministic: ClassVar[bool] = False
 
     def __init__(
         self,
@@ -186,9 +206,10 @@ class ConsistencyPolicy(nn.Module):
         return torch.zeros_like(z)
 
     def guided_denoise(
-        self, x: Tensor, sigma: Tensor | float, obs: Tensor, z: Tensor, omega: float = 3.0
+        self, x: Tensor, sigma: Tensor | float, obs: Tensor, z: Tensor, omega: float = 3.0,
+        mix: str = "raw",
     ) -> Tensor:
-        """CFG ``g(∅) + ω·(g(z) − g(∅))``; both branches run as one batch."""
+        """CFG of :func:`cfg_combine` (clamped to [−1, 1]); both branches run as one batch."""
         n = x.shape[0]
         obs_emb = self.obs_net(obs).repeat(2, 1)
         g = self.denoise(
@@ -196,10 +217,10 @@ class ConsistencyPolicy(nn.Module):
             sigma if not torch.is_tensor(sigma) or sigma.ndim == 0 else sigma.repeat(2),
             obs.repeat(2, 1),
             torch.cat([z, self.null_skill(z)], dim=0),
+            clip=False,
             obs_emb=obs_emb,
         )
-        g_cond, g_uncond = g[:n], g[n:]
-        return g_uncond + omega * (g_cond - g_uncond)
+        return cfg_combine(g[:n], g[n:], omega, mix)
 
     def sample(
         self,
@@ -208,14 +229,13 @@ class ConsistencyPolicy(nn.Module):
         omega: float = 3.0,
         generator: torch.Generator | None = None,
         n_steps: int = 1,
-        clip: bool = True,
+        mix: str = "raw",
     ) -> Tensor:
-        """Action from x_T = σ_max·ε with CFG; differentiable (wrap in no_grad to act).
+        """Action in [−1, 1] from x_T = σ_max·ε with CFG (``mix``: see :func:`cfg_combine`);
+        differentiable (wrap in no_grad to act).
 
         ``n_steps > 1`` is consistency multistep sampling: after each
         denoise, noise back to the next level with ``√(σ² − σ_min²)·ε``.
-        ``clip`` clamps each guided output to [−1, 1] (CFG with ω > 1 can leave
-        the action box; the design doc leaves this open).
         """
         shape = (obs.shape[0], self.action_dim)
         dev, dt = obs.device, obs.dtype
@@ -226,9 +246,7 @@ class ConsistencyPolicy(nn.Module):
             if k > 0:
                 noise = randn(shape, device=dev, dtype=dt, generator=generator)
                 x = x + (s**2 - self.sigma_min**2).sqrt() * noise
-            x = self.guided_denoise(x, s, obs, z, omega)
-            if clip:
-                x = x.clamp(-1.0, 1.0)
+            x = self.guided_denoise(x, s, obs, z, omega, mix)
         return x
 
 
@@ -295,6 +313,7 @@ def actor_loss(
     z_perm: Tensor | None = None,
     generator: torch.Generator | None = None,
     target_policy: ConsistencyPolicy | None = None,
+    cfg_mix: str = "raw",
 ) -> ActorLoss:
     """``−Q/|Q|.mean().detach() + λ1·CL(a_data; s, z) + λ2·CL(a_rand; s, ∅)``.
 
@@ -306,7 +325,7 @@ def actor_loss(
         data_action: dataset actions.
     """
     h = h.detach()
-    action = policy.sample(h, z, omega=omega, generator=generator)
+    action = policy.sample(h, z, omega=omega, generator=generator, mix=cfg_mix)
     with frozen(forward_map):
         f1, f2 = forward_map(h, action, z)[:2]
     q = min_q(f1, f2, z)
@@ -314,7 +333,7 @@ def actor_loss(
     if z_perm is None:
         z_perm = z[randperm(z.shape[0], device=z.device, generator=generator)]
     with torch.no_grad():
-        a_rand = policy.sample(h, z_perm, omega=omega, generator=generator)
+        a_rand = policy.sample(h, z_perm, omega=omega, generator=generator, mix=cfg_mix)
     # Conditional and unconditional BC terms in one batch.
     n = h.shape[0]
     cl = consistency_loss_per_sample(

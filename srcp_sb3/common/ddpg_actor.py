@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import torch
 from torch import Tensor, nn
 
@@ -12,6 +14,9 @@ from srcp_sb3.common.torch_utils import mlp_ntanh, randn, weight_init
 class DDPGActor(nn.Module):
     """μ(s, z): obs and obs‖z embeddings as in ψ, then
     ``Linear(1024,1024)-ReLU-Linear(1024,A)-tanh``."""
+
+    #: The authors act with the mean at evaluation (``act(..., eval_mode=True)``).
+    eval_deterministic: ClassVar[bool] = True
 
     def __init__(
         self,

@@ -77,6 +77,7 @@ class SRCPPolicy(BasePolicy):
         time embedding).
     :param n_noise_levels, sigma_data, sigma_min, sigma_max, rho: consistency noise schedule.
     :param cfg_omega: classifier-free guidance weight ω used for every consistency sample.
+    :param cfg_mix: ``"raw"`` (authors: mix unclamped branches, clamp once) or ``"clamped"``.
     :param ddpg_noise_std, ddpg_noise_clip: truncated-normal action noise of the DDPG actor.
     :param lr_scales: learning-rate multiplier per optimizer name (``encoder``, ``sf``,
         ``features``, ``actor``); HILP φ defaults to ×5.
@@ -116,6 +117,7 @@ class SRCPPolicy(BasePolicy):
         sigma_max: float = 80.0,
         rho: float = 7.0,
         cfg_omega: float = 3.0,
+        cfg_mix: str = "raw",
         ddpg_noise_std: float = 0.2,
         ddpg_noise_clip: float = 0.3,
         lr_scales: dict[str, float] | None = None,
@@ -142,6 +144,7 @@ class SRCPPolicy(BasePolicy):
         self.features_type = features
         self.actor_type = actor
         self.cfg_omega = cfg_omega
+        self.cfg_mix = cfg_mix
         self.ddpg_noise_std = ddpg_noise_std
         self.ddpg_noise_clip = ddpg_noise_clip
         self.action_dim = int(np.prod(action_space.shape))
@@ -171,6 +174,7 @@ class SRCPPolicy(BasePolicy):
             sigma_max=sigma_max,
             rho=rho,
             cfg_omega=cfg_omega,
+            cfg_mix=cfg_mix,
             ddpg_noise_std=ddpg_noise_std,
             ddpg_noise_clip=ddpg_noise_clip,
             lr_scales=dict(lr_scales or {}),
@@ -383,13 +387,20 @@ class SRCPPolicy(BasePolicy):
     ) -> Tensor:
         """π(h, z) in [-1, 1]: a CFG consistency sample, or μ(h, z) (+ truncated noise)."""
         if isinstance(self.actor, ConsistencyPolicy):
-            return self.actor.sample(h, z, omega=self.cfg_omega, generator=generator)
+            return self.actor.sample(h, z, omega=self.cfg_omega, generator=generator,
+                                     mix=self.cfg_mix)
         mu = self.actor(h, z)
         if not noise:
             return mu
         return truncated_normal_action(mu, self.ddpg_noise_std, self.ddpg_noise_clip, generator)
 
     # ----- acting -----------------------------------------------------------------------
+    @property
+    def eval_deterministic(self) -> bool:
+        """How the actor acts at evaluation by its authors: DDPG with its mean (True), the
+        consistency sampler stochastically (False)."""
+        return bool(self.actor.eval_deterministic)
+
     def forward(self, obs: Tensor, deterministic: bool = False) -> Tensor:
         return self._predict(obs, deterministic)
 

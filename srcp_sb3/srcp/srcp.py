@@ -75,11 +75,14 @@ PRESETS: dict[str, dict[str, Any]] = {
     "srcp_no_cp": {"actor": "ddpg"},
     "hilp": {"encoder_loss": "sr", "actor": "ddpg"},
     "fb": {"features": "fb", "encoder_loss": "sr", "actor": "ddpg"},
-    # The authors' cheetah runs: encoder trained by dynamics and SR losses (1:1).
-    "srcp_cheetah": {"encoder_loss": "saliency_dynamics+sr"},
+    # The authors' cheetah runs (srcpc.py): encoder trained by dynamics and SR losses (1:1),
+    # the goal encoding detached in the φ loss.
+    "srcp_cheetah": {"encoder_loss": "saliency_dynamics+sr", "phi_detach_goal": True},
 }
 
 _DEFAULT: Any = object()
+#: Constructor arguments whose attribute has another name.
+_ATTRIBUTE = {"features": "features_type", "actor": "actor_type"}
 
 
 class NonFiniteLossError(FloatingPointError):
@@ -118,6 +121,8 @@ class SRCP(OffPolicyAlgorithm):
     :param saliency_quantile: pixels ≥ this per-frame quantile of saliency are kept, 0.9.
     :param squared_rep_error: squared L2 dynamics errors (paper text) instead of plain norms.
     :param cfg_omega: classifier-free guidance weight ω, 3.
+    :param cfg_mix: where guidance mixes the two branches: ``"raw"`` (authors' ``cm1.py``:
+        unclamped outputs, one clamp after) or ``"clamped"`` (paper text: clamp, mix, clamp).
     :param lambda_cond: weight λ1 of the conditional consistency (BC) loss, 0.2.
     :param lambda_uncond: weight λ2 of the unconditional consistency loss, 0.2.
     :param tau: soft-update rate of the ψ/F (and B) targets, 0.01.
@@ -131,8 +136,12 @@ class SRCP(OffPolicyAlgorithm):
     :param augment_pad: DrQ random-shift padding for pixels (0 disables), 3.
     :param ddpg_noise_std, ddpg_noise_clip: DDPG training action noise (0.2, 0.3).
     :param fb_ortho_coef: weight of FB's orthonormality loss, 1.
-    :param reward_quantile: HILP skill inference keeps rewards ≥ this quantile (the authors'
-        filter, 0.9); ``None`` uses every labelled transition.
+    :param reward_quantile: HILP-feature skill inference keeps rewards ≥ this quantile;
+        ``None`` uses every labelled transition. Default: the authors' choice per agent,
+        0.9 for the SRCP agents (``srcp.py``/``srcpc.py``) and ``None`` for the pure
+        baselines (their ``sf.py``: HILP). FB inference never filters.
+    :param phi_detach_goal: detach the goal encoding in the φ loss, so the SR losses reach
+        the encoder only through the observation (the authors' ``srcpc.py``), False.
     :param inference_samples: labelled transitions used by ``infer_skill(task=...)``, 10,000.
     :param check_finite: raise :class:`NonFiniteLossError` when a loss is NaN/inf.
     :param policy_kwargs: network sizes etc. for the policy (see ``SRCPPolicy``).
@@ -168,6 +177,7 @@ class SRCP(OffPolicyAlgorithm):
         saliency_quantile: float = 0.9,
         squared_rep_error: bool = False,
         cfg_omega: float = 3.0,
+        cfg_mix: str = "raw",
         lambda_cond: float = 0.2,
         lambda_uncond: float = 0.2,
         tau: float = 0.01,
@@ -185,7 +195,8 @@ class SRCP(OffPolicyAlgorithm):
         ddpg_noise_std: float = 0.2,
         ddpg_noise_clip: float = 0.3,
         fb_ortho_coef: float = 1.0,
-        reward_quantile: float | None = 0.9,
+        reward_quantile: float | None = _DEFAULT,
+        phi_detach_goal: bool = False,
         inference_samples: int = 10_000,
         check_finite: bool = True,
         policy_kwargs: dict[str, Any] | None = None,
@@ -200,6 +211,10 @@ class SRCP(OffPolicyAlgorithm):
                                    ("encoder_loss", encoder_loss, ENCODER_LOSSES)):
             if value not in valid:
                 raise ValueError(f"{name} must be one of {valid}, got {value!r}")
+        from srcp_sb3.common.consistency_policy import CFG_MIXES
+
+        if cfg_mix not in CFG_MIXES:
+            raise ValueError(f"cfg_mix must be one of {CFG_MIXES}, got {cfg_mix!r}")
         if batch_size < 2:
             raise ValueError(f"batch_size must be at least 2, got {batch_size}")
         super().__init__(
@@ -225,9 +240,14 @@ class SRCP(OffPolicyAlgorithm):
         self.features_type = features
         self.encoder_loss = encoder_loss
         self.actor_type = actor
+        # The authors' pure baselines (HILP, FB: SR-trained encoder, DDPG actor) differ from
+        # their SRCP agents in the encoder trunk and the inference filter.
+        baseline = encoder_loss == "sr" and actor == "ddpg"
         if encoder_trunk is None:
-            encoder_trunk = not (encoder_loss == "sr" and actor == "ddpg")
+            encoder_trunk = not baseline
         self.encoder_trunk = bool(encoder_trunk)
+        if reward_quantile is _DEFAULT:
+            reward_quantile = None if baseline else 0.9
         self.sf_discount = sf_discount
         self.hilp_discount = hilp_discount
         self.expectile = expectile
@@ -238,6 +258,7 @@ class SRCP(OffPolicyAlgorithm):
         self.saliency_quantile = saliency_quantile
         self.squared_rep_error = squared_rep_error
         self.cfg_omega = cfg_omega
+        self.cfg_mix = cfg_mix
         self.lambda_cond = lambda_cond
         self.lambda_uncond = lambda_uncond
         self.phi_tau = phi_tau
@@ -255,6 +276,7 @@ class SRCP(OffPolicyAlgorithm):
         self.ddpg_noise_clip = ddpg_noise_clip
         self.fb_ortho_coef = fb_ortho_coef
         self.reward_quantile = reward_quantile
+        self.phi_detach_goal = phi_detach_goal
         self.inference_samples = inference_samples
         self.check_finite = check_finite
 
@@ -391,6 +413,7 @@ class SRCP(OffPolicyAlgorithm):
             sigma_max=self.sigma_max,
             rho=self.rho,
             cfg_omega=self.cfg_omega,
+            cfg_mix=self.cfg_mix,
             ddpg_noise_std=self.ddpg_noise_std,
             ddpg_noise_clip=self.ddpg_noise_clip,
         )
@@ -614,39 +637,38 @@ class SRCP(OffPolicyAlgorithm):
         for opt in p.optimizers.values():
             opt.zero_grad(set_to_none=True)
 
-        # 1-2. Augmented views. Encodings without encoder gradient are computed first:
-        # the training skills need φ(s') before the saliency pass.
+        # 1-2. Augmented views. Encodings without encoder gradient are computed first: the
+        # training skills need φ(s') (HILP) or B(o) (FB, fb_ddpg.py) before the saliency pass.
         views = {"obs": p.augment(obs, gen, pad), "next": p.augment(next_obs, gen, pad)}
         if hilp:
             views["goal"] = p.augment(batch["goal"], gen, pad)
         trains_encoder = self.uses_dynamics or self.sr_trains_encoder
         grad_keys = ["obs"] if trains_encoder else []
-        if self.sr_trains_encoder:
-            grad_keys.append("goal" if hilp else "next")
+        # s' never trains the encoder; neither does the goal when it is detached (srcpc.py).
+        if self.sr_trains_encoder and hilp and not self.phi_detach_goal:
+            grad_keys.append("goal")
         free_keys = [k for k in views if k not in grad_keys]
-        if self.uses_saliency and "next" not in free_keys:
-            free_keys.append("next")
         with torch.no_grad():
             h = dict(zip(free_keys, p.encode(*(views[k] for k in free_keys)), strict=True))
-        z = self._training_skills(h["next"]) if "next" in h else None
+        grad_views = [(k, views[k]) for k in grad_keys]
+        hg: dict[str, Tensor] = {}
+        skill_key = "next" if hilp else "obs"
+        if skill_key not in h:  # FB with a trained encoder: z from the detached f(o)
+            hg["obs"] = p.encode(views["obs"])[0]
+            grad_views = [(k, v) for k, v in grad_views if k != "obs"]
+        z = self._training_skills((h[skill_key] if skill_key in h else hg["obs"]).detach())
 
         # The saliency map o_α of a freshly augmented o (one guided forward/backward).
-        grad_views = [(k, views[k]) for k in grad_keys]
         if self.uses_saliency:
-            assert z is not None
             masked = p.saliency_obs(
                 p.augment(obs, gen, pad), action, z, self.saliency_quantile, gen
             )
             grad_views.append(("masked", masked))
         if grad_views:
             encoded = p.encode(*(v for _, v in grad_views))
-            hg = dict(zip([k for k, _ in grad_views], encoded, strict=True))
-        else:
-            hg = {}
-        if z is None:
-            z = self._training_skills(hg["next"].detach())
+            hg.update(zip([k for k, _ in grad_views], encoded, strict=True))
         h_obs = hg["obs"] if "obs" in hg else h["obs"]
-        next_h = (h["next"] if "next" in h else hg["next"]).detach()
+        next_h = h["next"]
 
         # 3. Dynamics loss (with saliency): trains only the encoder and the ICM.
         if self.uses_dynamics:
@@ -687,8 +709,6 @@ class SRCP(OffPolicyAlgorithm):
             )
             psi_loss = sf_loss(f1, f2, target, z, q_only=self.sf_q_loss_only)
             goal_h = hg["goal"] if "goal" in hg else h["goal"]
-            if not self.sr_trains_encoder:
-                goal_h = goal_h.detach()
             is_goal = states_equal(obs, batch["goal"])
             hl = hilbert_feature_loss(
                 p.features, h_sr, next_h, goal_h, is_goal, self.hilp_discount, self.expectile
@@ -705,8 +725,8 @@ class SRCP(OffPolicyAlgorithm):
             )
         else:
             assert p.backward_map is not None and p.backward_map_target is not None
-            b_in = hg["next"] if (self.sr_trains_encoder and "next" in hg) else next_h
-            b_next = p.backward_map(b_in)
+            # The encoder is trained only through F(f(o)) (fb_ddpg.py): B sees detached s'.
+            b_next = p.backward_map(next_h)
             with torch.no_grad():
                 target_b = p.backward_map_target(next_h)
             fbl = fb_loss(f1, f2, b_next, target_f[0], target_f[1], target_b,
@@ -733,7 +753,7 @@ class SRCP(OffPolicyAlgorithm):
             al = actor_loss(
                 p.actor, p.forward_map, h_actor, z, action,
                 lambda_cond=self.lambda_cond, lambda_uncond=self.lambda_uncond,
-                omega=self.cfg_omega, generator=gen,
+                omega=self.cfg_omega, generator=gen, cfg_mix=self.cfg_mix,
             )
             a_loss = al.loss
             logs.update(q_loss=al.q_loss.detach(), bc_loss=al.cl_cond.detach(),
@@ -764,16 +784,18 @@ class SRCP(OffPolicyAlgorithm):
         values = torch.stack([logs[k].detach().float().reshape(()) for k in names]).tolist()
         return dict(zip(names, values, strict=True))
 
-    def _training_skills(self, next_h: Tensor) -> Tensor:
-        """z = √d·normalize(N(0, I)), a ``mix_ratio`` share replaced by skills of φ(s'_perm)."""
+    def _training_skills(self, h: Tensor) -> Tensor:
+        """z = √d·normalize(N(0, I)), a ``mix_ratio`` share replaced by the skills of a
+        permuted batch's features: φ(s'_perm) for HILP, B(o_perm) for FB (``h`` is that
+        batch's detached encoding)."""
         p, gen = self.policy, self._generator
-        n = next_h.shape[0]
-        z = sample_skills(n, self.z_dim, generator=gen, device=next_h.device, dtype=next_h.dtype)
+        n = h.shape[0]
+        z = sample_skills(n, self.z_dim, generator=gen, device=h.device, dtype=h.dtype)
         if self.mix_ratio <= 0:
             return z
-        perm = randperm(n, device=next_h.device, generator=gen)
+        perm = randperm(n, device=h.device, generator=gen)
         with torch.no_grad():
-            feats = p.basic_features(next_h[perm])
+            feats = p.basic_features(h[perm])
         if p.features is not None:
             return mix_skills_from_features(z, feats, self.mix_ratio, gen)
         return mix_skills(z, feats, self.mix_ratio, gen)
@@ -803,14 +825,20 @@ class SRCP(OffPolicyAlgorithm):
     @property
     def method(self) -> str:
         """The name in ``PRESETS`` of this model's switches ("custom" if none matches)."""
-        current = {"features": self.features_type, "encoder_loss": self.encoder_loss,
-                   "actor": self.actor_type}
+        keys = {k for switches in PRESETS.values() for k in switches}
         params = inspect.signature(SRCP.__init__).parameters
-        defaults = {k: params[k].default for k in current}
+        current = {k: getattr(self, _ATTRIBUTE.get(k, k)) for k in keys}
+        defaults = {k: params[k].default for k in keys}
         for name, switches in PRESETS.items():
             if {**defaults, **switches} == current:
                 return name
         return "custom"
+
+    @property
+    def eval_deterministic(self) -> bool:
+        """The actor's evaluation mode in its authors' protocol (DDPG: mean; consistency:
+        stochastic sampler). Evaluation uses it unless told otherwise."""
+        return self.policy.eval_deterministic
 
     def set_skill(self: SelfSRCP, z: np.ndarray | Tensor | None,
                   n_envs: int | None = None) -> SelfSRCP:

@@ -136,9 +136,11 @@ def test_goal_protocol_eval_and_report(maze_data, walker_data, tmp_path, capsys)
     run = tmp_path / "run"
     assert main(pretrain_args(maze_data, run, 2, domain="point_mass_maze")) == 0
     assert main(["eval", "--run", str(run), "--protocol", "goal", "--tasks", "reach_top_left",
-                 "--episodes", "2", "--max-episode-steps", "10", "--no-progress"]) == 0
+                 "--episodes", "2", "--max-episode-steps", "10", "--no-progress",
+                 "--goal-source", "target", "--skill-update", "per_episode"]) == 0
     assert "reached the goal in" in capsys.readouterr().out
-    result = json.loads(next((run / "eval").glob("*_goal.json")).read_text())
+    result = json.loads(next((run / "eval").glob("*_goal_*.json")).read_text())
+    assert result["settings"] == {"goal": "target", "skill": "per_episode"}
     assert result["protocol"] == "goal" and len(result["success"]["reach_top_left"]) == 2
     assert main(["report", str(run), "--out", str(tmp_path / "rep")]) == 0
     text = (tmp_path / "rep" / "report.md").read_text()

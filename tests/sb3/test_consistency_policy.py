@@ -6,6 +6,7 @@ import torch
 from srcp_sb3.common.consistency_policy import (
     ConsistencyPolicy,
     actor_loss,
+    cfg_combine,
     consistency_loss,
     consistency_loss_per_sample,
     consistency_scalings,
@@ -66,20 +67,35 @@ def test_boundary_condition_is_identity():
 
 
 def test_cfg_branches():
+    """The authors' guidance mixes the unclamped branches and clamps once."""
     pol = _policy()
     obs, z = _batch()
 
     def x_t(seed):
         return 80.0 * torch.randn(5, 2, generator=torch.Generator().manual_seed(seed))
 
-    cond = pol.denoise(x_t(7), 80.0, obs, z)
-    uncond = pol.denoise(x_t(7), 80.0, obs, torch.zeros_like(z))
+    cond = pol.denoise(x_t(7), 80.0, obs, z, clip=False)
+    uncond = pol.denoise(x_t(7), 80.0, obs, torch.zeros_like(z), clip=False)
     g = torch.Generator
-    torch.testing.assert_close(pol.sample(obs, z, 1.0, g().manual_seed(7)), cond)
-    torch.testing.assert_close(pol.sample(obs, z, 0.0, g().manual_seed(7)), uncond)
-    guided = pol.sample(obs, z, 3.0, g().manual_seed(7), clip=False)
-    torch.testing.assert_close(guided, uncond + 3.0 * (cond - uncond))
-    torch.testing.assert_close(pol.sample(obs, z, 3.0, g().manual_seed(7)), guided.clamp(-1, 1))
+    torch.testing.assert_close(pol.sample(obs, z, 1.0, g().manual_seed(7)), cond.clamp(-1, 1))
+    torch.testing.assert_close(pol.sample(obs, z, 0.0, g().manual_seed(7)), uncond.clamp(-1, 1))
+    raw = (uncond + 3.0 * (cond - uncond)).clamp(-1, 1)
+    torch.testing.assert_close(pol.sample(obs, z, 3.0, g().manual_seed(7)), raw)
+    cl_c, cl_u = cond.clamp(-1, 1), uncond.clamp(-1, 1)
+    paper = (cl_u + 3.0 * (cl_c - cl_u)).clamp(-1, 1)
+    torch.testing.assert_close(pol.sample(obs, z, 3.0, g().manual_seed(7), mix="clamped"), paper)
+
+
+def test_cfg_combine_pinned_example():
+    """DESIGN §4: conditional 0.9, unconditional 1.5, ω = 3 → −0.30 (authors), +0.70 (paper)."""
+    cond, uncond = torch.tensor([0.9]), torch.tensor([1.5], requires_grad=True)
+    raw = cfg_combine(cond, uncond, 3.0, "raw")
+    torch.testing.assert_close(raw, torch.tensor([-0.3]))
+    torch.testing.assert_close(cfg_combine(cond, uncond, 3.0, "clamped"), torch.tensor([0.7]))
+    raw.sum().backward()  # no per-branch clamp: the unclamped branch still gets a gradient
+    torch.testing.assert_close(uncond.grad, torch.tensor([-2.0]))
+    with pytest.raises(ValueError, match="cfg_mix"):
+        cfg_combine(cond, uncond, 3.0, "sum")
 
 
 def test_sample_reproducible_with_generator():
@@ -99,9 +115,9 @@ def test_multistep_sampler():
     torch.testing.assert_close(sig, karras_sigmas()[[0, 20]])
     gen = torch.Generator().manual_seed(3)
     x = 80.0 * torch.randn(5, 2, generator=gen)
-    x = pol.guided_denoise(x, sig[0], obs, z, 3.0).clamp(-1, 1)
+    x = pol.guided_denoise(x, sig[0], obs, z, 3.0)
     x = x + math.sqrt(sig[1].item() ** 2 - 0.002**2) * torch.randn(5, 2, generator=gen)
-    x = pol.guided_denoise(x, sig[1], obs, z, 3.0).clamp(-1, 1)
+    x = pol.guided_denoise(x, sig[1], obs, z, 3.0)
     got = pol.sample(obs, z, generator=torch.Generator().manual_seed(3), n_steps=2)
     torch.testing.assert_close(got, x)
     with pytest.raises(ValueError):

@@ -179,14 +179,14 @@ def make_maze_100(task):
 def test_goal_reaching_conditions_on_the_goal_every_step_and_scores_success(n_envs):
     seeker = GoalSeeker()
     result = evaluate_goal_reaching(seeker, make_maze_100, ["reach_top_left"], n_episodes=3,
-                                    n_envs=n_envs, progress_bar=False)
-    assert result.protocol == "goal" and result.filename.endswith("_goal.json")
+                                    n_envs=n_envs, goal_source="target", progress_bar=False)
+    assert result.protocol == "goal" and "_goal_" in result.filename
     assert result.success == {"reach_top_left": [1.0, 1.0, 1.0]}
     assert all(r > 10 for r in result.returns["reach_top_left"])
     if n_envs == 1:
         assert seeker.calls == 3 * 100  # a new skill from the current observation each step
     still = evaluate_goal_reaching(GoalSeeker(gain=0.0), make_maze_100, ["reach_top_left"],
-                                   n_episodes=3, progress_bar=False)
+                                   n_episodes=3, goal_source="target", progress_bar=False)
     assert still.success == {"reach_top_left": [0.0, 0.0, 0.0]}
     assert min(still.meta["min_goal_distance"]["reach_top_left"]) > 0.015
 
@@ -197,7 +197,7 @@ def test_goal_reaching_needs_a_domain_with_goals():
 
     with pytest.raises(ValueError, match="point_mass_maze"):
         evaluate_goal_reaching(GoalSeeker(), make_walker, ["walk"], n_episodes=1,
-                               progress_bar=False)
+                               goal_source="target", progress_bar=False)
 
 
 def test_goal_rows_and_success_table_are_kept_apart():
