@@ -3,12 +3,14 @@
 Collects a reward-free walker dataset with the random-skill agent (states; the observation
 is the 24-d walker state), pretrains every method with the same budget and seeds, evaluates
 each zero-shot on all four walker tasks with the paper's protocol (z from 10,000 labelled
-transitions, stochastic sampler), and prints the table (mean ± std over seeds per task,
-domain average) and the training time per method. A "random actions" column, evaluated
-the same way, shows what no learning gets.
+transitions; each actor in its authors' evaluation mode: the DDPG mean for HILP and FB, the
+stochastic sampler for SRCP), and prints the table (mean ± std over seeds per task, domain
+average), each method's average with a 95% bootstrap interval over seeds, the probability
+that SRCP beats each baseline, and the training time per method. A "random actions" column,
+evaluated the same way, shows what no learning gets.
 
-    python benchmarks/zero_shot_small.py                  # README numbers, 3000 steps (~40 min)
-    python benchmarks/zero_shot_small.py --steps 8000     # README numbers, 8000 steps (~1.5 h)
+    python benchmarks/zero_shot_small.py                  # README numbers, 3000 steps
+    python benchmarks/zero_shot_small.py --steps 8000     # README numbers, 8000 steps
     python benchmarks/zero_shot_small.py --steps 20 --seeds 0 --episodes 4 --eval-episodes 1 \
         --max-episode-steps 50 --out /tmp/zs_quick        # a smoke run in a minute
 
@@ -16,7 +18,8 @@ Everything uses the authors' hyperparameters (DESIGN §4/§5: learning rate 1e-4
 weights) except the sizes: batch 256 instead of 512, and hidden widths of 256 instead of
 1024/512, so that a run takes minutes. Each run is a run folder under ``--out``; an
 interrupted benchmark resumes where it stopped (finished runs and evaluations are kept).
-``--threads`` limits torch's threads per run (default 1, so the machine stays usable).
+``--threads`` limits torch's threads per run (default 1) and ``--jobs`` runs that many runs
+at once (default 2, one per core of the development machine).
 """
 
 from __future__ import annotations
@@ -72,6 +75,37 @@ def random_reference(cfg, seeds, n_episodes, max_episode_steps, out: Path):
     return results
 
 
+def train_and_evaluate(args, data: str, method: str, seed: int, out: str) -> tuple[float, str]:
+    """One run folder: pretrain (resumable), then evaluate; (training seconds, result path)."""
+    import torch
+
+    from srcp_sb3.runs import RunConfig, evaluate_run, pretrain
+
+    torch.set_num_threads(args.threads)
+    run = Path(out) / "runs" / f"{method}_s{seed}"
+    cfg = RunConfig(domain=args.domain, dataset=data, method=method,
+                    steps=args.steps, seed=seed, obs_type="states",
+                    batch_size=args.batch_size, checkpoint_every=max(1, args.steps // 3),
+                    device="cpu",
+                    policy_kwargs={} if args.full_networks else dict(SMALL_NETWORKS))
+    timing = run / "train_time.json"
+    if (run / "config.json").exists() and RunConfig.load(run).steps != args.steps:
+        raise SystemExit(f"{run} was trained for {RunConfig.load(run).steps} steps, not "
+                         f"{args.steps}: use another --out.")
+    if not (run / "model.zip").exists():
+        done_before = json.loads(timing.read_text())["seconds"] if timing.exists() else 0
+        t = time.perf_counter()
+        pretrain(cfg, run, resume=(run / "config.json").exists(), progress_bar=False,
+                 verbose=0)
+        seconds = done_before + time.perf_counter() - t
+        timing.write_text(json.dumps({"seconds": seconds}))
+    evals = sorted((run / "eval").glob("*.json"))
+    path = evals[-1] if evals else evaluate_run(
+        run, n_episodes=args.eval_episodes, n_inference=args.inference_transitions,
+        max_episode_steps=args.max_episode_steps, progress_bar=False)
+    return json.loads(timing.read_text())["seconds"], str(path)
+
+
 def _tasks(domain: str):
     import srcp_gym
 
@@ -82,7 +116,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--domain", default="walker")
     parser.add_argument("--methods", nargs="+", default=["srcp", "hilp", "fb"])
-    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
     parser.add_argument("--episodes", type=int, default=100, help="dataset episodes")
     parser.add_argument("--max-episode-steps", type=int, default=None,
                         help="shorter episodes (dataset and evaluation), for smoke runs")
@@ -93,17 +127,19 @@ def main() -> None:
     parser.add_argument("--full-networks", action="store_true",
                         help="the authors' widths instead of 256")
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--jobs", type=int, default=2, help="runs trained at once")
     parser.add_argument("--out", default=None,
                         help="output folder (default bench_runs/zero_shot_small_<steps>)")
     args = parser.parse_args()
 
-    import torch
+    from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing import get_context
 
     from srcp_gym.datasets.collect import collect
     from srcp_sb3.evaluation import ZeroShotResult, aggregate, to_markdown
-    from srcp_sb3.runs import RunConfig, evaluate_run, pretrain
+    from srcp_sb3.runs import RunConfig
+    from srcp_sb3.statistics import compare
 
-    torch.set_num_threads(args.threads)
     out = Path(args.out or f"bench_runs/zero_shot_small_{args.steps}")
     data = out / "data" / args.domain / "random_skill"
     t = time.perf_counter()
@@ -111,42 +147,35 @@ def main() -> None:
             max_episode_steps=args.max_episode_steps, progress=False)
     print(f"dataset: {args.episodes} episodes in {data} ({time.perf_counter() - t:.0f} s)")
 
+    cells = [(m, s) for m in args.methods for s in args.seeds]
     results, train_s = [], {}
-    for method in args.methods:
-        for seed in args.seeds:
-            run = out / "runs" / f"{method}_s{seed}"
-            cfg = RunConfig(domain=args.domain, dataset=str(data), method=method,
-                            steps=args.steps, seed=seed, obs_type="states",
-                            batch_size=args.batch_size, checkpoint_every=max(1, args.steps // 3),
-                            device="cpu",
-                            policy_kwargs={} if args.full_networks else dict(SMALL_NETWORKS))
-            timing = run / "train_time.json"
-            if (run / "config.json").exists() and RunConfig.load(run).steps != args.steps:
-                raise SystemExit(f"{run} was trained for {RunConfig.load(run).steps} steps, not "
-                                 f"{args.steps}: use another --out.")
-            if not (run / "model.zip").exists():
-                done_before = json.loads(timing.read_text())["seconds"] if timing.exists() else 0
-                t = time.perf_counter()
-                pretrain(cfg, run, resume=(run / "config.json").exists(), progress_bar=False,
-                         verbose=0)
-                seconds = done_before + time.perf_counter() - t
-                timing.write_text(json.dumps({"seconds": seconds}))
-            train_s.setdefault(method, []).append(json.loads(timing.read_text())["seconds"])
-            evals = sorted((run / "eval").glob("*.json"))
-            path = evals[-1] if evals else evaluate_run(
-                run, n_episodes=args.eval_episodes, n_inference=args.inference_transitions,
-                max_episode_steps=args.max_episode_steps, progress_bar=False)
+    # Spawned workers: no forked torch or OpenGL state.
+    with ProcessPoolExecutor(max(1, args.jobs), mp_context=get_context("spawn")) as pool:
+        futures = {cell: pool.submit(train_and_evaluate, args, str(data), *cell, str(out))
+                   for cell in cells}
+        for (method, seed), future in futures.items():
+            seconds, path = future.result()
             result = ZeroShotResult.load(path)
             results.append(result)
+            train_s.setdefault(method, []).append(seconds)
             means = ", ".join(f"{k} {result.mean(k):.1f}" for k in result.returns)
-            print(f"{method} seed {seed}: {train_s[method][-1]:.0f} s training; {means}",
-                  flush=True)
+            print(f"{method} seed {seed}: {seconds:.0f} s training ({result.mode} actions); "
+                  f"{means}", flush=True)
+    cfg = RunConfig(domain=args.domain, dataset=str(data), obs_type="states")
 
     results += random_reference(cfg, args.seeds, args.eval_episodes, args.max_episode_steps,
                                 out / "reference")
     print(f"\nZero-shot returns on {args.domain} (states), {len(args.seeds)} seeds, "
           f"{args.steps} steps at batch {args.batch_size}, {args.eval_episodes} episodes/task:\n")
-    print(to_markdown(aggregate(results)))
+    table = aggregate(results)
+    print(to_markdown(table))
+    tasks = sorted({k for per in table.values() for k in per})
+    scores = {m: np.array([[per[k][i] for k in tasks] for i in range(len(per[tasks[0]]))])
+              for m, per in table.items()}
+    if "srcp" in scores:
+        print("Average over tasks, 95% bootstrap interval over seeds, and the probability of "
+              "improvement (rliable's definition):\n")
+        print(compare(scores, "srcp"))
     print("| method | training time per run (s) |\n| --- | --- |")
     for method, secs in train_s.items():
         print(f"| {method} | {sum(secs) / len(secs):.0f} |")
