@@ -1,4 +1,5 @@
-"""Point-mass maze: URLB's four-room reaching task, on our own model in assets/."""
+"""Point-mass maze: URLB's four-room reaching task, on our model in assets/ (URLB's look:
+dm_control's suite common skybox, visual settings and materials)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 from dm_control import mujoco
+from dm_control.suite import common
 from dm_control.utils import rewards
 
 from .base import Domain
@@ -37,7 +39,7 @@ class PointMassMaze(Domain):
     goal_radius = TARGET_SIZE
 
     def make_physics(self):
-        physics = mujoco.Physics.from_xml_path(str(ASSET))
+        physics = mujoco.Physics.from_xml_string(ASSET.read_text(), assets=common.ASSETS)
         physics.named.model.geom_pos["target"] = TARGETS[self.task]
         return physics
 

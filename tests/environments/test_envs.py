@@ -6,6 +6,7 @@ import sys
 import warnings
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
@@ -297,3 +298,23 @@ def test_goal_states_exist_only_for_the_maze():
     with pytest.raises(ValueError, match="point_mass_maze"):
         env.goal_observation()
     assert "goal_distance" not in env.reset(seed=0)[1]
+
+
+def test_maze_looks_like_urlbs():
+    """URLB's maze: inner walls of the translucent `site` material (the floor shows through,
+    so where the two cross they are brighter than either alone) and outer walls as planes."""
+    env = srcp_gym.SRCPEnv("point_mass_maze", "reach_top_left")
+    env.reset(seed=0)
+    frame = env.render_frame().astype(int)
+    physics = env.unwrapped.physics
+    model = physics.model
+    kinds = physics.named.model.geom_type
+    for wall in ("wall_left", "wall_right", "wall_top", "wall_bottom"):
+        assert kinds[wall] == mujoco.mjtGeom.mjGEOM_PLANE
+    for wall in ("maze_x", "maze_y"):
+        assert kinds[wall] == mujoco.mjtGeom.mjGEOM_BOX
+        assert model.mat_rgba[physics.named.model.geom_matid[wall]][3] < 1
+    center, arm, floor = frame[32, 32], frame[32, 20], frame[20, 20]
+    assert center.sum() > arm.sum() + 60 > floor.sum() + 60  # two layers over one over none
+    assert abs(int(arm[2]) - int(arm[0])) > 10  # the blue floor tints the grey wall
+    env.close()
