@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from .evaluation import DEFAULT_EPISODES, DEFAULT_INFERENCE_TRANSITIONS, DEFAULT_ROUNDS
-from .methods import METHODS
+from .methods import DOMAIN_PRESETS, METHODS
 
 
 def _cmd_envs(args: argparse.Namespace) -> int:
@@ -71,7 +71,7 @@ def _run_config(args: argparse.Namespace):
         seed=args.seed, obs_type=args.obs_type, batch_size=args.batch_size,
         checkpoint_every=args.checkpoint_every, eval_every=args.eval_every,
         eval_episodes=args.eval_episodes, eval_inference=args.eval_inference,
-        render_quality=args.render_quality,
+        render_quality=args.render_quality, domain_preset=args.domain_preset,
         dataset_root=args.root, device=args.device, policy_kwargs=args.policy_kwargs or {},
         hyperparameters=args.hyperparameters or {})
 
@@ -204,6 +204,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--obs-type", default="pixels", choices=["pixels", "states"])
     p.add_argument("--render-quality", default="default", choices=["default", "fast"])
+    p.add_argument("--domain-preset", default=None, choices=sorted(DOMAIN_PRESETS),
+                   help="per-domain settings: hilp_authors = the HILP authors' γ_h 0.98 on "
+                   "cheetah/quadruped/jaco and Q-only ψ on quadruped/jaco (docs/fidelity.md)")
     p.add_argument("--checkpoint-every", type=int, default=10_000)
     p.add_argument("--eval-every", type=int, default=0,
                    help="zero-shot evaluation every K steps, logged as eval/<task> (0: off)")

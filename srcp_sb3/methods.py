@@ -22,6 +22,27 @@ from .srcp.srcp import PRESETS, SRCP
 METHODS = PRESETS
 
 
+#: Per-domain settings, by preset name. ``hilp_authors``: the HILP authors' README runs pixel
+#: HILP with γ_h = 0.98 on cheetah, quadruped and jaco and Q-only ψ regression on quadruped
+#: and jaco (not known to be what the SRCP paper's HILP numbers used; off by default).
+DOMAIN_PRESETS: dict[str, dict[str, dict[str, Any]]] = {
+    "hilp_authors": {
+        "cheetah": {"hilp_discount": 0.98},
+        "quadruped": {"hilp_discount": 0.98, "sf_q_loss_only": True},
+        "jaco": {"hilp_discount": 0.98, "sf_q_loss_only": True},
+    },
+}
+
+
+def domain_preset(name: str | None, domain: str) -> dict[str, Any]:
+    """The constructor arguments preset ``name`` sets on ``domain`` ({} for ``None``)."""
+    if name is None:
+        return {}
+    if name not in DOMAIN_PRESETS:
+        raise ValueError(f"Unknown domain preset {name!r}; valid: {list(DOMAIN_PRESETS)}.")
+    return dict(DOMAIN_PRESETS[name].get(domain, {}))
+
+
 def method_kwargs(method: str) -> dict[str, Any]:
     try:
         return dict(METHODS[method])

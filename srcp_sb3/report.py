@@ -6,6 +6,7 @@ import csv
 import json
 import os
 import shutil
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -116,26 +117,44 @@ def learning_curves(run_dirs: Sequence[Path], path: Path) -> Path | None:
     return result
 
 
+def settings_table(results: Sequence[ZeroShotResult]) -> str:
+    """How each method was evaluated: protocol, actions, rounds × episodes, inference."""
+    rows = sorted({(r.method, r.protocol, r.mode, f"{r.n_rounds} × {r.n_episodes}",
+                    str(r.n_inference) if r.protocol == "reward" else "–",
+                    ", ".join(f"{k}={v}" for k, v in sorted(r.settings.items())) or "–")
+                   for r in results})
+    lines = ["| method | protocol | actions | rounds × episodes per task | inference transitions "
+             "| options |", "| --- | --- | --- | --- | --- | --- |"]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return "\n".join(lines) + "\n"
+
+
 def write_report(paths: Sequence[str | os.PathLike], out: str | os.PathLike) -> Path:
     """Build `out/report.md` from result JSON files and/or run folders holding them."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    result_files: list[Path] = []
+    named: list[Path] = []  # files the user named: each must be a result
+    found: list[Path] = []  # files found in run folders: configs etc. are skipped
     run_dirs: list[Path] = []
     for p in map(Path, paths):
         if p.is_dir():
             run_dirs.append(p)
-            result_files += sorted(p.glob("eval/*.json")) + sorted(p.glob("*.json"))
+            found += sorted(p.glob("eval/*.json")) + sorted(p.glob("*.json"))
         elif p.suffix == ".json":
-            result_files.append(p)
+            named.append(p)
         else:
             raise FileNotFoundError(f"{p} is neither a run folder nor a result .json file.")
-    results = []
-    for f in result_files:
+    results = [ZeroShotResult.load(f) for f in named]  # raises, naming the file
+    skipped = []
+    for f in found:
         try:
             results.append(ZeroShotResult.load(f))
         except ValueError:
-            continue  # run folders also hold config JSON files
+            if f.parent.name == "eval":
+                skipped.append(f)  # config.json etc. beside eval/ are not results
+    if skipped:
+        warnings.warn(f"Skipped {len(skipped)} unreadable result file(s): "
+                      + ", ".join(map(str, skipped)), stacklevel=2)
     if not results:
         raise ValueError(
             f"No zero-shot results found in {[str(p) for p in paths]}; run `srcp eval` first."
@@ -146,7 +165,8 @@ def write_report(paths: Sequence[str | os.PathLike], out: str | os.PathLike) -> 
              f"{len(results)} evaluation run(s): "
              + ", ".join(sorted({f"{r.method}/{r.domain}/{r.dataset}/seed{r.seed}"
                                  for r in results})), "",
-             "## Returns", "", to_markdown(table), ""]
+             "## Returns", "", to_markdown(table), "",
+             "## Evaluation settings", "", settings_table(results), ""]
     bar_chart(table, out / "returns.png")
     lines += ["![returns per task](returns.png)", ""]
     success = aggregate([r for r in results if r.success], metric="success")

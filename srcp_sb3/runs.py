@@ -28,7 +28,7 @@ from .evaluation import (
     evaluate_zero_shot,
     write_json_atomic,
 )
-from .methods import method_kwargs
+from .methods import domain_preset, method_kwargs
 
 CHECKPOINT_RE = re.compile(r"step_(\d+)\.zip$")
 
@@ -49,6 +49,7 @@ class RunConfig:
     eval_episodes: int = 1
     eval_inference: int = DEFAULT_INFERENCE_TRANSITIONS
     render_quality: str = "default"
+    domain_preset: str | None = None  # e.g. "hilp_authors" (methods.DOMAIN_PRESETS)
     dataset_root: str | None = None
     device: str = "auto"
     policy_kwargs: dict[str, Any] = field(default_factory=dict)
@@ -170,7 +171,8 @@ def pretrain(cfg: RunConfig, out: str | os.PathLike, resume: bool = False,
         model = algo.load(ckpts[-1][1], dataset=dataset, device=cfg.device)
         _rotate_progress(run)
     else:
-        kwargs = {**method_kwargs(cfg.method), **cfg.hyperparameters}
+        kwargs = {**method_kwargs(cfg.method), **domain_preset(cfg.domain_preset, cfg.domain),
+                  **cfg.hyperparameters}
         model = algo(policy, None, dataset=dataset, batch_size=cfg.batch_size, seed=cfg.seed,
                      policy_kwargs=cfg.policy_kwargs or None, device=cfg.device,
                      verbose=verbose, **kwargs)

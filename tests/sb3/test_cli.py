@@ -253,3 +253,51 @@ def test_killed_pretraining_resumes_to_the_uninterrupted_result(walker_data, tmp
     a, b = params(run), params(tmp_path / "full")
     for k in a:
         torch.testing.assert_close(a[k], b[k], rtol=0, atol=0, msg=k)
+
+
+def test_domain_preset_reaches_the_model(tmp_path):
+    from srcp_sb3.methods import domain_preset
+
+    assert domain_preset("hilp_authors", "quadruped") == {"hilp_discount": 0.98,
+                                                          "sf_q_loss_only": True}
+    assert domain_preset("hilp_authors", "walker") == {} and domain_preset(None, "jaco") == {}
+    with pytest.raises(ValueError, match="hilp_authors"):
+        domain_preset("hilp_paper", "walker")
+    data = tmp_path / "cheetah"
+    assert main(collect_args("cheetah", data, episodes=2, steps=20)) == 0
+    for preset, discount in ((None, 0.96), ("hilp_authors", 0.98)):
+        run = tmp_path / f"run_{preset}"
+        extra = ["--method", "hilp"] + (["--domain-preset", preset] if preset else [])
+        assert main(pretrain_args(data, run, 1, *extra, domain="cheetah")) == 0
+        _, model = load_run_model(run)
+        assert model.hilp_discount == discount and RunConfig.load(run).domain_preset == preset
+
+
+def test_evaluations_with_other_settings_or_tasks_keep_earlier_results(walker_data, tmp_path,
+                                                                       capsys):
+    run = tmp_path / "run"
+    assert main(pretrain_args(walker_data, run, 1, "--method", "hilp")) == 0
+    base = ["eval", "--run", str(run), "--inference-transitions", "40",
+            "--max-episode-steps", "5", "--no-progress"]
+    assert main([*base, "--tasks", "walk", "--episodes", "1"]) == 0
+    assert "Actions: deterministic" in capsys.readouterr().out  # HILP's DDPG mean
+    assert main([*base, "--tasks", "stand", "--episodes", "1"]) == 0
+    files = sorted((run / "eval").glob("*.json"))
+    assert len(files) == 1  # same settings: the second task joined the first
+    assert set(json.loads(files[0].read_text())["returns"]) == {"walk", "stand"}
+    assert main([*base, "--tasks", "walk", "--episodes", "2", "--stochastic"]) == 0
+    assert main([*base, "--tasks", "walk", "--episodes", "1", "--rounds", "2"]) == 0
+    files = sorted((run / "eval").glob("*.json"))
+    assert len(files) == 3
+    assert json.loads(files[0].read_text())["returns"].keys() == {"walk", "stand"}
+    modes = {json.loads(f.read_text())["deterministic"] for f in files}
+    assert modes == {True, False}
+    assert main(["report", str(run), "--out", str(tmp_path / "rep")]) == 0
+    text = (tmp_path / "rep" / "report.md").read_text()
+    assert "## Evaluation settings" in text and "| hilp | reward | stochastic | 1 × 2 |" in text
+    assert "hilp [inf40_deterministic]" in text  # settings are not averaged together
+
+    bad = tmp_path / "corrupt.json"
+    bad.write_text("{not json")
+    assert main(["report", str(files[0]), str(bad), "--out", str(tmp_path / "rep2")]) == 1
+    assert "corrupt.json" in capsys.readouterr().err
