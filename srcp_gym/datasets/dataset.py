@@ -15,6 +15,7 @@ from .errors import (
     DatasetMismatchError,
     DatasetNotFoundError,
 )
+from .domain_fit import DOMAIN_RECORD, record_domain, recorded_domain
 from .exorl import EpisodeFile, fingerprint, load_buffer, scan_buffer
 from .frames import (
     ArrayFrames,
@@ -398,7 +399,8 @@ def load_dataset(name_or_path: str | os.PathLike, domain: str, obs_type: str = "
     if obs_type == "states":
         buf = load_buffer(loc.buffer, ["observation", "action", "discount", "reward"],
                           on_corrupt=on_corrupt, required=("observation", "action"),
-                          progress=progress)
+                          progress=progress, domain=domain, need_observation=True)
+        record_domain(loc.directory, domain)
         a = buf.arrays
         return OfflineDataset(
             lengths=[f.length for f in buf.files], action=np.concatenate(a["action"]),
@@ -432,7 +434,8 @@ def load_dataset(name_or_path: str | os.PathLike, domain: str, obs_type: str = "
                       f"not used (corrupt, or added after rendering; to add them run{hint}).",
                       CorruptEpisodeWarning, stacklevel=2)
     buf = load_buffer(loc.buffer, ["action", "discount", "reward"], on_corrupt="raise",
-                      progress=progress, only=set(wanted))
+                      progress=progress, only=set(wanted), domain=domain)
+    record_domain(loc.directory, domain)
     if [f.name for f in buf.files] != wanted:
         store.close()
         raise DatasetError(f"The episodes of {loc.buffer} do not match the frame store "
@@ -453,12 +456,12 @@ def _check_collected_domain(loc: DatasetLocation, domain: str) -> None:
 
     try:
         recorded = json.loads((loc.directory / MANIFEST).read_text()).get("domain")
+        source = MANIFEST
     except (OSError, ValueError, AttributeError):
-        return
+        recorded, source = recorded_domain(loc.directory), DOMAIN_RECORD
     if recorded is not None and recorded != domain:
         raise DatasetMismatchError(
-            f"{loc.directory} was collected in {recorded!r}, not {domain!r} (see its "
-            f"{MANIFEST}).")
+            f"{loc.directory} holds {recorded!r} data, not {domain!r} (see its {source}).")
 
 
 def _cat_or_none(arrays: dict[str, list[np.ndarray | None]], key: str, buf) -> np.ndarray | None:

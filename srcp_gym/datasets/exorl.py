@@ -12,8 +12,10 @@ the domain at that step, row 0 included); ExORL's and URLB's loaders ignore extr
 
 **Corrupt files.** A file that cannot be read (truncated or damaged zip, undecodable array),
 whose arrays disagree in length, whose length differs from the one in its name, whose name is
-not ``<timestamp>_<index>_<length>.npz``, or whose widths differ from the other episodes', is
-*corrupt*. With ``on_corrupt="warn"`` (the default) corrupt files are skipped and one
+not ``<timestamp>_<index>_<length>.npz``, or whose widths do not fit the domain (given as
+``domain=``; without it, the other episodes' widths) is *corrupt*. When *every* file has
+another domain's widths, loading raises :class:`DatasetMismatchError` naming the domain the
+data fits. With ``on_corrupt="warn"`` (the default) corrupt files are skipped and one
 :class:`CorruptEpisodeWarning` says how many and names the first few; with ``"raise"`` the
 first one raises :class:`CorruptEpisodeError` naming the file and the reason. A buffer where
 every file is corrupt always raises.
@@ -204,15 +206,20 @@ def fingerprint(files: Sequence[EpisodeFile]) -> str:
 def load_buffer(buffer_dir: str | os.PathLike, keys: Sequence[str],
                 on_corrupt: str = "warn", required: Sequence[str] = ("action",),
                 progress: bool = False, keep: bool = True,
-                only: set[str] | None = None) -> LoadedBuffer:
+                only: set[str] | None = None, domain: str | None = None,
+                need_observation: bool = False) -> LoadedBuffer:
     """Read ``keys`` of every episode of a buffer, applying the corrupt-file policy.
 
     ``required`` keys missing from a file make it corrupt; other missing keys are reported in
     ``missing_keys`` (the caller decides, e.g. "no physics, cannot render"). ``keep=False``
     only checks the arrays (``arrays`` then stays empty), to validate without holding them.
     ``only`` restricts reading to those file names. ``arrays[key]`` is aligned with ``files``
-    and holds None for an episode without that key.
+    and holds None for an episode without that key. ``domain`` checks every episode's widths
+    against that domain's (see :mod:`srcp_gym.datasets.domain_fit`; the observation is read
+    for the check even when not in ``keys``).
     """
+    from .domain_fit import WIDTH_KEYS, check_episode, mismatch_error
+
     if on_corrupt not in ON_CORRUPT:
         raise ValueError(f"on_corrupt must be one of {list(ON_CORRUPT)}, got {on_corrupt!r}.")
     paths = sorted(scan_buffer(buffer_dir), key=episode_index_of)
@@ -225,6 +232,8 @@ def load_buffer(buffer_dir: str | os.PathLike, keys: Sequence[str],
     skipped: list[tuple[Path, str]] = []
     missing: dict[str, list[Path]] = {}
     widths: dict[str, tuple[int, ...]] = {}
+    read_keys = list(keys) if domain is None else sorted({*keys, *WIDTH_KEYS})
+    mismatched: list[dict[str, int]] = []
     iterator: Iterable[Path] = paths
     if progress and len(paths) > 200:
         from tqdm.auto import tqdm
@@ -232,17 +241,27 @@ def load_buffer(buffer_dir: str | os.PathLike, keys: Sequence[str],
         iterator = tqdm(paths, desc="loading episodes", unit="ep")
     for path in iterator:
         try:
-            episode = read_episode(path, keys)
+            episode = read_episode(path, read_keys)
             for key in required:
                 if key not in episode:
                     raise CorruptEpisodeError(f"{path}: has no {key!r} array.")
+            if domain is not None:
+                check_episode(path, episode, domain, need_observation)
             for key, value in episode.items():
                 shape = value.shape[1:]
                 if widths.setdefault(key, shape) != shape:
                     raise CorruptEpisodeError(
                         f"{path}: {key!r} rows have shape {shape} but earlier episodes have "
                         f"{widths[key]}.")
+                if np.issubdtype(value.dtype, np.floating) and key in (
+                        "observation", "physics", "action") and not np.isfinite(value).all():
+                    raise CorruptEpisodeError(
+                        f"{path}: {key!r} holds NaN or infinite values (first at row "
+                        f"{int(np.argwhere(~np.isfinite(value))[0][0])}).")
+            episode = {k: v for k, v in episode.items() if k in keys}
         except CorruptEpisodeError as exc:
+            if hasattr(exc, "widths"):
+                mismatched.append(exc.widths)
             if on_corrupt == "raise":
                 raise
             skipped.append((path, str(exc)))
@@ -254,6 +273,8 @@ def load_buffer(buffer_dir: str | os.PathLike, keys: Sequence[str],
                 missing.setdefault(key, []).append(path)
             if keep:
                 arrays[key].append(episode.get(key))
+    if not files and domain is not None and len(mismatched) == len(paths):
+        raise mismatch_error(buffer_dir, domain, mismatched[0])
     if not files:
         raise CorruptEpisodeError(
             f"None of the {len(paths)} episode files in {buffer_dir} could be read; first "

@@ -415,7 +415,7 @@ def render_frames(buffer_dir: str | os.PathLike, pixels_dir: str | os.PathLike,
     pixels_dir = Path(pixels_dir)
     # Read the physics once here to apply the corrupt-file policy and check it is there.
     buffer = load_buffer(buffer_dir, ["physics"], on_corrupt=on_corrupt, required=(),
-                         progress=progress, keep=False)
+                         progress=progress, keep=False, domain=settings["domain"])
     require_key(buffer, "physics", "rendered to pixels")
     plan = _plan(buffer.files)
     n_frames = sum(e["n_steps"] for e in plan)

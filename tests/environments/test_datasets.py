@@ -438,9 +438,9 @@ def test_wrapper_rejects_mismatches(walker_data, maze_data):
         load_dataset(maze_data, "point_mass_maze", "states").check_env(
             SRCPEnv("point_mass_maze", obs_type="pixels"))
     # a walker collection loaded for a cheetah env: its collect.json says walker
-    with pytest.raises(DatasetMismatchError, match="collected in 'walker'"):
+    with pytest.raises(DatasetMismatchError, match="holds 'walker' data"):
         OfflineDatasetWrapper(SRCPEnv("cheetah", obs_type="states"), str(walker_data))
-    with pytest.raises(DatasetMismatchError, match="collected in 'walker'"):
+    with pytest.raises(DatasetMismatchError, match="holds 'walker' data"):
         gym.make("SRCP/CheetahStates-v0", dataset=str(walker_data))
 
 
@@ -503,10 +503,50 @@ def test_episodes_without_physics_cannot_be_rendered(tmp_path):
 def test_physics_of_another_domain_is_rejected(tmp_path):
     rng = np.random.default_rng(0)
     save_like_exorl(tmp_path / "buffer", 0, exorl_episode(rng, 4, phys_dim=57))
-    with pytest.raises(DatasetMismatchError, match="physics states have 57 values"):
+    with pytest.raises(DatasetMismatchError, match="physics 57, observation 24; it fits no domain"):
         render_dataset(tmp_path, "walker", workers=0, render_quality="fast", progress=False)
-    with pytest.raises(DatasetMismatchError, match="physics states"):
+    with pytest.raises(DatasetMismatchError, match="physics 57"):
         load_dataset(tmp_path, "walker", "states").relabel("stand")
+
+
+def test_walker_data_under_cheetah_is_refused_naming_walker(tmp_path):
+    """Walker and cheetah share 18 physics values and 6-d actions; the 24-d observations
+    tell them apart. The error names the domain the data fits, for pixels and states."""
+    rng = np.random.default_rng(0)
+    for i in range(3):
+        save_like_exorl(tmp_path / "cheetah" / "rnd" / "buffer", i, exorl_episode(rng, 4))
+    data = tmp_path / "cheetah" / "rnd"
+    with pytest.raises(DatasetMismatchError, match="it fits walker.*--domain walker"):
+        render_dataset(data, "cheetah", workers=0, render_quality="fast", progress=False)
+    assert not (data / "pixels").exists() or not any((data / "pixels").iterdir())
+    with pytest.raises(DatasetMismatchError, match="it fits walker"):
+        load_dataset(data, "cheetah", "states")
+    ds = load_dataset(data, "walker", "states")  # right domain: loads, and is recorded
+    assert ds.n_episodes == 3 and json.loads((data / "domain.json").read_text()) == {
+        "domain": "walker"}
+    with pytest.raises(DatasetMismatchError, match="holds 'walker' data.*domain.json"):
+        load_dataset(data, "cheetah", "states")
+
+
+def test_widths_come_from_the_domain_not_the_first_file(tmp_path):
+    """One odd first file (17 columns) is the one dropped, not the three good ones."""
+    rng = np.random.default_rng(0)
+    save_like_exorl(tmp_path / "buffer", 0, exorl_episode(rng, 4, obs_dim=17))
+    for i in range(1, 4):
+        save_like_exorl(tmp_path / "buffer", i, exorl_episode(rng, 4))
+    with pytest.warns(CorruptEpisodeWarning, match="Skipped 1 corrupt.*_0_4.npz"):
+        ds = load_dataset(tmp_path, "walker", "states")
+    assert ds.n_episodes == 3
+
+
+def test_nan_physics_or_observations_are_named(tmp_path):
+    rng = np.random.default_rng(0)
+    bad = exorl_episode(rng, 4)
+    bad["physics"][2, 3] = np.nan
+    save_like_exorl(tmp_path / "buffer", 0, bad)
+    save_like_exorl(tmp_path / "buffer", 1, exorl_episode(rng, 4))
+    with pytest.warns(CorruptEpisodeWarning, match="_0_4.npz: 'physics' holds NaN.*row 2"):
+        assert load_dataset(tmp_path, "walker", "states").n_episodes == 1
 
 
 def test_cli_subcommands_parse():
