@@ -9,13 +9,13 @@ from typing import Any
 
 import numpy as np
 
+from .domain_fit import DOMAIN_RECORD, record_domain, recorded_domain
 from .errors import (
     CorruptEpisodeWarning,
     DatasetError,
     DatasetMismatchError,
     DatasetNotFoundError,
 )
-from .domain_fit import DOMAIN_RECORD, record_domain, recorded_domain
 from .exorl import EpisodeFile, fingerprint, load_buffer, scan_buffer
 from .frames import (
     ArrayFrames,

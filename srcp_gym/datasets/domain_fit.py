@@ -70,9 +70,9 @@ def check_episode(path: Path, episode: Mapping[str, np.ndarray], domain: str,
         if need_observation or others:
             wrong.append("observation")
     if wrong:
-        exc = CorruptEpisodeError(
-            f"{path}: its rows do not fit {domain!r} ({', '.join(f'{k} {expected[k]}' for k in wrong)}"
-            f" expected; the file has {describe_fit(widths)}).")
+        want = ", ".join(f"{k} {expected[k]}" for k in wrong)
+        exc = CorruptEpisodeError(f"{path}: its rows do not fit {domain!r} ({want} expected; "
+                                  f"the file has {describe_fit(widths)}).")
         exc.widths = widths  # type: ignore[attr-defined]
         raise exc
 
