@@ -9,7 +9,12 @@ import gymnasium as gym
 import numpy as np
 
 from .domains import Domain, make_domain
-from .rendering import FrameRenderer, check_render_quality, configure_model_for_quality
+from .rendering import (
+    FrameRenderer,
+    check_camera_and_size,
+    check_render_quality,
+    configure_model_for_quality,
+)
 
 OBS_TYPES = ("pixels", "states")
 
@@ -60,7 +65,13 @@ class SRCPEnv(gym.Env):
         self.render_mode = render_mode
         self.camera_id = self.domain.camera_id if camera_id is None else camera_id
         full = -(-self.domain.episode_steps // self.action_repeat)
+        if max_episode_steps is not None and (int(max_episode_steps) != max_episode_steps
+                                              or max_episode_steps < 1):
+            raise ValueError(f"max_episode_steps must be a positive integer (or None for the "
+                             f"domain's {full}), got {max_episode_steps!r}.")
         self.max_episode_steps = int(max_episode_steps or full)
+        if obs_type == "pixels" or render_mode is not None:
+            check_camera_and_size(self.domain.physics, self.camera_id, self.image_size)
 
         configure_model_for_quality(self.domain.physics, self.render_quality)
         self._renderer: FrameRenderer | None = None
@@ -74,6 +85,7 @@ class SRCPEnv(gym.Env):
             self.observation_space = gym.spaces.Box(-np.inf, np.inf, (dim,), np.float32)
         self._frames: deque[np.ndarray] = deque(maxlen=self.frame_stack)
         self._elapsed = 0
+        self._was_reset = False
 
     # -- Gymnasium API ------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -82,6 +94,7 @@ class SRCPEnv(gym.Env):
         random = np.random.RandomState(int(self.np_random.integers(2**31)))
         self.domain.reset(random)
         self._elapsed = 0
+        self._was_reset = True
         if self.obs_type == "pixels":
             frame = self._render_obs_frame()
             self._frames.clear()
@@ -89,6 +102,9 @@ class SRCPEnv(gym.Env):
         return self._observation(), self._info()
 
     def step(self, action):
+        if not self._was_reset:
+            raise gym.error.ResetNeeded("Call reset() before step() (gymnasium.make does this "
+                                        "check for you).")
         control = self._to_control(action)
         reward = 0.0
         for _ in range(self.action_repeat):
@@ -121,6 +137,7 @@ class SRCPEnv(gym.Env):
     def set_physics_state(self, state: np.ndarray) -> None:
         """Restore a stored physics state; observations then render that state."""
         self.domain.set_state(state)
+        self._was_reset = True
         if self.obs_type == "pixels":
             frame = self._render_obs_frame()
             self._frames.clear()

@@ -37,6 +37,24 @@ def configure_model_for_quality(physics, quality: str) -> None:
         physics.model.vis.quality.offsamples = 0
 
 
+def check_camera_and_size(physics, camera_id, image_size: int) -> None:
+    """Raise ValueError for a camera the model lacks or a size its offscreen buffer cannot
+    hold, before any OpenGL is touched."""
+    model = physics.model
+    names = [model.id2name(i, "camera") for i in range(model.ncam)]
+    if isinstance(camera_id, str):
+        if camera_id not in names:
+            raise ValueError(f"The model has no camera {camera_id!r}; its cameras are "
+                             f"{names} (ids 0..{model.ncam - 1}, or -1 for the free camera).")
+    elif not -1 <= int(camera_id) < model.ncam:
+        raise ValueError(f"camera_id {camera_id} does not exist: the model has {model.ncam} "
+                         f"camera(s) {names}, ids 0..{model.ncam - 1} (or -1, the free camera).")
+    limit = min(int(model.vis.global_.offwidth), int(model.vis.global_.offheight))
+    if not 1 <= int(image_size) <= limit:
+        raise ValueError(f"image_size must be between 1 and {limit} (the model's offscreen "
+                         f"buffer), got {image_size}.")
+
+
 class FrameRenderer:
     """Renders one camera of a physics at a fixed size, reusing the MuJoCo scene between frames."""
 

@@ -11,6 +11,7 @@ import dataclasses
 import json
 import os
 import re
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -54,6 +55,8 @@ class RunConfig:
     device: str = "auto"
     policy_kwargs: dict[str, Any] = field(default_factory=dict)
     hyperparameters: dict[str, Any] = field(default_factory=dict)
+    #: The episode files the run started on (names and sizes); a resume on others is refused.
+    dataset_fingerprint: str | None = None
 
     @classmethod
     def load(cls, run: str | os.PathLike) -> RunConfig:
@@ -63,9 +66,45 @@ class RunConfig:
                 f"{run} is not a run folder (no config.json); create one with `srcp pretrain "
                 f"--out {run} ...`."
             )
-        data = json.loads(path.read_text())
-        known = {f.name for f in dataclasses.fields(cls)}
-        return cls(**{k: v for k, v in data.items() if k in known})
+        try:
+            data = json.loads(path.read_text())
+            known = {f.name for f in dataclasses.fields(cls)}
+            cfg = cls(**{k: v for k, v in data.items() if k in known})
+        except (ValueError, TypeError, AttributeError) as exc:
+            raise ValueError(f"{path} is not a valid run config ({exc}).") from exc
+        cfg.validate(f"{path}: ")
+        return cfg
+
+    def validate(self, where: str = "") -> None:
+        """Names that become parts of paths, and the values a run cannot work with."""
+        import srcp_gym
+
+        from .methods import METHODS
+
+        if self.method not in METHODS:
+            raise ValueError(f"{where}unknown method {self.method!r}; valid: {list(METHODS)}.")
+        if self.domain not in srcp_gym.DOMAINS:
+            raise ValueError(f"{where}unknown domain {self.domain!r}; valid: "
+                             f"{list(srcp_gym.DOMAINS)}.")
+        if self.obs_type not in ("pixels", "states"):
+            raise ValueError(f"{where}obs_type must be 'pixels' or 'states', got "
+                             f"{self.obs_type!r}.")
+        safe_name(Path(str(self.dataset)).name, "dataset")
+        for name in ("steps", "batch_size"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < (2 if name == "batch_size" else 1):
+                raise ValueError(f"{where}{name} must be a positive integer"
+                                 f"{' of at least 2' if name == 'batch_size' else ''}, got "
+                                 f"{value!r}.")
+        for name in ("checkpoint_every", "eval_every"):
+            if not isinstance(getattr(self, name), int) or getattr(self, name) < 0:
+                raise ValueError(f"{where}{name} must be 0 or a positive integer.")
+        if self.eval_episodes < 1:
+            raise ValueError(f"{where}eval_episodes must be at least 1.")
+        for name in ("policy_kwargs", "hyperparameters"):
+            if not isinstance(getattr(self, name), dict):
+                raise ValueError(f"{where}{name} must be a JSON object (a dict), got "
+                                 f"{getattr(self, name)!r}.")
 
     def save(self, run: str | os.PathLike) -> None:
         write_json_atomic(Path(run) / "config.json", dataclasses.asdict(self))
@@ -76,6 +115,7 @@ class RunConfig:
         d = dataclasses.asdict(self)
         d.pop("steps")
         d.pop("device")
+        d.pop("dataset_fingerprint")
         for key in ("checkpoint_every", "eval_every", "eval_episodes", "eval_inference"):
             d.pop(key)  # they do not change the trained parameters
         return d
@@ -142,29 +182,58 @@ def _rotate_progress(run: Path) -> None:
         os.replace(cur, run / f"progress.{k:03d}.csv")
 
 
+def model_steps(path: Path) -> int | None:
+    """Gradient steps of a saved model, read from its zip without loading it."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            return int(json.loads(z.read("data"))["num_timesteps"])
+    except (OSError, KeyError, ValueError, TypeError, zipfile.BadZipFile):
+        return None
+
+
 def pretrain(cfg: RunConfig, out: str | os.PathLike, resume: bool = False,
              progress_bar: bool = True, verbose: int = 1, callback=None):
-    """Train ``cfg.method`` on ``cfg.dataset``; resumable from the last checkpoint."""
+    """Train ``cfg.method`` on ``cfg.dataset``; resumable from the last checkpoint.
+
+    ``config.json`` is written only once the dataset is loaded and the model built, so a run
+    that fails to start leaves nothing to refuse the corrected command. A resume asking for
+    fewer steps than are done, or on other episode files, is refused; a finished model is
+    never replaced by an older one.
+    """
     from stable_baselines3.common.logger import configure
 
+    cfg.validate()
     run = Path(out)
     existing = (run / "config.json").exists()
     if existing and not resume:
         raise FileExistsError(
             f"{run} already holds a run. Pass --resume to continue it, or choose another --out."
         )
+    saved = None
     if resume:
         if not existing:
             raise FileNotFoundError(f"Cannot resume: {run} holds no run (no config.json).")
         saved = RunConfig.load(run)
         if saved.identity != cfg.identity:
             diff = {k: (v, cfg.identity[k]) for k, v in saved.identity.items()
-                    if cfg.identity[k] != v}
+                    if cfg.identity.get(k) != v}
             raise ValueError(f"Cannot resume {run} with different settings: {diff}.")
-    run.mkdir(parents=True, exist_ok=True)
-    cfg.save(run)
+        done = max([s for s, _ in checkpoints(run)] +
+                   [model_steps(run / "model.zip") or 0])
+        if cfg.steps < done:
+            raise ValueError(f"{run} is already trained for {done} steps; --steps {cfg.steps} "
+                             f"is fewer. Its model is kept; pass --steps {done} or more to "
+                             "continue it.")
 
     dataset = load_run_dataset(cfg)
+    from srcp_gym.datasets.exorl import fingerprint
+
+    files = getattr(dataset, "files", None)
+    cfg.dataset_fingerprint = fingerprint(files) if files is not None else None
+    if saved is not None and saved.dataset_fingerprint not in (None, cfg.dataset_fingerprint):
+        raise ValueError(
+            f"Cannot resume {run}: the episode files of {cfg.dataset} changed since the run "
+            "started (files added, removed or rewritten). Restore them, or start a new run.")
     algo, policy = algorithm_class(cfg.obs_type)
     ckpts = checkpoints(run) if resume else []
     if ckpts:
@@ -173,9 +242,14 @@ def pretrain(cfg: RunConfig, out: str | os.PathLike, resume: bool = False,
     else:
         kwargs = {**method_kwargs(cfg.method), **domain_preset(cfg.domain_preset, cfg.domain),
                   **cfg.hyperparameters}
-        model = algo(policy, None, dataset=dataset, batch_size=cfg.batch_size, seed=cfg.seed,
-                     policy_kwargs=cfg.policy_kwargs or None, device=cfg.device,
-                     verbose=verbose, **kwargs)
+        try:
+            model = algo(policy, None, dataset=dataset, batch_size=cfg.batch_size,
+                         seed=cfg.seed, policy_kwargs=cfg.policy_kwargs or None,
+                         device=cfg.device, verbose=verbose, **kwargs)
+        except TypeError as exc:  # an unknown key in --hyperparameters / --policy-kwargs
+            raise ValueError(f"Bad --hyperparameters or --policy-kwargs: {exc}.") from exc
+    run.mkdir(parents=True, exist_ok=True)
+    cfg.save(run)
     model.set_logger(configure(str(run), ["stdout", "csv"] if verbose else ["csv"]))
     remaining = cfg.steps - model.num_timesteps
     callbacks = [CheckpointEvery(run, cfg.checkpoint_every)]
@@ -192,7 +266,9 @@ def pretrain(cfg: RunConfig, out: str | os.PathLike, resume: bool = False,
     if remaining > 0:
         model.learn(remaining, callback=callbacks, progress_bar=progress_bar,
                     reset_num_timesteps=False, log_interval=max(1, min(1000, cfg.steps // 50)))
-    save_atomic(model, run / "model.zip")
+    final = run / "model.zip"
+    if (model_steps(final) or -1) <= model.num_timesteps:
+        save_atomic(model, final)
     return model
 
 
@@ -200,9 +276,11 @@ def load_run_model(run: str | os.PathLike, dataset=None, checkpoint: str | None 
                    device: str = "auto"):
     cfg = RunConfig.load(run)
     path = Path(checkpoint) if checkpoint else Path(run) / "model.zip"
+    if checkpoint and not path.is_file():
+        raise FileNotFoundError(f"No checkpoint file {path}.")
     if not path.exists():
         ckpts = checkpoints(run)
-        if checkpoint or not ckpts:
+        if not ckpts:
             raise FileNotFoundError(f"No model in {run}: neither model.zip nor a checkpoint.")
         path = ckpts[-1][1]
     algo, _ = algorithm_class(cfg.obs_type)

@@ -400,6 +400,13 @@ def _finalize_if_complete(target: Path) -> bool:
     return True
 
 
+def _check_settings_render(settings: Mapping[str, Any]) -> None:
+    from ..env import SRCPEnv
+
+    SRCPEnv(settings["domain"], obs_type="pixels", image_size=settings["image_size"],
+            camera_id=settings["camera_id"], render_quality=settings["render_quality"]).close()
+
+
 def render_frames(buffer_dir: str | os.PathLike, pixels_dir: str | os.PathLike,
                   settings: Mapping[str, Any], workers: int | None = None,
                   max_episodes: int | None = None, on_corrupt: str = "warn",
@@ -413,6 +420,7 @@ def render_frames(buffer_dir: str | os.PathLike, pixels_dir: str | os.PathLike,
     """
     settings = normalize_settings(settings)
     pixels_dir = Path(pixels_dir)
+    _check_settings_render(settings)  # a bad camera or size fails here, before any folder
     # Read the physics once here to apply the corrupt-file policy and check it is there.
     buffer = load_buffer(buffer_dir, ["physics"], on_corrupt=on_corrupt, required=(),
                          progress=progress, keep=False, domain=settings["domain"])

@@ -23,6 +23,8 @@ import inspect
 import io
 import pathlib
 import time
+import zipfile
+import zlib
 from collections import deque
 from typing import Any, ClassVar, TypeVar
 
@@ -83,6 +85,36 @@ PRESETS: dict[str, dict[str, Any]] = {
 _DEFAULT: Any = object()
 #: Constructor arguments whose attribute has another name.
 _ATTRIBUTE = {"features": "features_type", "actor": "actor_type"}
+
+
+def _check_model_file(path: Any) -> Any:
+    """The path SB3 will open, or a FileNotFoundError that names the file looked for."""
+    if not isinstance(path, str | pathlib.Path):
+        return path
+    p = pathlib.Path(path)
+    candidates = [p] if p.suffix == ".zip" else [p, p.with_name(p.name + ".zip")]
+    for c in candidates:
+        if c.is_file():
+            return c
+    raise FileNotFoundError(f"No model file at {' or '.join(map(str, candidates))}.")
+
+
+def check_observation(obs: Any, space: spaces.Box) -> None:
+    """Raise ValueError unless ``obs`` (one observation or a batch) fits ``space``."""
+    arr = np.asarray(obs)
+    expected = f"{space.dtype} in [{np.min(space.low)}, {np.max(space.high)}]"
+    if np.issubdtype(space.dtype, np.integer):
+        if not np.issubdtype(arr.dtype, np.integer):
+            raise ValueError(
+                f"Observations must be {expected} (pixels as stored by the env), got "
+                f"{arr.dtype}{' in [0, 1]' if arr.size and arr.max() <= 1 else ''}: pass the "
+                "env's uint8 frames, not normalised floats.")
+    elif not np.issubdtype(arr.dtype, np.number) or not np.isfinite(arr).all():
+        raise ValueError(f"Observations must be finite {expected}, got NaN, inf or "
+                         f"{arr.dtype} values.")
+    if arr.size and (np.any(arr < space.low) or np.any(arr > space.high)):
+        raise ValueError(f"Observations must be {expected}; got values in "
+                         f"[{arr.min()}, {arr.max()}].")
 
 
 class NonFiniteLossError(FloatingPointError):
@@ -281,12 +313,18 @@ class SRCP(OffPolicyAlgorithm):
         self.check_finite = check_finite
 
         self._dataset: Any = None
+        #: What the model was trained for (from its dataset or env): ``load`` and ``set_env``
+        #: refuse an env of another domain or render look.
+        self.domain: str | None = None
+        self.tasks: tuple[str, ...] | None = None
+        self.render_settings: dict[str, Any] | None = None
         self._generator: torch.Generator | None = None
         self._np_rng: np.random.Generator | None = None
         self._last_dump_step = -1
         #: Scalar losses/diagnostics of the latest gradient step (also logged as ``train/*``).
         self.last_losses: dict[str, float] = {}
 
+        self._record_env_identity(self._local_env(self.env))
         if self.env is None and dataset is not None:
             self._spaces_from_dataset(dataset)
         if getattr(self, "observation_space", None) is not None:
@@ -382,7 +420,40 @@ class SRCP(OffPolicyAlgorithm):
         local = self._local_env(self.env)
         if local is not None and hasattr(dataset, "check_env"):
             dataset.check_env(local)
+        self._check_identity(getattr(dataset, "domain", None),
+                             getattr(dataset, "render_settings", None), "dataset")
         self._dataset = dataset
+        self.domain = getattr(dataset, "domain", None) or self.domain
+        if self.domain is not None and self.tasks is None:
+            self.tasks = tuple(getattr(dataset, "tasks", ()) or ()) or None
+        self.render_settings = getattr(dataset, "render_settings", None) or self.render_settings
+
+    def _record_env_identity(self, env: Any) -> None:
+        base = getattr(env, "unwrapped", None)
+        domain = getattr(base, "domain", None)
+        if domain is None or not hasattr(domain, "name"):
+            return
+        self._check_identity(domain.name, getattr(base, "render_settings", None)
+                             if getattr(base, "obs_type", None) == "pixels" else None, "env")
+        self.domain, self.tasks = domain.name, tuple(domain.tasks)
+        if getattr(base, "obs_type", None) == "pixels":
+            self.render_settings = dict(base.render_settings)
+
+    def _check_identity(self, domain: str | None, render_settings: Any, what: str) -> None:
+        """Refuse data or an env of another domain or render look than the model's."""
+        mine = getattr(self, "domain", None)
+        if domain is not None and mine is not None and domain != mine:
+            raise ValueError(f"This model was trained on {mine!r}; the {what} is {domain!r}. "
+                             f"Use a {mine} {what}, or train a model for {domain}.")
+        look = getattr(self, "render_settings", None)
+        if render_settings and look:
+            diff = {k: (look[k], v) for k, v in render_settings.items()
+                    if k in look and look[k] != v}
+            if diff:
+                raise ValueError(
+                    f"This model was trained on pixels rendered with {look}; the {what} "
+                    f"renders with {dict(render_settings)} ({diff}). Make the {what} with the "
+                    "model's settings.")
 
     def _require_dataset(self) -> Any:
         if self._dataset is None:
@@ -395,6 +466,7 @@ class SRCP(OffPolicyAlgorithm):
 
     def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
         super().set_env(env, force_reset)
+        self._record_env_identity(self._local_env(self.env))
         found = self._dataset_from_env(self.env)
         if found is not None:
             self.set_dataset(found)
@@ -477,8 +549,14 @@ class SRCP(OffPolicyAlgorithm):
         dataset: Any = None,
         **kwargs: Any,
     ) -> SelfSRCP:
-        """SB3 ``load``; ``dataset=`` attaches a dataset (else the env's is used)."""
-        model = super().load(
+        """SB3 ``load``; ``dataset=`` attaches a dataset (else the env's is used).
+
+        Loading runs code stored in the file (SB3's cloudpickle): load only models you trust.
+        An env or dataset of another domain or render look than the model's is refused.
+        """
+        path = _check_model_file(path)
+        try:
+            model = super().load(
             path,
             env=env,
             device=device,
@@ -486,10 +564,27 @@ class SRCP(OffPolicyAlgorithm):
             print_system_info=print_system_info,
             force_reset=force_reset,
             **kwargs,
-        )
+            )
+        except (AssertionError, KeyError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+            raise ValueError(f"{path} is not a complete SRCP model file ({type(exc).__name__}: "
+                             f"{exc}); it may be truncated: save or copy it again.") from exc
+        model._record_env_identity(model._local_env(model.env))
         if dataset is not None:
             model.set_dataset(dataset)
         return model
+
+    # ----- acting -----------------------------------------------------------------------
+    def predict(  # type: ignore[override]
+        self,
+        observation: Any,
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """SB3 ``predict``, after checking the observations against the observation space
+        (dtype, bounds, finiteness): a wrong input is an error, never a wrong action."""
+        check_observation(observation, self.observation_space)
+        return super().predict(observation, state, episode_start, deterministic)
 
     # ----- learning -------------------------------------------------------------------
     def _setup_learn(

@@ -228,3 +228,15 @@ def test_frame_store_reads(walker_fast):
     with pytest.raises(IndexError):
         store.gather(np.array([len(store)]))
     store.close()
+
+
+@pytest.mark.parametrize("kwargs", [{"camera_id": 99}, {"image_size": 0},
+                                    {"image_size": 100000}])
+def test_bad_render_settings_fail_before_writing(tmp_path, kwargs):
+    from srcp_gym.datasets import collect, render_dataset
+
+    collect("walker", "random", 1, out=tmp_path / "d", workers=0, max_episode_steps=3,
+            progress=False)
+    with pytest.raises(ValueError):
+        render_dataset(tmp_path / "d", "walker", workers=0, progress=False, **kwargs)
+    assert not (tmp_path / "d" / "pixels").exists()

@@ -318,3 +318,31 @@ def test_maze_looks_like_urlbs():
     assert center.sum() > arm.sum() + 60 > floor.sum() + 60  # two layers over one over none
     assert abs(int(arm[2]) - int(arm[0])) > 10  # the blue floor tints the grey wall
     env.close()
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"camera_id": 99}, "camera_id 99 does not exist"),
+    ({"camera_id": "top"}, "no camera 'top'"),
+    ({"image_size": 0}, "positive integer"),
+    ({"image_size": -8}, "positive integer"),
+    ({"image_size": 100000}, "between 1 and"),
+    ({"max_episode_steps": 0}, "max_episode_steps must be a positive"),
+    ({"max_episode_steps": -3}, "max_episode_steps must be a positive"),
+])
+def test_bad_camera_size_or_length_is_named_before_any_gl(kwargs, match, monkeypatch):
+    import srcp_gym.rendering as rendering
+
+    def no_gl(*a, **k):
+        raise AssertionError("OpenGL was touched")
+
+    monkeypatch.setattr(rendering.FrameRenderer, "bind", no_gl)
+    with pytest.raises(ValueError, match=match):
+        srcp_gym.SRCPEnv("walker", **kwargs)
+
+
+def test_step_before_reset_is_an_error():
+    env = srcp_gym.SRCPEnv("walker", obs_type="states")
+    with pytest.raises(gym.error.ResetNeeded, match="reset"):
+        env.step(env.action_space.sample())
+    env.reset(seed=0)
+    env.step(env.action_space.sample())

@@ -1,0 +1,74 @@
+"""Bad input and misuse: a model of another domain, out-of-space observations, missing or
+truncated model files, runs that would lose a finished model, names that escape folders."""
+
+import json
+import zipfile
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from fakes import TINY_ALGO, TINY_POLICY, DatasetWrapper, FakeDataset, make_env
+
+import srcp_gym  # noqa: F401
+from srcp_sb3 import SRCP
+
+PIXELS = {"image_size": 32, "render_quality": "fast"}
+
+
+@pytest.fixture(scope="module")
+def walker_pixel_model(tmp_path_factory):
+    data = FakeDataset("SRCP/WalkerPixels-v0", n_episodes=1, episode_len=6, **PIXELS)
+    env = DatasetWrapper(gym.make("SRCP/WalkerPixels-v0", **PIXELS), data)
+    model = SRCP("CnnPolicy", env, seed=0, policy_kwargs=dict(TINY_POLICY), **TINY_ALGO)
+    path = tmp_path_factory.mktemp("models") / "walker.zip"
+    model.save(path)
+    return model, path
+
+
+def test_a_model_refuses_an_env_of_another_domain_or_look(walker_pixel_model):
+    model, path = walker_pixel_model
+    assert model.domain == "walker" and model.tasks == ("stand", "walk", "run", "flip")
+    assert model.render_settings["render_quality"] == "fast"
+    # Cheetah pixels have the same shapes and action size: only the recorded domain tells.
+    with pytest.raises(ValueError, match="trained on 'walker'; the env is 'cheetah'"):
+        SRCP.load(path, env=gym.make("SRCP/CheetahPixels-v0", **PIXELS))
+    with pytest.raises(ValueError, match="render_quality"):
+        SRCP.load(path, env=gym.make("SRCP/WalkerPixels-v0", image_size=32))
+    loaded = SRCP.load(path, env=gym.make("SRCP/WalkerPixels-v0", **PIXELS))
+    assert loaded.domain == "walker"
+    with pytest.raises(ValueError, match="trained on 'walker'"):
+        loaded.set_env(gym.make("SRCP/CheetahPixels-v0", **PIXELS))
+
+
+def test_predict_checks_observations_against_the_space(walker_pixel_model):
+    model, _ = walker_pixel_model
+    model.set_skill(np.ones(TINY_ALGO["z_dim"]))
+    good = np.zeros((1, 9, 32, 32), np.uint8)
+    assert model.predict(good)[0].shape == (1, 6)
+    with pytest.raises(ValueError, match="uint8.*not normalised floats"):
+        model.predict(good.astype(np.float32) / 255)
+    with pytest.raises(ValueError, match="uint8"):
+        model.predict(np.full((1, 9, 32, 32), 1000))
+    states = SRCP("MlpPolicy", make_env(), policy_kwargs=dict(TINY_POLICY), **TINY_ALGO)
+    states.set_skill(np.ones(TINY_ALGO["z_dim"]))
+    bad = np.zeros((2, 4), np.float32)
+    bad[1, 2] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        states.predict(bad)
+
+
+def test_missing_or_truncated_model_files_say_so(walker_pixel_model, tmp_path):
+    _, path = walker_pixel_model
+    with pytest.raises(FileNotFoundError, match=r"x or .*x\.zip\.$"):
+        SRCP.load(tmp_path / "x")
+    with pytest.raises(FileNotFoundError, match=r"nope\.zip\.$"):
+        SRCP.load(tmp_path / "nope.zip")
+    cut = tmp_path / "cut.zip"
+    cut.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    with pytest.raises(ValueError, match="not a complete SRCP model file"):
+        SRCP.load(cut)
+    emptied = tmp_path / "emptied.zip"
+    with zipfile.ZipFile(emptied, "w") as z:
+        z.writestr("other", json.dumps({}))
+    with pytest.raises(ValueError, match="not a complete SRCP model file"):
+        SRCP.load(emptied)
