@@ -72,7 +72,8 @@ def _run_config(args: argparse.Namespace):
         checkpoint_every=args.checkpoint_every, eval_every=args.eval_every,
         eval_episodes=args.eval_episodes, eval_inference=args.eval_inference,
         render_quality=args.render_quality, domain_preset=args.domain_preset,
-        dataset_root=args.root, device=args.device, policy_kwargs=args.policy_kwargs or {},
+        dataset_root=args.root, pixels_dir=args.pixels_dir, device=args.device,
+        policy_kwargs=args.policy_kwargs or {},
         hyperparameters=args.hyperparameters or {})
 
 
@@ -171,13 +172,35 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 def _load_config_file(path: str) -> dict:
     p = Path(path)
-    if not p.exists():
+    if p.suffix not in (".json", ".toml"):
+        raise ValueError(f"Config file {path}: use a .json or .toml file (got {p.suffix!r}).")
+    if not p.is_file():
         raise FileNotFoundError(f"Config file {path} does not exist.")
-    if p.suffix == ".toml":
-        import tomllib
+    try:
+        if p.suffix == ".toml":
+            import tomllib
 
-        return tomllib.loads(p.read_text())
-    return json.loads(p.read_text())
+            data = tomllib.loads(p.read_text())
+        else:
+            data = json.loads(p.read_text())
+    except ValueError as exc:  # JSONDecodeError and TOMLDecodeError are ValueErrors
+        raise ValueError(f"Config file {path} is not valid {p.suffix[1:].upper()}: {exc}") \
+            from exc
+    if not isinstance(data, dict):
+        raise ValueError(f"Config file {path} must hold a table of flag values.")
+    return data
+
+
+def _json_object(text: str) -> dict:
+    """argparse type: a JSON object (dict), with the reason when it is not one."""
+    try:
+        value = json.loads(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"not valid JSON ({exc}): {text!r}") from exc
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"must be a JSON object like '{{\"key\": 1}}', "
+                                         f"got {text!r}")
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -198,6 +221,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--domain", default="walker")
     p.add_argument("--dataset", default="rnd", help="dataset name under the root, or a path")
     p.add_argument("--root", default=None, help="dataset root (default $SRCP_DATA)")
+    p.add_argument("--pixels-dir", default=None,
+                   help="where the dataset's frames and caches are (default: beside its buffer; "
+                   "as given to `srcp render --pixels-dir`)")
     p.add_argument("--method", default="srcp", choices=sorted(METHODS))
     p.add_argument("--steps", type=int, default=500_000, help="gradient steps (paper: 500k)")
     p.add_argument("--batch-size", type=int, default=512)
@@ -214,9 +240,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--eval-inference", type=int, default=DEFAULT_INFERENCE_TRANSITIONS,
                    help="labelled transitions for skill inference (--eval-every)")
     p.add_argument("--device", default="auto")
-    p.add_argument("--policy-kwargs", type=json.loads, default=None,
+    p.add_argument("--policy-kwargs", type=_json_object, default=None,
                    help="JSON dict of network sizes, e.g. '{\"sf_hidden_dim\": 256}'")
-    p.add_argument("--hyperparameters", type=json.loads, default=None,
+    p.add_argument("--hyperparameters", type=_json_object, default=None,
                    help="JSON dict of SRCP constructor arguments, e.g. '{\"sf_discount\": 0.99}'")
     p.add_argument("--out", default=None, help="run folder (default runs/<method>_<domain>_...)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
@@ -298,17 +324,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    if args.config:
-        sub = parser._subparsers._group_actions[0].choices[args.command]  # noqa: SLF001
-        values = {k.replace("-", "_"): v for k, v in _load_config_file(args.config).items()}
-        unknown = set(values) - set(vars(args))
-        if unknown:
-            parser.error(f"unknown keys in {args.config}: {sorted(unknown)}")
-        sub.set_defaults(**values)
-        args = parser.parse_args(argv)
     try:
+        if args.config:
+            sub = parser._subparsers._group_actions[0].choices[args.command]  # noqa: SLF001
+            values = {k.replace("-", "_"): v for k, v in _load_config_file(args.config).items()}
+            unknown = set(values) - set(vars(args))
+            if unknown:
+                parser.error(f"unknown keys in {args.config}: {sorted(unknown)}")
+            sub.set_defaults(**values)
+            args = parser.parse_args(argv)
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, FileExistsError, ImportError) as exc:
+    except PermissionError as exc:
+        print(f"srcp {args.command}: error: cannot write {exc.filename or ''} ({exc.strerror}). "
+              "Choose a folder you can write to: --out, or for render --pixels-dir DIR.",
+              file=sys.stderr)
+        return 1
+    except (ValueError, FileNotFoundError, FileExistsError, ImportError, TypeError) as exc:
         print(f"srcp {args.command}: error: {exc}", file=sys.stderr)
         return 1
 

@@ -52,6 +52,7 @@ class RunConfig:
     render_quality: str = "default"
     domain_preset: str | None = None  # e.g. "hilp_authors" (methods.DOMAIN_PRESETS)
     dataset_root: str | None = None
+    pixels_dir: str | None = None  # frames and caches outside a read-only dataset
     device: str = "auto"
     policy_kwargs: dict[str, Any] = field(default_factory=dict)
     hyperparameters: dict[str, Any] = field(default_factory=dict)
@@ -116,6 +117,7 @@ class RunConfig:
         d.pop("steps")
         d.pop("device")
         d.pop("dataset_fingerprint")
+        d.pop("pixels_dir")  # where the frames are, not what they are
         for key in ("checkpoint_every", "eval_every", "eval_episodes", "eval_inference"):
             d.pop(key)  # they do not change the trained parameters
         return d
@@ -131,7 +133,8 @@ def load_run_dataset(cfg: RunConfig):
     from srcp_gym.datasets import load_dataset
 
     return load_dataset(cfg.dataset, cfg.domain, cfg.obs_type, root=cfg.dataset_root,
-                        render_quality=cfg.render_quality, render=cfg.obs_type == "pixels")
+                        render_quality=cfg.render_quality, render=cfg.obs_type == "pixels",
+                        work_dir=cfg.pixels_dir)
 
 
 def make_eval_env(cfg: RunConfig, task: str | None = None, **kwargs):

@@ -33,9 +33,11 @@ from .wrapper import OfflineDatasetWrapper
 def render_dataset(name_or_path, domain: str, *, root=None, render_settings=None,
                    image_size: int = 64, camera_id=None, render_quality: str = "default",
                    workers: int | None = None, max_episodes: int | None = None,
-                   on_corrupt: str = "warn", progress: bool = True) -> RenderReport:
-    """Render (or finish rendering) the frames of a dataset given by name or path."""
-    loc = locate(name_or_path, domain, root)
+                   on_corrupt: str = "warn", progress: bool = True,
+                   work_dir=None) -> RenderReport:
+    """Render (or finish rendering) the frames of a dataset given by name or path
+    (``work_dir``: write the frames there instead of beside the buffer)."""
+    loc = locate(name_or_path, domain, root, work_dir)
     settings = render_settings or default_settings(domain, image_size, camera_id,
                                                    render_quality)
     if not scan_buffer(loc.buffer):

@@ -27,6 +27,29 @@ def resolve_workers(workers: int | None, work: int, small: int) -> int:
     return 0 if work < small else default_workers()
 
 
+def die_with_parent(parent_pid: int) -> None:
+    """Ask Linux to SIGTERM this process when its parent dies (a SIGKILLed ``srcp render``
+    must not leave workers rendering for minutes); elsewhere a no-op."""
+    import ctypes
+    import signal
+    import sys
+
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, int(signal.SIGTERM), 0, 0, 0)  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):  # pragma: no cover
+            pass
+    if os.getppid() != parent_pid:  # the parent died before the request took effect
+        os._exit(1)
+
+
+def _init_worker(parent_pid: int, initializer: Callable[..., None] | None, *initargs) -> None:
+    die_with_parent(parent_pid)
+    if initializer is not None:
+        initializer(*initargs)
+
+
 class WorkerDied(RuntimeError):
     """A worker process ended abnormally (killed, out of memory)."""
 
@@ -52,8 +75,8 @@ def run_jobs(jobs: Sequence[Any], fn: Callable[[Any], Any], workers: int,
         return
     workers = min(workers, len(jobs))
     ctx = mp.get_context("spawn")
-    pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=initializer,
-                               initargs=tuple(initargs))
+    pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
+                               initargs=(os.getpid(), initializer, *tuple(initargs)))
     pending = iter(jobs)
     running: dict[Any, Any] = {}
     try:

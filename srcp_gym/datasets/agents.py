@@ -102,9 +102,13 @@ def resolve_agent(spec: str) -> AgentFactory:
     if ":" in spec:
         module, _, attr = spec.partition(":")
         try:
-            return getattr(importlib.import_module(module), attr)
+            factory = getattr(importlib.import_module(module), attr)
         except (ImportError, AttributeError) as exc:
             raise ValueError(f"Cannot import agent {spec!r}: {exc}") from exc
+        if not callable(factory):
+            raise ValueError(f"Agent {spec!r} is a {type(factory).__name__}, not a class: name "
+                             "a class as 'package.module:ClassName'.")
+        return factory
     raise ValueError(f"Unknown agent {spec!r}; built-in agents are {sorted(AGENTS)}, or name a "
                      "class as 'package.module:ClassName'.")
 

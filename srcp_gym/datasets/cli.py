@@ -29,7 +29,9 @@ def add_subcommands(subparsers) -> None:
         "episodes on disk are kept and numbering continues; --episodes is the total wanted.")
     c.add_argument("--domain", required=True, choices=sorted(DOMAINS))
     c.add_argument("--agent", default="random",
-                   help=f"{' | '.join(sorted(AGENTS))} | package.module:Class (default random)")
+                   help=f"{' | '.join(sorted(AGENTS))} | package.module:Class (default random); "
+                   "a package.module:Class is imported, which runs its code: name only code "
+                   "you trust")
     c.add_argument("--episodes", type=int, required=True,
                    help="number of episodes the buffer should hold")
     c.add_argument("--out", default=None,
@@ -60,6 +62,9 @@ def add_subcommands(subparsers) -> None:
     r.add_argument("--render-quality", choices=("default", "fast"), default="default",
                    help="render look; must match the environment's")
     r.add_argument("--workers", type=int, default=None, help=_workers_help())
+    r.add_argument("--pixels-dir", "--pixels-out", dest="pixels_dir", default=None,
+                   help="write the frames (and reward cache) under DIR instead of beside the "
+                   "buffer, e.g. for a read-only dataset; pretrain with the same --pixels-dir")
     r.add_argument("--max-episodes", type=int, default=None,
                    help="stop after rendering this many episodes (continue later)")
     r.add_argument("--on-corrupt", choices=("warn", "raise"), default="warn",
@@ -86,7 +91,7 @@ def run_render(args: argparse.Namespace) -> int:
                             image_size=args.image_size, camera_id=args.camera_id,
                             render_quality=args.render_quality, workers=args.workers,
                             max_episodes=args.max_episodes, on_corrupt=args.on_corrupt,
-                            progress=not args.no_progress)
+                            progress=not args.no_progress, work_dir=args.pixels_dir)
     state = "complete" if report.complete else \
         f"incomplete, {report.remaining_episodes} episode(s) left (rerun to continue)"
     print(f"{report.store}: {report.n_frames} frames, rendered {report.rendered_episodes} "

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from ._pool import resolve_workers, run_jobs
-from .agents import make_agent, resolve_agent
+from .agents import make_agent
 from .errors import DatasetError
 from .exorl import TASK_REWARD_PREFIX, parse_episode_file_name, scan_buffer, write_episode
 from .paths import BUFFER_DIR, DatasetLocation, default_root
@@ -119,7 +119,7 @@ def collect(domain: str, agent: str = "random", episodes: int = 10, *,
     from ..domains import get_domain_class
 
     cls = get_domain_class(domain)
-    resolve_agent(agent)
+    _check_agent(agent, domain, agent_options)
     if int(episodes) != episodes or episodes < 0:
         raise ValueError(f"episodes must be a non-negative integer, got {episodes!r}.")
     name = name or agent.replace(":", "_").replace(".", "_")
@@ -131,6 +131,7 @@ def collect(domain: str, agent: str = "random", episodes: int = 10, *,
               "task": task or cls.tasks[0]}
     _check_manifest(loc.directory / MANIFEST, config)
     loc.buffer.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(loc.buffer)
     have = existing_indices(loc.buffer)
     todo = [i for i in range(int(episodes)) if i not in have]
     if max_new is not None:
@@ -164,6 +165,41 @@ def collect(domain: str, agent: str = "random", episodes: int = 10, *,
             _worker.clear()
     report.written.sort(key=lambda p: parse_episode_file_name(p.name) or (0, 0))
     return report
+
+
+def _check_agent(agent: str, domain: str, options: Mapping[str, Any] | None) -> None:
+    """Build the agent once here, so a bad --agent or --agent-options fails before anything is
+    written (and not inside a worker)."""
+    from .domain_fit import domain_widths
+
+    widths = domain_widths(domain)
+    try:
+        make_agent(agent, widths["action"], widths["observation"], **dict(options or {}))
+    except (TypeError, AttributeError) as exc:
+        raise ValueError(f"Agent {agent!r} cannot be built with options {dict(options or {})}: "
+                         f"{exc}. An agent is a class taking (action_dim, obs_dim, **options) "
+                         "with begin_episode(rng) and act(obs, step).") from exc
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def remove_stale_temporaries(buffer: Path) -> list[Path]:
+    """Delete ``.<episode>.npz.<pid>.tmp`` files left by a killed writer (its pid is gone)."""
+    removed = []
+    for tmp in buffer.glob(".*.npz.*.tmp"):
+        pid = tmp.name.rsplit(".", 2)[-2]
+        if pid.isdigit() and not _pid_alive(int(pid)):
+            tmp.unlink(missing_ok=True)
+            removed.append(tmp)
+    return removed
 
 
 def _check_manifest(path: Path, config: dict[str, Any]) -> None:

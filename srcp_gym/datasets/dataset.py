@@ -373,7 +373,8 @@ def load_dataset(name_or_path: str | os.PathLike, domain: str, obs_type: str = "
                  render_settings: Mapping[str, Any] | None = None, image_size: int = 64,
                  camera_id: int | str | None = None, render_quality: str = "default",
                  frame_stack: int = 3, render: bool = False, workers: int | None = None,
-                 on_corrupt: str = "warn", progress: bool = True) -> OfflineDataset:
+                 on_corrupt: str = "warn", progress: bool = True,
+                 work_dir: str | os.PathLike | None = None) -> OfflineDataset:
     """Load a dataset by name (``<root>/<domain>/<name>``, root ``$SRCP_DATA`` or
     ``~/.srcp/datasets``) or path.
 
@@ -382,15 +383,17 @@ def load_dataset(name_or_path: str | os.PathLike, domain: str, obs_type: str = "
     (resumably, with ``workers`` processes), otherwise their absence is an error that says
     how to render them. Frames rendered with other settings are never used.
 
-    Corrupt episode files follow ``on_corrupt`` (see :mod:`srcp_gym.datasets.exorl`):
-    ``"warn"`` skips them with one warning that counts them, ``"raise"`` stops at the first.
+    ``work_dir`` holds the derived files (frames, reward cache) when the dataset directory is
+    read-only (``srcp render --pixels-dir``). Corrupt episode files follow ``on_corrupt``
+    (see :mod:`srcp_gym.datasets.exorl`): ``"warn"`` skips them with one warning that counts
+    them, ``"raise"`` stops at the first.
     """
     from ..domains import get_domain_class
 
     get_domain_class(domain)
     if obs_type not in OBS_TYPES:
         raise ValueError(f"Unknown obs_type {obs_type!r}; valid values are {list(OBS_TYPES)}.")
-    loc = locate(name_or_path, domain, root)
+    loc = locate(name_or_path, domain, root, work_dir)
     if not scan_buffer(loc.buffer):
         raise DatasetNotFoundError(not_found_message(loc, domain, os.fspath(name_or_path)))
     _check_collected_domain(loc, domain)
@@ -400,7 +403,7 @@ def load_dataset(name_or_path: str | os.PathLike, domain: str, obs_type: str = "
         buf = load_buffer(loc.buffer, ["observation", "action", "discount", "reward"],
                           on_corrupt=on_corrupt, required=("observation", "action"),
                           progress=progress, domain=domain, need_observation=True)
-        record_domain(loc.directory, domain)
+        record_domain(loc.derived, domain)
         a = buf.arrays
         return OfflineDataset(
             lengths=[f.length for f in buf.files], action=np.concatenate(a["action"]),
@@ -415,9 +418,10 @@ def load_dataset(name_or_path: str | os.PathLike, domain: str, obs_type: str = "
     if render:
         render_frames(loc.buffer, loc.pixels, settings, workers=workers, on_corrupt=on_corrupt,
                       progress=progress)
+    where = f" --pixels-dir {loc.work_dir}" if loc.work_dir is not None else ""
     hint = (f" `srcp render --domain {domain} --dataset {loc.directory} --image-size "
             f"{settings['image_size']} --camera-id {settings['camera_id']} --render-quality "
-            f"{settings['render_quality']}` (or load with render=True)")
+            f"{settings['render_quality']}{where}` (or load with render=True)")
     store = open_store(loc.pixels, settings, hint)
     wanted = [e["name"] for e in store.episodes]
     present = {p.name: p for p in scan_buffer(loc.buffer)}
@@ -435,7 +439,7 @@ def load_dataset(name_or_path: str | os.PathLike, domain: str, obs_type: str = "
                       CorruptEpisodeWarning, stacklevel=2)
     buf = load_buffer(loc.buffer, ["action", "discount", "reward"], on_corrupt="raise",
                       progress=progress, only=set(wanted), domain=domain)
-    record_domain(loc.directory, domain)
+    record_domain(loc.derived, domain)
     if [f.name for f in buf.files] != wanted:
         store.close()
         raise DatasetError(f"The episodes of {loc.buffer} do not match the frame store "
@@ -458,7 +462,7 @@ def _check_collected_domain(loc: DatasetLocation, domain: str) -> None:
         recorded = json.loads((loc.directory / MANIFEST).read_text()).get("domain")
         source = MANIFEST
     except (OSError, ValueError, AttributeError):
-        recorded, source = recorded_domain(loc.directory), DOMAIN_RECORD
+        recorded, source = recorded_domain(loc.derived), DOMAIN_RECORD
     if recorded is not None and recorded != domain:
         raise DatasetMismatchError(
             f"{loc.directory} holds {recorded!r} data, not {domain!r} (see its {source}).")

@@ -17,10 +17,12 @@ rename, so a half-written store is never taken for a complete one.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
 import shutil
+import socket
 import threading
 import time
 from collections.abc import Mapping, Sequence
@@ -400,6 +402,33 @@ def _finalize_if_complete(target: Path) -> bool:
     return True
 
 
+@contextlib.contextmanager
+def store_lock(path: Path):
+    """One renderer per store: an exclusive ``flock`` on ``path`` (the kernel releases it when
+    the holder dies, so a crashed holder's lock is taken over), holding who and since when."""
+    import fcntl
+
+    f = open(path, "a+")
+    try:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            f.seek(0)
+            holder = f.read().strip() or "another process"
+            raise DatasetError(
+                f"The frame store {path.with_suffix('')} is being rendered by {holder}. Wait "
+                "for it to finish (then this command finds the frames), or stop it and rerun "
+                "to continue its work.") from None
+        f.seek(0)
+        f.truncate()
+        f.write(f"pid {os.getpid()} on {socket.gethostname()} since "
+                f"{time.strftime('%Y-%m-%d %H:%M:%S')}")
+        f.flush()
+        yield
+    finally:
+        f.close()
+
+
 def _check_settings_render(settings: Mapping[str, Any]) -> None:
     from ..env import SRCPEnv
 
@@ -431,97 +460,99 @@ def render_frames(buffer_dir: str | os.PathLike, pixels_dir: str | os.PathLike,
     target = pixels_dir / store_key(settings)
     partial = target.with_name(target.name + ".partial")
     report = RenderReport(target, False, n_frames, skipped_files=[p for p, _ in buffer.skipped])
-    _finalize_if_complete(target)
-
-    old_meta = read_meta(target)
-    if old_meta and old_meta.get("complete") and old_meta["episodes"] == plan \
-            and normalize_settings(old_meta["settings"]) == settings:
-        report.complete = True
-        return report
-
-    meta = read_meta(partial)
-    fresh = not (meta and meta.get("version") == STORE_VERSION and meta["episodes"] == plan
-                 and normalize_settings(meta["settings"]) == settings
-                 and (partial / FRAMES_FILE).exists())
-    stale = None
-    if fresh:
-        # A partial render of another episode list (the buffer changed meanwhile): keep its
-        # finished episodes as a source to copy from, then start a partial for this list.
-        if meta and meta.get("version") == STORE_VERSION and (partial / FRAMES_FILE).exists() \
-                and normalize_settings(meta["settings"]) == settings:
-            stale = partial.with_name(f"{partial.name}.stale-{os.getpid()}")
-            os.replace(partial, stale)
-        shutil.rmtree(partial, ignore_errors=True)
-        partial.mkdir(parents=True)
-        frames = np.lib.format.open_memmap(partial / FRAMES_FILE, mode="w+", dtype=np.uint8,
-                                           shape=(n_frames, 3, size, size))
-        meta = {"version": STORE_VERSION, "complete": False, "settings": settings,
-                "n_frames": n_frames, "episodes": plan, "created": time.time()}
-        _write_json_atomic(partial / META_FILE, meta)
-        (partial / DONE_FILE).touch()
-        del frames
-    done_log = partial / DONE_FILE
-    done = _read_done(done_log) & {e["name"] for e in plan}
-
-    # Copy what an older complete store, or an outdated partial one, of this look already has.
-    sources = []
-    if old_meta and old_meta.get("complete") and \
-            normalize_settings(old_meta["settings"]) == settings:
-        sources.append((target, old_meta["episodes"]))
-    if stale is not None:
-        finished = _read_done(stale / DONE_FILE)
-        stale_meta = read_meta(stale) or {"episodes": []}
-        sources.append((stale, [e for e in stale_meta["episodes"] if e["name"] in finished]))
-    for source, episodes in sources:
-        report.reused_episodes += _copy_episodes(source, episodes, plan, partial, done)
-    if stale is not None:
-        shutil.rmtree(stale, ignore_errors=True)
-
-    todo = [e for e in plan if e["name"] not in done]
-    if max_episodes is not None:
-        todo = todo[:max(0, int(max_episodes))]
-    workers = resolve_workers(workers, sum(e["n_steps"] for e in todo), 1000)
-    by_name = {f.name: f for f in buffer.files}
-    jobs = [(str(by_name[e["name"]].path), e["offset"], e["n_steps"]) for e in todo]
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        done_frames = sum(e["n_steps"] for e in plan if e["name"] in done)
-        bar = tqdm(total=n_frames, initial=done_frames, unit="frame", desc="rendering",
-                   smoothing=0.05)
-    start = time.perf_counter()
-
-    with open(done_log, "a") as log:
-        def record(job, result):
-            name = Path(result[0]).name
-            log.write(name + "\n")
-            log.flush()
-            os.fsync(log.fileno())
-            done.add(name)
-            report.rendered_episodes += 1
-            report.rendered_frames += result[1]
-            report.worker_seconds += result[2]
-            if bar is not None:
-                bar.update(result[1])
-
-        try:
-            run_jobs(jobs, _render_job, workers, record, _init_render_worker,
-                     (settings, str(partial / FRAMES_FILE), workers > 1))
-        finally:
-            if bar is not None:
-                bar.close()
-            if workers == 0:
-                _close_worker()
-    report.seconds = time.perf_counter() - start
-    report.remaining_episodes = len(plan) - len(done)
-    if report.remaining_episodes == 0:
-        meta = dict(meta, complete=True, finished=time.time())
-        _write_json_atomic(partial / META_FILE, meta)
+    pixels_dir.mkdir(parents=True, exist_ok=True)
+    with store_lock(pixels_dir / f"{target.name}.lock"):
         _finalize_if_complete(target)
-        (target / DONE_FILE).unlink(missing_ok=True)
-        report.complete = True
-    return report
+
+        old_meta = read_meta(target)
+        if old_meta and old_meta.get("complete") and old_meta["episodes"] == plan \
+                and normalize_settings(old_meta["settings"]) == settings:
+            report.complete = True
+            return report
+
+        meta = read_meta(partial)
+        fresh = not (meta and meta.get("version") == STORE_VERSION and meta["episodes"] == plan
+                     and normalize_settings(meta["settings"]) == settings
+                     and (partial / FRAMES_FILE).exists())
+        stale = None
+        if fresh:
+            # A partial render of another episode list (the buffer changed meanwhile): keep its
+            # finished episodes as a source to copy from, then start a partial for this list.
+            if meta and meta.get("version") == STORE_VERSION and (partial / FRAMES_FILE).exists() \
+                    and normalize_settings(meta["settings"]) == settings:
+                stale = partial.with_name(f"{partial.name}.stale-{os.getpid()}")
+                os.replace(partial, stale)
+            shutil.rmtree(partial, ignore_errors=True)
+            partial.mkdir(parents=True)
+            frames = np.lib.format.open_memmap(partial / FRAMES_FILE, mode="w+", dtype=np.uint8,
+                                               shape=(n_frames, 3, size, size))
+            meta = {"version": STORE_VERSION, "complete": False, "settings": settings,
+                    "n_frames": n_frames, "episodes": plan, "created": time.time()}
+            _write_json_atomic(partial / META_FILE, meta)
+            (partial / DONE_FILE).touch()
+            del frames
+        done_log = partial / DONE_FILE
+        done = _read_done(done_log) & {e["name"] for e in plan}
+
+        # Copy what an older complete store, or an outdated partial one, of this look already has.
+        sources = []
+        if old_meta and old_meta.get("complete") and \
+                normalize_settings(old_meta["settings"]) == settings:
+            sources.append((target, old_meta["episodes"]))
+        if stale is not None:
+            finished = _read_done(stale / DONE_FILE)
+            stale_meta = read_meta(stale) or {"episodes": []}
+            sources.append((stale, [e for e in stale_meta["episodes"] if e["name"] in finished]))
+        for source, episodes in sources:
+            report.reused_episodes += _copy_episodes(source, episodes, plan, partial, done)
+        if stale is not None:
+            shutil.rmtree(stale, ignore_errors=True)
+
+        todo = [e for e in plan if e["name"] not in done]
+        if max_episodes is not None:
+            todo = todo[:max(0, int(max_episodes))]
+        workers = resolve_workers(workers, sum(e["n_steps"] for e in todo), 1000)
+        by_name = {f.name: f for f in buffer.files}
+        jobs = [(str(by_name[e["name"]].path), e["offset"], e["n_steps"]) for e in todo]
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
+
+            done_frames = sum(e["n_steps"] for e in plan if e["name"] in done)
+            bar = tqdm(total=n_frames, initial=done_frames, unit="frame", desc="rendering",
+                       smoothing=0.05)
+        start = time.perf_counter()
+
+        with open(done_log, "a") as log:
+            def record(job, result):
+                name = Path(result[0]).name
+                log.write(name + "\n")
+                log.flush()
+                os.fsync(log.fileno())
+                done.add(name)
+                report.rendered_episodes += 1
+                report.rendered_frames += result[1]
+                report.worker_seconds += result[2]
+                if bar is not None:
+                    bar.update(result[1])
+
+            try:
+                run_jobs(jobs, _render_job, workers, record, _init_render_worker,
+                         (settings, str(partial / FRAMES_FILE), workers > 1))
+            finally:
+                if bar is not None:
+                    bar.close()
+                if workers == 0:
+                    _close_worker()
+        report.seconds = time.perf_counter() - start
+        report.remaining_episodes = len(plan) - len(done)
+        if report.remaining_episodes == 0:
+            meta = dict(meta, complete=True, finished=time.time())
+            _write_json_atomic(partial / META_FILE, meta)
+            _finalize_if_complete(target)
+            (target / DONE_FILE).unlink(missing_ok=True)
+            report.complete = True
+        return report
 
 
 def build_store(directory: str | os.PathLike, settings: Mapping[str, Any],

@@ -26,29 +26,45 @@ class DatasetLocation:
     buffer: Path  # where the *.npz files are
     name: str  # the algo / dataset name, for messages and ids
     looked_in: tuple[Path, ...] = ()  # every place tried, for the not-found message
+    work_dir: Path | None = None  # where derived files go instead (a read-only dataset)
+
+    @property
+    def derived(self) -> Path:
+        """The folder of what srcp derives from the episodes: frames, reward cache, record."""
+        return self.work_dir if self.work_dir is not None else self.directory
 
     @property
     def pixels(self) -> Path:
-        return self.directory / "pixels"
+        return self.derived / "pixels"
 
     @property
     def cache(self) -> Path:
-        return self.directory / "cache"
+        return self.derived / "cache"
 
 
 def _looks_like_path(name: str) -> bool:
     return os.sep in name or "/" in name or name.startswith((".", "~"))
 
 
-def locate(name_or_path: str | os.PathLike, domain: str, root: str | os.PathLike | None = None
-           ) -> DatasetLocation:
+def locate(name_or_path: str | os.PathLike, domain: str, root: str | os.PathLike | None = None,
+           work_dir: str | os.PathLike | None = None) -> DatasetLocation:
     """Resolve a dataset name (``rnd`` -> ``<root>/<domain>/rnd``) or a path.
 
     A path (a ``PathLike``, or a string with a ``/`` or starting with ``.`` or ``~``) may point
     at the dataset directory (holding ``buffer/``), at the buffer directory itself, or at a
     directory of ``*.npz`` files; a plain name is always looked up under the root. Nothing is
-    checked for existence here.
+    checked for existence here. ``work_dir`` moves the derived files (frames, reward cache)
+    out of the dataset directory, e.g. for a read-only download.
     """
+    import dataclasses
+
+    loc = _locate(name_or_path, domain, root)
+    if work_dir is not None:
+        loc = dataclasses.replace(loc, work_dir=Path(work_dir).expanduser())
+    return loc
+
+
+def _locate(name_or_path, domain, root) -> DatasetLocation:
     raw = os.fspath(name_or_path)
     candidate = Path(raw).expanduser()
     if isinstance(name_or_path, os.PathLike) or _looks_like_path(raw):

@@ -23,6 +23,7 @@ import inspect
 import io
 import pathlib
 import time
+import warnings
 import zipfile
 import zlib
 from collections import deque
@@ -945,6 +946,16 @@ class SRCP(OffPolicyAlgorithm):
         if n_envs is None and self.env is not None:
             n_envs = self.n_envs
         self.policy.set_skill(z, n_envs=n_envs)
+        skill = self.policy.skill
+        if skill is not None:
+            norms = np.linalg.norm(np.atleast_2d(skill), axis=1)
+            target = np.sqrt(self.z_dim)
+            off = (norms > 0) & ((norms < 0.5 * target) | (norms > 2 * target))
+            if off.any():
+                warnings.warn(
+                    f"The skill's norm is {norms[off][0]:.3g}, far from √z_dim = {target:.3g}, "
+                    "the sphere every training skill lies on: the policy never saw such a z. "
+                    "Normalise it (z·√d/‖z‖) unless that is what you mean.", stacklevel=2)
         return self
 
     def _as_obs_batch(self, obs: Any, name: str) -> tuple[np.ndarray, bool]:

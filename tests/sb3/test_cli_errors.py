@@ -1,0 +1,219 @@
+"""The command line on bad input and misuse: one clear line, exit 1, nothing left behind that
+blocks the corrected command, and nothing the user had is lost."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_cli import collect_args, pretrain_args
+
+from srcp_sb3.cli import main
+from srcp_sb3.runs import RunConfig, model_steps
+
+
+@pytest.fixture(scope="module")
+def walker_data(tmp_path_factory):
+    out = tmp_path_factory.mktemp("data") / "walker"
+    assert main(collect_args("walker", out, episodes=2, steps=30)) == 0
+    return out
+
+
+def err(capsys) -> str:
+    text = capsys.readouterr().err
+    assert "Traceback" not in text
+    return text
+
+
+@pytest.mark.parametrize("content, suffix, match", [
+    (None, ".json", "does not exist"), ("{bad", ".json", "not valid JSON"),
+    ("steps = [", ".toml", "not valid TOML"), ("steps: 3", ".yaml", "use a .json or .toml"),
+    ("[1, 2]", ".json", "table of flag values")])
+def test_config_file_errors_are_one_line(walker_data, tmp_path, capsys, content, suffix, match):
+    conf = tmp_path / f"c{suffix}"
+    if content is not None:
+        conf.write_text(content)
+    args = pretrain_args(walker_data, tmp_path / "run", 1) + ["--config", str(conf)]
+    assert main(args) == 1
+    assert match in err(capsys)
+
+
+def test_a_failed_start_leaves_nothing_that_blocks_the_fix(walker_data, tmp_path, capsys):
+    run = tmp_path / "run"
+    bad = pretrain_args(walker_data, run, 2)
+    bad[bad.index("--hyperparameters") + 1] = json.dumps({"z_dim": 4, "no_such_option": 1})
+    assert main(bad) == 1
+    assert "no_such_option" in err(capsys)
+    missing = pretrain_args(tmp_path / "nowhere", run, 2)
+    assert main(missing) == 1
+    assert "No dataset" in err(capsys)
+    assert not (run / "config.json").exists()
+    assert main(pretrain_args(walker_data, run, 2)) == 0  # the corrected command just works
+    listy = pretrain_args(walker_data, tmp_path / "other", 2)
+    listy[listy.index("--policy-kwargs") + 1] = "[1]"
+    with pytest.raises(SystemExit):
+        main(listy)
+    assert "JSON object" in err(capsys)
+
+
+@pytest.mark.parametrize("flags, match", [(["--steps", "-5"], "steps must be a positive"),
+                                          (["--batch-size", "1"], "at least 2")])
+def test_nonsense_sizes_are_refused(walker_data, tmp_path, capsys, flags, match):
+    args = pretrain_args(walker_data, tmp_path / "run", 2)
+    i = args.index(flags[0])
+    args[i + 1] = flags[1]
+    assert main(args) == 1
+    assert match in err(capsys)
+    assert not (tmp_path / "run" / "model.zip").exists()
+
+
+def test_resume_never_replaces_a_newer_model(walker_data, tmp_path, capsys):
+    run = tmp_path / "run"
+    assert main(pretrain_args(walker_data, run, 4)) == 0  # checkpoints every 3: step 3
+    before = (run / "model.zip").read_bytes()
+    assert model_steps(run / "model.zip") == 4
+    assert main(pretrain_args(walker_data, run, 3, "--resume")) == 1
+    assert "already trained for 4 steps" in err(capsys)
+    assert (run / "model.zip").read_bytes() == before
+    assert main(pretrain_args(walker_data, run, 4, "--resume")) == 0  # nothing to do, kept
+    assert model_steps(run / "model.zip") == 4
+
+
+def test_resume_after_the_dataset_changed_is_refused(tmp_path, capsys):
+    data = tmp_path / "walker"
+    assert main(collect_args("walker", data, episodes=2, steps=20)) == 0
+    run = tmp_path / "run"
+    assert main(pretrain_args(data, run, 3)) == 0
+    assert RunConfig.load(run).dataset_fingerprint
+    assert main(collect_args("walker", data, episodes=3, steps=20)) == 0  # one more episode
+    assert main(pretrain_args(data, run, 6, "--resume")) == 1
+    assert "episode files" in err(capsys)
+
+
+def test_eval_errors(walker_data, tmp_path, capsys):
+    run = tmp_path / "run"
+    assert main(pretrain_args(walker_data, run, 1)) == 0
+    assert main(["eval", "--run", str(run), "--episodes", "0"]) == 1
+    assert "n_episodes must be a positive" in err(capsys)
+    assert main(["eval", "--run", str(run), "--checkpoint", str(tmp_path / "nope.zip")]) == 1
+    assert "No checkpoint file" in err(capsys) and not (run / "eval").exists()
+
+
+def test_names_from_a_config_cannot_escape_the_run(walker_data, tmp_path, capsys):
+    run = tmp_path / "a" / "run"
+    assert main(pretrain_args(walker_data, run, 1)) == 0
+    cfg = json.loads((run / "config.json").read_text())
+    for key, value in (("method", "../../../x"), ("dataset", str(walker_data / ".." / ".."))):
+        (run / "config.json").write_text(json.dumps({**cfg, key: value}))
+        assert main(["eval", "--run", str(run), "--episodes", "1", "--no-progress"]) == 1
+        assert key in err(capsys)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a"]
+    assert not (run / "eval").exists()
+
+
+def test_report_with_wrong_value_types_is_an_error(walker_data, tmp_path, capsys):
+    bad = tmp_path / "r.json"
+    bad.write_text(json.dumps({"method": "srcp", "domain": "walker", "dataset": "d", "seed": 0,
+                               "obs_type": "states", "n_inference": 1,
+                               "returns": {"walk": "high"}}))
+    assert main(["report", str(bad), "--out", str(tmp_path / "rep")]) == 1
+    assert "r.json" in err(capsys)
+
+
+def test_collect_with_a_bad_agent_writes_nothing(tmp_path, capsys):
+    out = tmp_path / "d"
+    assert main(collect_args("walker", out, agent="os:path")) == 1
+    assert "not a class" in err(capsys)
+    assert main(collect_args("walker", out, agent="os:nope")) == 1
+    assert "Cannot import" in err(capsys)
+    assert not (out / "collect.json").exists()
+    assert main(collect_args("walker", out, episodes=1, steps=5)) == 0  # then it works
+
+
+def test_a_killed_collects_temporary_is_removed(tmp_path):
+    out = tmp_path / "d"
+    assert main(collect_args("walker", out, episodes=1, steps=5)) == 0
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    stale = out / "buffer" / f".20220101T000000_1_5.npz.{dead.pid}.tmp"
+    stale.write_bytes(b"half")
+    live = out / "buffer" / f".20220101T000000_2_5.npz.{os.getpid()}.tmp"
+    live.write_bytes(b"being written")
+    assert main(collect_args("walker", out, episodes=2, steps=5)) == 0
+    assert not stale.exists() and live.exists()
+
+
+def test_permission_errors_are_one_line(monkeypatch, tmp_path, capsys):
+    import srcp_gym.datasets as datasets
+
+    def refuse(*args, **kwargs):
+        raise PermissionError(13, "Permission denied", str(tmp_path / "pixels"))
+
+    monkeypatch.setattr(datasets, "render_dataset", refuse)
+    assert main(["render", "--domain", "walker", "--dataset", str(tmp_path)]) == 1
+    text = err(capsys)
+    assert "cannot write" in text and "--pixels-dir" in text
+
+
+def test_render_elsewhere_leaves_the_dataset_untouched(tmp_path):
+    data = tmp_path / "walker"
+    assert main(collect_args("walker", data, episodes=1, steps=4)) == 0
+    before = sorted(str(p.relative_to(data)) for p in data.rglob("*"))
+    work = tmp_path / "work"
+    assert main(["render", "--domain", "walker", "--dataset", str(data), "--image-size", "16",
+                 "--render-quality", "fast", "--workers", "0", "--no-progress",
+                 "--pixels-out", str(work)]) == 0
+    assert sorted(str(p.relative_to(data)) for p in data.rglob("*")) == before
+    from srcp_gym.datasets import load_dataset
+
+    ds = load_dataset(data, "walker", "pixels", image_size=16, render_quality="fast",
+                      work_dir=work)
+    assert ds.sample(2, np.random.default_rng(0))["obs"].shape == (2, 9, 16, 16)
+
+
+def test_a_second_render_of_the_same_store_is_told_who_holds_it(tmp_path, capsys):
+    from srcp_gym.datasets.frames import default_settings, store_key, store_lock
+
+    data = tmp_path / "walker"
+    assert main(collect_args("walker", data, episodes=1, steps=4)) == 0
+    key = store_key(default_settings("walker", 16, None, "fast"))
+    (data / "pixels").mkdir()
+    args = ["render", "--domain", "walker", "--dataset", str(data), "--image-size", "16",
+            "--render-quality", "fast", "--workers", "0", "--no-progress"]
+    with store_lock(data / "pixels" / f"{key}.lock"):
+        assert main(args) == 1
+        assert f"being rendered by pid {os.getpid()}" in err(capsys)
+    assert main(args) == 0  # the holder is gone: the lock is taken over
+
+
+@pytest.mark.slow
+def test_render_workers_exit_when_the_parent_is_killed(tmp_path):
+    data = tmp_path / "walker"
+    assert main(collect_args("walker", data, episodes=4, steps=300)) == 0
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "srcp_sb3", "render", "--domain", "walker", "--dataset",
+         str(data), "--workers", "2", "--no-progress"],
+        env={**os.environ, "MUJOCO_GL": "egl"}, stderr=subprocess.DEVNULL)
+    children: set[int] = set()
+    deadline = time.time() + 60
+    while len(children) < 2 and time.time() < deadline:
+        for task in Path(f"/proc/{proc.pid}/task").glob("*/children"):
+            children |= {int(c) for c in task.read_text().split()}
+        time.sleep(0.2)
+    assert children, "no workers started"
+    time.sleep(2)  # the workers are up and rendering
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    deadline = time.time() + 15
+    while time.time() < deadline and any(Path(f"/proc/{c}").exists() and
+                                         "Z" not in Path(f"/proc/{c}/stat").read_text().split()[2]
+                                         for c in children):
+        time.sleep(0.2)
+    alive = [c for c in children if Path(f"/proc/{c}").exists()
+             and Path(f"/proc/{c}/stat").read_text().split()[2] != "Z"]
+    assert not alive, f"workers {alive} outlived their killed parent"
