@@ -5,15 +5,37 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from stable_baselines3.common.callbacks import BaseCallback, ProgressBarCallback
+from stable_baselines3.common.callbacks import BaseCallback
 
 
-class OfflineProgressBarCallback(ProgressBarCallback):
-    """Progress bar that advances by one per gradient step (SB3's advances by ``n_envs``)."""
+class OfflineProgressBarCallback(BaseCallback):
+    """A tqdm bar of gradient steps (SB3's advances by ``n_envs`` and draws with rich, which
+    shows nothing in many terminals and logs); the postfix shows the latest losses."""
+
+    def __init__(self, postfix_every: int = 50) -> None:
+        super().__init__()
+        self.postfix_every = postfix_every
+        self.pbar = None
+
+    def _on_training_start(self) -> None:
+        from tqdm.auto import tqdm
+
+        total = self.locals["total_timesteps"]
+        self.pbar = tqdm(total=total, initial=self.model.num_timesteps, unit="step",
+                         desc="pretraining", dynamic_ncols=True, smoothing=0.05)
 
     def _on_step(self) -> bool:
         self.pbar.update(1)
+        losses = getattr(self.model, "last_losses", None)
+        if losses and self.n_calls % self.postfix_every == 1:
+            shown = {k: f"{v:.3g}" for k, v in losses.items() if k.endswith("loss")}
+            self.pbar.set_postfix(shown, refresh=False)
         return True
+
+    def _on_training_end(self) -> None:
+        if self.pbar is not None:
+            self.pbar.close()
+            self.pbar = None
 
 
 class ZeroShotEvalCallback(BaseCallback):

@@ -468,3 +468,11 @@ def test_cuda_end_to_end(kind, tmp_path):
     np.testing.assert_allclose(loaded.predict(obs, deterministic=True)[0], a1, atol=1e-6)
     cpu = SRCP.load(tmp_path / "m", env=make_env(kind), device="cpu")
     np.testing.assert_allclose(cpu.predict(obs, deterministic=True)[0], a1, atol=1e-4)
+
+
+def test_progress_bar_counts_gradient_steps(capsys):
+    model = make_model()
+    model.learn(3, log_interval=0)
+    model.learn(4, reset_num_timesteps=False, log_interval=0, progress_bar=True)
+    text = capsys.readouterr().err
+    assert "pretraining" in text and "7/7" in text and "3/7" in text
