@@ -53,6 +53,12 @@ def fb_loss(
     ``L = Σ_i [0.5·mean_offdiag((M_i − γ·target)²) − mean(diag M_i)]``.
     ``discount`` (B,), e.g. the dataset discount, scales γ per row.
     """
+    with torch.autocast(device_type=f1.device.type, enabled=False):  # fp32 (mixed precision)
+        return _fb_loss(f1.float(), f2.float(), b_next.float(), target_f1.float(),
+                        target_f2.float(), target_b.float(), gamma, discount)
+
+
+def _fb_loss(f1, f2, b_next, target_f1, target_f2, target_b, gamma, discount) -> Tensor:
     with torch.no_grad():
         target = torch.minimum(target_f1 @ target_b.T, target_f2 @ target_b.T)
         g = gamma if discount is None else gamma * discount.reshape(-1, 1).to(target.dtype)
@@ -65,6 +71,8 @@ def fb_loss(
 
 
 def orthonormality_loss(b: Tensor) -> Tensor:
-    """``mean_offdiag(C²) − 2·mean(diag C)`` with ``C = B·Bᵀ`` (batch rows)."""
-    c = b @ b.T
-    return mean_offdiag(c.pow(2)) - 2.0 * c.diagonal().mean()
+    """``mean_offdiag(C²) − 2·mean(diag C)`` with ``C = B·Bᵀ`` (batch rows), in fp32."""
+    with torch.autocast(device_type=b.device.type, enabled=False):
+        b = b.float()
+        c = b @ b.T
+        return mean_offdiag(c.pow(2)) - 2.0 * c.diagonal().mean()

@@ -11,6 +11,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
+from srcp_sb3.common.precision import full_precision
 from srcp_sb3.common.torch_utils import rand, randn
 
 
@@ -44,9 +45,10 @@ def mix_skills(
 
 def features_to_skills(phi: Tensor) -> Tensor:
     """``√d · normalize(φ · pinv(φᵀφ / B))``: skills that φ-rows "point to"."""
-    phi = phi.detach()
-    cov = phi.T @ phi / phi.shape[0]
-    return normalize_skill(phi @ torch.linalg.pinv(cov))
+    fp32, phi = full_precision(phi.detach())
+    with fp32:  # pinv has no low-precision kernel, and needs the accuracy
+        cov = phi.T @ phi / phi.shape[0]
+        return normalize_skill(phi @ torch.linalg.pinv(cov))
 
 
 def mix_skills_from_features(
@@ -74,13 +76,14 @@ def infer_skill_from_rewards(phi: Tensor, rewards: Tensor, quantile: float | Non
     Returns:
         z, shape (d,).
     """
-    phi = phi.detach()
-    r = rewards.detach().reshape(-1).to(phi.dtype)
-    if quantile is not None:
-        keep = r >= torch.quantile(r, quantile)
-        phi, r = phi[keep], r[keep]
-    z = torch.linalg.lstsq(phi, r[:, None]).solution[:, 0]
-    return normalize_skill(z)
+    fp32, phi = full_precision(phi.detach())
+    with fp32:
+        r = rewards.detach().reshape(-1).to(phi.dtype)
+        if quantile is not None:
+            keep = r >= torch.quantile(r, quantile)
+            phi, r = phi[keep], r[keep]
+        z = torch.linalg.lstsq(phi, r[:, None]).solution[:, 0]
+        return normalize_skill(z)
 
 
 def goal_skill(phi_s: Tensor, phi_g: Tensor) -> Tensor:

@@ -46,6 +46,7 @@ from srcp_sb3.common.ddpg_actor import ddpg_actor_loss
 from srcp_sb3.common.dynamics import icm_errors, representation_loss
 from srcp_sb3.common.forward_backward import fb_loss, orthonormality_loss
 from srcp_sb3.common.hilbert import hilbert_feature_loss, states_equal
+from srcp_sb3.common.precision import autocast, check_precision, keep_fp32_boundaries
 from srcp_sb3.common.skills import (
     fb_infer_skill,
     goal_skill,
@@ -177,6 +178,10 @@ class SRCP(OffPolicyAlgorithm):
         the encoder only through the observation (the authors' ``srcpc.py``), False.
     :param inference_samples: labelled transitions used by ``infer_skill(task=...)``, 10,000.
     :param check_finite: raise :class:`NonFiniteLossError` when a loss is NaN/inf.
+    :param precision: ``"fp32"``, ``"bf16"`` (CPU with AVX512-BF16/AMX, or CUDA) or ``"fp16"``
+        (CUDA, with a gradient scaler): autocast over the convolutions and linear layers;
+        normalisations, network outputs, losses, linear algebra and the optimiser stay fp32
+        (:mod:`srcp_sb3.common.precision`). Saved with the model; a resumed run keeps it.
     :param policy_kwargs: network sizes etc. for the policy (see ``SRCPPolicy``).
     :param tensorboard_log, verbose, seed, device: as in SB3.
     """
@@ -232,6 +237,7 @@ class SRCP(OffPolicyAlgorithm):
         phi_detach_goal: bool = False,
         inference_samples: int = 10_000,
         check_finite: bool = True,
+        precision: str = "fp32",
         policy_kwargs: dict[str, Any] | None = None,
         tensorboard_log: str | None = None,
         verbose: int = 0,
@@ -312,6 +318,7 @@ class SRCP(OffPolicyAlgorithm):
         self.phi_detach_goal = phi_detach_goal
         self.inference_samples = inference_samples
         self.check_finite = check_finite
+        self.precision = precision
 
         self._dataset: Any = None
         #: What the model was trained for (from its dataset or env): ``load`` and ``set_env``
@@ -516,6 +523,10 @@ class SRCP(OffPolicyAlgorithm):
         )
         self.policy = self.policy.to(self.device)
         self.actor = self.policy.actor
+        check_precision(self.precision, self.device)
+        if self.precision != "fp32":
+            keep_fp32_boundaries(self.policy, self.policy.encoder)
+        self._scaler = torch.amp.GradScaler("cuda") if self.precision == "fp16" else None
         self._generator = torch.Generator(device=self.device)
         saved = getattr(self, "_generator_state", None)
         if saved is not None and saved[0] == self.device.type:
@@ -533,7 +544,7 @@ class SRCP(OffPolicyAlgorithm):
         super().save(path, exclude=exclude, include=include)
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_dataset", "_generator", "actor"]
+        return [*super()._excluded_save_params(), "_dataset", "_generator", "actor", "_scaler"]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", *(f"policy.{n}" for n in self.policy.optimizers)], []
@@ -725,6 +736,23 @@ class SRCP(OffPolicyAlgorithm):
     # ----- one gradient step (Algorithm 1) ----------------------------------------------
     def train_step(self, batch: dict[str, Tensor]) -> dict[str, float]:
         """One SRCP update on a tensor batch; returns the scalar losses and diagnostics."""
+        with autocast(self.precision, self.device):
+            logs = self._train_step(batch)
+        if self._scaler is not None:
+            self._scaler.update()
+        return logs
+
+    def _backward(self, loss: Tensor, retain_graph: bool = False) -> None:
+        scaled = self._scaler.scale(loss) if self._scaler is not None else loss
+        scaled.backward(retain_graph=retain_graph)
+
+    def _step(self, optimizer: torch.optim.Optimizer) -> None:
+        if self._scaler is not None:
+            self._scaler.step(optimizer)
+        else:
+            optimizer.step()
+
+    def _train_step(self, batch: dict[str, Tensor]) -> dict[str, float]:
         p, gen, pad = self.policy, self._generator, self.augment_pad
         hilp = p.features is not None
         obs, action, next_obs = batch["obs"], batch["action"], batch["next_obs"]
@@ -787,9 +815,9 @@ class SRCP(OffPolicyAlgorithm):
                 logs.update(forward_error=fwd.detach(), inverse_error=inv.detach())
             self._check("rep_loss", rep_loss, batch)
             logs["rep_loss"] = rep_loss.detach()
-            rep_loss.backward(retain_graph=self.sr_trains_encoder)
+            self._backward(rep_loss, retain_graph=self.sr_trains_encoder)
             if not self.sr_trains_encoder:
-                p.encoder_optimizer.step()
+                self._step(p.encoder_optimizer)
                 p.encoder_optimizer.zero_grad(set_to_none=True)
 
         # 4. ψ and φ (or FB) losses; encodings detached unless the SR losses train f.
@@ -835,9 +863,9 @@ class SRCP(OffPolicyAlgorithm):
         sr_opts = [o for o in (p.sf_optimizer, p.features_optimizer) if o is not None]
         if self.sr_trains_encoder and p.encoder_optimizer is not None:
             sr_opts.append(p.encoder_optimizer)
-        sr_total.backward()
+        self._backward(sr_total)
         for opt in sr_opts:
-            opt.step()
+            self._step(opt)
             opt.zero_grad(set_to_none=True)
         if hilp:
             assert p.features is not None
@@ -863,8 +891,8 @@ class SRCP(OffPolicyAlgorithm):
         self._check("actor_loss", a_loss, batch)
         logs["actor_loss"] = a_loss.detach()
         assert p.actor_optimizer is not None
-        a_loss.backward()
-        p.actor_optimizer.step()
+        self._backward(a_loss)
+        self._step(p.actor_optimizer)
         p.actor_optimizer.zero_grad(set_to_none=True)
 
         # 6. Soft-update the targets.

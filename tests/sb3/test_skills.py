@@ -1,6 +1,5 @@
 import math
 
-import pytest
 import torch
 
 from srcp_sb3.common.skills import (
@@ -22,14 +21,27 @@ def test_sample_skills_on_sphere_and_reproducible():
     assert sample_skills(2, 3, dtype=torch.float64).dtype == torch.float64
 
 
-@pytest.mark.parametrize("quantile", [0.9, None])
-def test_infer_skill_recovers_linear_reward(quantile):
+def test_infer_skill_recovers_linear_reward():
     g = torch.Generator().manual_seed(0)
     phi = torch.randn(300, 6, generator=g, dtype=torch.float64)
     z_true = torch.randn(6, generator=g, dtype=torch.float64)
-    rewards = phi @ z_true
-    z = infer_skill_from_rewards(phi, rewards, quantile=quantile)
+    z = infer_skill_from_rewards(phi, phi @ z_true, quantile=None)
     torch.testing.assert_close(z, math.sqrt(6) * z_true / z_true.norm())
+
+
+def test_infer_skill_filter_keeps_exactly_the_top_rows():
+    """The reward is linear in φ (along z_top) only on its top 10%; below, it follows another
+    direction. Only a filter that keeps exactly the rows ≥ the 0.9 quantile recovers z_top."""
+    g = torch.Generator().manual_seed(0)
+    phi = torch.randn(400, 6, generator=g, dtype=torch.float64)
+    z_top, z_low = (torch.randn(6, generator=g, dtype=torch.float64) for _ in range(2))
+    top_reward = phi @ z_top
+    top = top_reward >= torch.quantile(top_reward, 0.9)
+    rewards = torch.where(top, top_reward, -10.0 + 0.01 * (phi @ z_low))
+    z = infer_skill_from_rewards(phi, rewards, quantile=0.9)
+    torch.testing.assert_close(z, math.sqrt(6) * z_top / z_top.norm())
+    unfiltered = infer_skill_from_rewards(phi, rewards, quantile=None)
+    assert torch.dot(unfiltered, z) / 6 < 0.99  # the filter is what made it exact
 
 
 def test_infer_skill_filter_changes_the_fit():
