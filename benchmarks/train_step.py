@@ -9,6 +9,16 @@ itself plus a cheap index gather.
     python benchmarks/train_step.py --batch-sizes 64 --steps 3 --warmup 1   # quick
     python benchmarks/train_step.py --methods srcp hilp hilp_trunk --device cuda
     python benchmarks/train_step.py --tune-malloc    # glibc keeps freed memory (see below)
+    python benchmarks/train_step.py --precision fp32 bf16   # mixed precision side by side
+    python benchmarks/train_step.py --threads 2 --rounds 2 \
+        --authors-python ~/.cache/authors_bench/venv/bin/python \
+        --authors-src ~/.cache/authors_bench/src          # the authors' agents beside ours
+
+Speed-ups against the authors' code are only printed from the same run: with
+``--authors-python`` and ``--authors-src`` (set up as ``../shared/authors_bench/README.md``
+says) the authors' own agent runs through ``../shared/authors_bench/bench.py`` at the same
+batch and thread count, alternating with ours for ``--rounds`` rounds, and the ratio of the
+medians of that run is printed.
 
 On CPU the convolutions run channels-last (SRCP's CPU default; ``--channels-first`` turns
 it off). ``--tune-malloc`` runs the workers with ``MALLOC_MMAP_THRESHOLD_`` and
@@ -32,8 +42,10 @@ import subprocess
 import sys
 import time
 
-# Reference numbers: the authors' agents on this 2-core CPU (DESIGN §6), ms per update.
-AUTHORS_MS = {"srcp": {64: 1434, 256: 4726, 512: 11302}, "hilp": {64: 3088, 256: 7640, 512: 15208}}
+HERE = os.path.dirname(os.path.abspath(__file__))
+DEFAULT_AUTHORS_BENCH = os.path.join(HERE, "..", "..", "shared", "authors_bench", "bench.py")
+#: Our methods that the authors' bench.py has an agent for.
+AUTHORS_AGENT = {"srcp": "srcp", "hilp": "hilp", "fb": "fb"}
 
 
 def method_kwargs(method: str) -> dict:
@@ -90,7 +102,7 @@ MALLOC_ENV = {"MALLOC_MMAP_THRESHOLD_": str(2**30), "MALLOC_TRIM_THRESHOLD_": st
 
 
 def run_single(method: str, batch: int, steps: int, warmup: int, device: str,
-               channels_last: bool | None, threads: int | None) -> dict:
+               channels_last: bool | None, threads: int | None, precision: str = "fp32") -> dict:
     import numpy as np
     import torch
     from stable_baselines3.common.logger import configure
@@ -102,7 +114,7 @@ def run_single(method: str, batch: int, steps: int, warmup: int, device: str,
     ds = SyntheticPixels()
     policy_kwargs = {} if channels_last is None else {"channels_last": channels_last}
     model = SRCP("CnnPolicy", None, dataset=ds, batch_size=batch, seed=0, device=device,
-                 policy_kwargs=policy_kwargs, **method_kwargs(method))
+                 policy_kwargs=policy_kwargs, precision=precision, **method_kwargs(method))
     model.set_logger(configure(None, []))
     dev = model.device
     n_params = sum(p.numel() for p in model.policy.parameters())
@@ -147,8 +159,39 @@ def run_single(method: str, batch: int, steps: int, warmup: int, device: str,
         "channels_last": model.policy.encoder.channels_last,
         "malloc_tuned": all(os.environ.get(k) == v for k, v in MALLOC_ENV.items()),
         "threads": torch.get_num_threads(),
+        "precision": precision,
         "losses_finite": all(np.isfinite(v) for v in model.last_losses.values()),
     }
+
+
+def _result(cmd: list[str], env=None) -> dict:
+    out = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    lines = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")]
+    if out.returncode != 0 or not lines:
+        raise RuntimeError(f"{' '.join(cmd)} failed:\n{out.stdout}{out.stderr}")
+    return json.loads(lines[-1][len("RESULT "):])
+
+
+def ours(args, method: str, batch: int, precision: str) -> dict:
+    cmd = [sys.executable, os.path.abspath(__file__), "--single", method, str(batch),
+           "--steps", str(args.steps), "--warmup", str(args.warmup), "--device", args.device,
+           "--precision", precision]
+    if args.threads:
+        cmd += ["--threads", str(args.threads)]
+    if args.channels_first:
+        cmd.append("--channels-first")
+    return _result(cmd, {**os.environ, **MALLOC_ENV} if args.tune_malloc else None)
+
+
+def theirs(args, method: str, batch: int) -> dict:
+    """The authors' agent through ../shared/authors_bench/bench.py (same batch, threads)."""
+    cmd = [args.authors_python, args.authors_bench, "--worker", "--agent",
+           AUTHORS_AGENT[method], "--batch", str(batch), "--steps", str(args.steps),
+           "--warmup", str(args.warmup), "--threads", str(args.threads or 2)]
+    res = _result(cmd, {**os.environ, "AUTHORS_SRC": os.path.expanduser(args.authors_src)})
+    if res.get("skipped"):
+        raise RuntimeError(f"the authors' {method} at batch {batch}: {res['skipped']}")
+    return res
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -156,57 +199,76 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--batch-sizes", type=int, nargs="+", default=[64, 256])
     ap.add_argument("--methods", nargs="+", default=["srcp", "hilp"],
                     help="srcp, hilp, hilp_trunk or any SRCP preset name")
+    ap.add_argument("--precision", nargs="+", default=["fp32"],
+                    choices=["fp32", "bf16", "fp16"], help="one or more; each is timed")
     ap.add_argument("--steps", type=int, default=10, help="timed gradient steps")
     ap.add_argument("--warmup", type=int, default=2, help="untimed gradient steps first")
+    ap.add_argument("--rounds", type=int, default=1,
+                    help="alternate ours and theirs this many times (medians over rounds)")
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
     ap.add_argument("--channels-first", action="store_true",
                     help="NCHW convolutions (default: channels-last on CPU)")
     ap.add_argument("--tune-malloc", action="store_true",
                     help="run the workers with glibc's mmap/trim thresholds raised")
+    ap.add_argument("--authors-python", default=None,
+                    help="python of the authors' benchmark venv (../shared/authors_bench)")
+    ap.add_argument("--authors-src", default=None, help="the authors' srcp_zsrl/ copy")
+    ap.add_argument("--authors-bench", default=DEFAULT_AUTHORS_BENCH,
+                    help="path of shared/authors_bench/bench.py")
     ap.add_argument("--json", help="also write the results to this file")
     ap.add_argument("--single", nargs=2, metavar=("METHOD", "BATCH"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
 
     if args.single:
         res = run_single(args.single[0], int(args.single[1]), args.steps, args.warmup,
-                         args.device, False if args.channels_first else None, args.threads)
+                         args.device, False if args.channels_first else None, args.threads,
+                         args.precision[0])
         print("RESULT " + json.dumps(res))
         return 0
+    side_by_side = bool(args.authors_python and args.authors_src)
+    if bool(args.authors_python) != bool(args.authors_src):
+        ap.error("--authors-python and --authors-src go together")
 
-    results = []
+    results, authors = [], []
     for batch in args.batch_sizes:
         for method in args.methods:
-            cmd = [sys.executable, os.path.abspath(__file__), "--single", method, str(batch),
-                   "--steps", str(args.steps), "--warmup", str(args.warmup),
-                   "--device", args.device]
-            if args.threads:
-                cmd += ["--threads", str(args.threads)]
-            if args.channels_first:
-                cmd.append("--channels-first")
-            env = {**os.environ, **MALLOC_ENV} if args.tune_malloc else None
-            out = subprocess.run(cmd, capture_output=True, text=True, env=env)
-            lines = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")]
-            if out.returncode != 0 or not lines:
-                print(out.stdout + out.stderr, file=sys.stderr)
-                return 1
-            res = json.loads(lines[-1][len("RESULT "):])
-            results.append(res)
-            sal = f"{res['saliency_ms']:.0f}" if res["saliency_ms"] is not None else "-"
-            ref = AUTHORS_MS.get(method, {}).get(batch)
-            speedup = f"{ref / res['ms_median']:.2f}x" if ref else "-"
-            print(f"{method:>11} batch {batch:>4}: {res['ms_median']:8.1f} ms/step "
-                  f"(min {res['ms_min']:.1f}; saliency pass {sal} ms) peak {res['peak_mb']:7.0f} MB"
-                  f"  params {res['params_m']:.1f}M  vs authors' {ref or '-'} ms: {speedup}",
-                  flush=True)
-    by = {(r["method"], r["batch"]): r for r in results}
+            for rnd in range(args.rounds):
+                for precision in args.precision:
+                    res = ours(args, method, batch, precision)
+                    res["round"] = rnd
+                    results.append(res)
+                    sal = f"{res['saliency_ms']:.0f}" if res["saliency_ms"] is not None else "-"
+                    print(f"ours   {method:>11} {precision} batch {batch:>4} round {rnd}: "
+                          f"{res['ms_median']:8.1f} ms/step (min {res['ms_min']:.1f}; saliency "
+                          f"pass {sal} ms) peak {res['peak_mb']:6.0f} MB params "
+                          f"{res['params_m']:.1f}M", flush=True)
+                if side_by_side and method in AUTHORS_AGENT:
+                    ref = theirs(args, method, batch)
+                    ref.update(method=method, round=rnd)
+                    authors.append(ref)
+                    print(f"theirs {method:>11} fp32 batch {batch:>4} round {rnd}: "
+                          f"{ref['median_ms']:8.1f} ms/step (min {ref['min_ms']:.1f}) peak "
+                          f"{ref['peak_rss_mb']:6.0f} MB", flush=True)
+
+    def med(rows, key):
+        return statistics.median(r[key] for r in rows)
+
+    print()
     for batch in args.batch_sizes:
-        if ("srcp", batch) in by and ("hilp", batch) in by:
-            ratio = by["srcp", batch]["ms_median"] / by["hilp", batch]["ms_median"]
-            print(f"batch {batch}: SRCP/HILP time ratio {ratio:.2f} (paper: 1.01)")
-        if ("srcp", batch) in by and ("hilp_trunk", batch) in by:
-            ratio = by["srcp", batch]["ms_median"] / by["hilp_trunk", batch]["ms_median"]
-            print(f"batch {batch}: SRCP/HILP(trunk) time ratio {ratio:.2f}")
+        for precision in args.precision:
+            mine = {m: [r for r in results if r["method"] == m and r["batch"] == batch
+                        and r["precision"] == precision] for m in args.methods}
+            if mine.get("srcp") and mine.get("hilp"):
+                print(f"batch {batch} {precision}: SRCP/HILP time ratio "
+                      f"{med(mine['srcp'], 'ms_median') / med(mine['hilp'], 'ms_median'):.2f} "
+                      "(paper: 1.01)")
+            for method, rows in mine.items():
+                ref = [r for r in authors if r["method"] == method and r["batch"] == batch]
+                if rows and ref:
+                    a, b = med(ref, "median_ms"), med(rows, "ms_median")
+                    print(f"batch {batch} {method} {precision}: authors' {a:.0f} ms / ours "
+                          f"{b:.0f} ms = {a / b:.2f}x faster (same run, {len(rows)} round(s))")
     if results:
         r = results[0]
         print(f"device {r['device']}, torch threads {r['threads']}, channels-last "
@@ -214,7 +276,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{args.steps} timed steps after {args.warmup} warm-up")
     if args.json:
         with open(args.json, "w") as f:
-            json.dump(results, f, indent=2)
+            json.dump({"ours": results, "authors": authors}, f, indent=2)
     return 0
 
 
