@@ -16,7 +16,7 @@ import torch
 from torch import Tensor, nn
 
 from srcp_sb3.common.successor_features import ForwardMap, min_q
-from srcp_sb3.common.torch_utils import frozen, mlp_ntanh, randint, randn, randperm
+from srcp_sb3.common.torch_utils import Mish, frozen, mlp_ntanh, randint, randn, randperm
 
 SIGMA_DATA = 0.5
 SIGMA_MIN = 0.002
@@ -86,6 +86,24 @@ class SinusoidalPosEmb(nn.Module):
         return torch.cat([arg.sin(), arg.cos()], dim=-1)
 
 
+class Conditioning(NamedTuple):
+    """The parts of F that depend only on (s, z), shared by every call on the same rows:
+    ``obs_emb = obs_net(s)``, ``skill = z' = skill_net(z)``, ``obs_z = obs_z_net(s‖z')``."""
+
+    obs_emb: Tensor
+    skill: Tensor
+    obs_z: Tensor
+
+    def detach(self) -> Conditioning:
+        return Conditioning(*(t.detach() for t in self))
+
+    def repeat(self, n: int) -> Conditioning:
+        return Conditioning(*(t.repeat(n, 1) for t in self))
+
+    def cat(self, other: Conditioning) -> Conditioning:
+        return Conditioning(*(torch.cat([a, b], dim=0) for a, b in zip(self, other)))
+
+
 class ConsistencyPolicy(nn.Module):
     """Consistency-model actor π(s, z) with its Karras noise schedule.
 
@@ -129,7 +147,7 @@ class ConsistencyPolicy(nn.Module):
         self.time_mlp = nn.Sequential(
             SinusoidalPosEmb(t_dim),
             nn.Linear(t_dim, 2 * t_dim),
-            nn.Mish(),
+            Mish(),
             nn.Linear(2 * t_dim, t_dim),
         )
         self.skill_net = mlp_ntanh(z_dim, hidden_dim, z_dim)
@@ -140,11 +158,11 @@ class ConsistencyPolicy(nn.Module):
         self.obs_z_net = mlp_ntanh(repr_dim + z_dim, hidden_dim, embed_dim)
         self.trunk = nn.Sequential(
             nn.Linear(2 * embed_dim + action_dim + t_dim, hidden_dim),
-            nn.Mish(),
+            Mish(),
             nn.Linear(hidden_dim, hidden_dim),
-            nn.Mish(),
+            Mish(),
             nn.Linear(hidden_dim, hidden_dim),
-            nn.Mish(),
+            Mish(),
             nn.Linear(hidden_dim, action_dim),
         )
 
@@ -169,17 +187,24 @@ class ConsistencyPolicy(nn.Module):
         return self._sigmas[idx.to(self._sigmas.device)].to(device=device, dtype=dtype)
 
     # ----- network ----------------------------------------------------------------
-    def network(
-        self, x_in: Tensor, t: Tensor, obs: Tensor, z: Tensor, obs_emb: Tensor | None = None
-    ) -> Tensor:
-        """Raw F(c_in·x, t, s, z), shape (B, A). ``obs_emb`` reuses ``obs_net(obs)``."""
-        z_p = self.skill_net(z)
-        t_emb = self.time_mlp(t)
-        mix = self.mix_net(torch.cat([t_emb, z_p], dim=-1))
+    def condition(self, obs: Tensor, z: Tensor, obs_emb: Tensor | None = None,
+                  null: bool = False) -> Conditioning:
+        """The (s, z) embeddings of F; ``obs_emb`` reuses ``obs_net(obs)``. With ``null`` (z is
+        the null skill) z' is the same for every row and computed once."""
         if obs_emb is None:
             obs_emb = self.obs_net(obs)
-        obs_z = self.obs_z_net(torch.cat([obs, z_p], dim=-1))
-        return self.trunk(torch.cat([obs_emb, obs_z, x_in, mix], dim=-1))
+        z_p = self.skill_net(z[:1]).expand(z.shape[0], -1) if null else self.skill_net(z)
+        return Conditioning(obs_emb, z_p, self.obs_z_net(torch.cat([obs, z_p], dim=-1)))
+
+    def null_condition(self, obs: Tensor, cond: Conditioning) -> Conditioning:
+        """:meth:`condition` for the null skill ∅, reusing ``cond``'s observation embedding."""
+        zeros = obs.new_zeros(obs.shape[0], self.z_dim)
+        return self.condition(obs, zeros, cond.obs_emb, null=True)
+
+    def network(self, x_in: Tensor, t: Tensor, cond: Conditioning) -> Tensor:
+        """Raw F(c_in·x, t, s, z), shape (B, A), for the (s, z) embeddings ``cond``."""
+        mix = self.mix_net(torch.cat([self.time_mlp(t), cond.skill], dim=-1))
+        return self.trunk(torch.cat([cond.obs_emb, cond.obs_z, x_in, mix], dim=-1))
 
     def denoise(
         self,
@@ -188,17 +213,20 @@ class ConsistencyPolicy(nn.Module):
         obs: Tensor,
         z: Tensor,
         clip: bool = True,
-        obs_emb: Tensor | None = None,
+        cond: Conditioning | None = None,
     ) -> Tensor:
         """g(x, σ) = clamp(c_out·F(c_in·x, 250·log(σ+1e-44)) + c_skip·x, −1, 1).
 
-        ``sigma``: float or (B,) tensor. ``clip=False`` drops the clamp.
+        ``sigma``: float or (B,) tensor. ``clip=False`` drops the clamp. ``cond`` reuses the
+        (s, z) embeddings of :meth:`condition` (then ``obs`` and ``z`` are not read).
         """
         sigma = torch.as_tensor(sigma, device=x.device, dtype=x.dtype)
         sigma = sigma.expand(x.shape[0]) if sigma.ndim == 0 else sigma.reshape(-1)
         c_skip, c_out, c_in = consistency_scalings(sigma[:, None], self.sigma_data, self.sigma_min)
         t = 250.0 * torch.log(sigma + 1e-44)
-        out = c_out * self.network(c_in * x, t, obs, z, obs_emb) + c_skip * x
+        if cond is None:
+            cond = self.condition(obs, z)
+        out = c_out * self.network(c_in * x, t, cond) + c_skip * x
         return out.clamp(-1.0, 1.0) if clip else out
 
     def null_skill(self, z: Tensor) -> Tensor:
@@ -207,18 +235,21 @@ class ConsistencyPolicy(nn.Module):
 
     def guided_denoise(
         self, x: Tensor, sigma: Tensor | float, obs: Tensor, z: Tensor, omega: float = 3.0,
-        mix: str = "raw",
+        mix: str = "raw", cond: Conditioning | None = None,
+        null_cond: Conditioning | None = None,
     ) -> Tensor:
-        """CFG of :func:`cfg_combine` (clamped to [−1, 1]); both branches run as one batch."""
+        """CFG of :func:`cfg_combine` (clamped to [−1, 1]); both branches run as one batch.
+
+        ``cond`` / ``null_cond``: the embeddings of (s, z) and (s, ∅), if already computed."""
         n = x.shape[0]
-        obs_emb = self.obs_net(obs).repeat(2, 1)
+        if cond is None:
+            cond = self.condition(obs, z)
+        if null_cond is None:
+            null_cond = self.null_condition(obs, cond)
         g = self.denoise(
             x.repeat(2, 1),
             sigma if not torch.is_tensor(sigma) or sigma.ndim == 0 else sigma.repeat(2),
-            obs.repeat(2, 1),
-            torch.cat([z, self.null_skill(z)], dim=0),
-            clip=False,
-            obs_emb=obs_emb,
+            obs, z, clip=False, cond=cond.cat(null_cond),
         )
         return cfg_combine(g[:n], g[n:], omega, mix)
 
@@ -230,6 +261,8 @@ class ConsistencyPolicy(nn.Module):
         generator: torch.Generator | None = None,
         n_steps: int = 1,
         mix: str = "raw",
+        cond: Conditioning | None = None,
+        null_cond: Conditioning | None = None,
     ) -> Tensor:
         """Action in [−1, 1] from x_T = σ_max·ε with CFG (``mix``: see :func:`cfg_combine`);
         differentiable (wrap in no_grad to act).
@@ -246,7 +279,7 @@ class ConsistencyPolicy(nn.Module):
             if k > 0:
                 noise = randn(shape, device=dev, dtype=dt, generator=generator)
                 x = x + (s**2 - self.sigma_min**2).sqrt() * noise
-            x = self.guided_denoise(x, s, obs, z, omega, mix)
+            x = self.guided_denoise(x, s, obs, z, omega, mix, cond, null_cond)
         return x
 
 
@@ -257,21 +290,24 @@ def consistency_loss_per_sample(
     z: Tensor,
     generator: torch.Generator | None = None,
     target_policy: ConsistencyPolicy | None = None,
+    cond: Conditioning | None = None,
 ) -> Tensor:
     """``λ(σ_n)·mean_A((g(a+σ_n ε, σ_n) − sg g(a+σ_{n+1} ε, σ_{n+1}))²)``, shape (B,).
 
     n ~ U{0..N−2} per sample, shared ε (drawn in that order from ``generator``).
     The stop-gradient target is the online policy unless ``target_policy``
-    (CPQL's EMA copy) is given.
+    (CPQL's EMA copy) is given. ``cond``: the online policy's (s, z) embeddings, if known.
     """
     b = actions.shape[0]
     sig = policy.sigmas(actions.device, actions.dtype)
     n = randint(0, policy.n_levels - 1, (b,), device=actions.device, generator=generator)
     s_n, s_n1 = sig[n], sig[n + 1]
     eps = randn(actions.shape, device=actions.device, dtype=actions.dtype, generator=generator)
-    pred = policy.denoise(actions + s_n[:, None] * eps, s_n, obs, z)
+    pred = policy.denoise(actions + s_n[:, None] * eps, s_n, obs, z, cond=cond)
     with torch.no_grad():
-        tgt = (target_policy or policy).denoise(actions + s_n1[:, None] * eps, s_n1, obs, z)
+        target_cond = cond.detach() if cond is not None and target_policy is None else None
+        tgt = (target_policy or policy).denoise(actions + s_n1[:, None] * eps, s_n1, obs, z,
+                                                cond=target_cond)
     return consistency_weight(s_n, policy.sigma_data) * (pred - tgt).pow(2).mean(dim=-1)
 
 
@@ -325,15 +361,27 @@ def actor_loss(
         data_action: dataset actions.
     """
     h = h.detach()
-    action = policy.sample(h, z, omega=omega, generator=generator, mix=cfg_mix)
+    # The (s, z), (s, ∅) and (s, z_perm) embeddings are computed once and shared by the CFG
+    # sample, the random-skill sample and both consistency terms (same rows, same weights).
+    cond = policy.condition(h, z)
+    null_cond = policy.null_condition(h, cond)
+    action = policy.sample(h, z, omega=omega, generator=generator, mix=cfg_mix, cond=cond,
+                           null_cond=null_cond)
     with frozen(forward_map):
         f1, f2 = forward_map(h, action, z)[:2]
     q = min_q(f1, f2, z)
     q_loss = normalized_q_loss(q)
-    if z_perm is None:
-        z_perm = z[randperm(z.shape[0], device=z.device, generator=generator)]
     with torch.no_grad():
-        a_rand = policy.sample(h, z_perm, omega=omega, generator=generator, mix=cfg_mix)
+        if z_perm is None:
+            perm = randperm(z.shape[0], device=z.device, generator=generator)
+            z_perm = z[perm]
+            skill = cond.skill[perm].detach()
+            perm_cond = Conditioning(cond.obs_emb.detach(), skill,
+                                     policy.obs_z_net(torch.cat([h, skill], dim=-1)))
+        else:
+            perm_cond = policy.condition(h, z_perm, cond.obs_emb.detach())
+        a_rand = policy.sample(h, z_perm, omega=omega, generator=generator, mix=cfg_mix,
+                               cond=perm_cond, null_cond=null_cond.detach())
     # Conditional and unconditional BC terms in one batch.
     n = h.shape[0]
     cl = consistency_loss_per_sample(
@@ -343,6 +391,7 @@ def actor_loss(
         torch.cat([z, policy.null_skill(z)], dim=0),
         generator,
         target_policy,
+        cond=cond.cat(null_cond),
     )
     cl_cond, cl_uncond = cl[:n].mean(), cl[n:].mean()
     loss = q_loss + lambda_cond * cl_cond + lambda_uncond * cl_uncond

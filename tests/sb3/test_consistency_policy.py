@@ -171,3 +171,16 @@ def test_actor_loss_composition_and_gradients():
     assert all(p.grad is None for p in fm.parameters())
     assert all(p.requires_grad for p in fm.parameters())
     assert pol.obs_z_net[0].weight.grad.abs().sum() > 0
+
+
+def test_fast_mish_equals_mish_and_its_gradient():
+    from srcp_sb3.common.torch_utils import Mish
+
+    x = torch.linspace(-30, 30, 2001, dtype=torch.float64, requires_grad=True)
+    y = Mish()(x)
+    ref = torch.nn.functional.mish(x.detach().clone().requires_grad_())
+    torch.testing.assert_close(y, ref.detach())
+    (g,) = torch.autograd.grad(y.sum(), x)
+    xr = x.detach().clone().requires_grad_()
+    (gr,) = torch.autograd.grad(torch.nn.functional.mish(xr).sum(), xr)
+    torch.testing.assert_close(g, gr)
