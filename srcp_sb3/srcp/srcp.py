@@ -47,6 +47,7 @@ from srcp_sb3.common.dynamics import icm_errors, representation_loss
 from srcp_sb3.common.forward_backward import fb_loss, orthonormality_loss
 from srcp_sb3.common.hilbert import hilbert_feature_loss, states_equal
 from srcp_sb3.common.precision import autocast, check_precision, keep_fp32_boundaries
+from srcp_sb3.common.prefetch import BatchPrefetcher
 from srcp_sb3.common.skills import (
     fb_infer_skill,
     goal_skill,
@@ -182,6 +183,8 @@ class SRCP(OffPolicyAlgorithm):
         (CUDA, with a gradient scaler): autocast over the convolutions and linear layers;
         normalisations, network outputs, losses, linear algebra and the optimiser stay fp32
         (:mod:`srcp_sb3.common.precision`). Saved with the model; a resumed run keeps it.
+    :param prefetch: draw the next batch in a background thread during each step of
+        ``learn`` (the same batches, in the same order).
     :param policy_kwargs: network sizes etc. for the policy (see ``SRCPPolicy``).
     :param tensorboard_log, verbose, seed, device: as in SB3.
     """
@@ -238,6 +241,7 @@ class SRCP(OffPolicyAlgorithm):
         inference_samples: int = 10_000,
         check_finite: bool = True,
         precision: str = "fp32",
+        prefetch: bool = True,
         policy_kwargs: dict[str, Any] | None = None,
         tensorboard_log: str | None = None,
         verbose: int = 0,
@@ -319,6 +323,9 @@ class SRCP(OffPolicyAlgorithm):
         self.inference_samples = inference_samples
         self.check_finite = check_finite
         self.precision = precision
+        self.prefetch = prefetch
+        self._prefetcher: BatchPrefetcher | None = None
+        self._prefetch_batch_size = 0
 
         self._dataset: Any = None
         #: What the model was trained for (from its dataset or env): ``load`` and ``set_env``
@@ -541,10 +548,21 @@ class SRCP(OffPolicyAlgorithm):
     def save(self, path, exclude=None, include=None) -> None:  # type: ignore[override]
         """SB3 ``save``, plus the training noise generator so ``learn`` resumes exactly."""
         self._generator_state = (self.device.type, self._generator.get_state())
-        super().save(path, exclude=exclude, include=include)
+        rewound = self._prefetcher.rewound() if self._prefetcher is not None else None
+        if rewound is None:
+            super().save(path, exclude=exclude, include=include)
+            return
+        # A batch is drawn ahead: store the generator as it was before that draw.
+        ahead = self._np_rng.bit_generator.state
+        self._np_rng.bit_generator.state = rewound
+        try:
+            super().save(path, exclude=exclude, include=include)
+        finally:
+            self._np_rng.bit_generator.state = ahead
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_dataset", "_generator", "actor", "_scaler"]
+        return [*super()._excluded_save_params(), "_dataset", "_generator", "actor", "_scaler",
+                "_prefetcher"]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", *(f"policy.{n}" for n in self.policy.optimizers)], []
@@ -656,6 +674,21 @@ class SRCP(OffPolicyAlgorithm):
         total_timesteps, callback = self._setup_learn(
             total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
         )
+        if self.prefetch:
+            batch_size = self.batch_size
+            self._prefetcher = BatchPrefetcher(lambda: self._draw_batch(batch_size),
+                                               self._np_rng)
+            self._prefetch_batch_size = batch_size
+        try:
+            self._learn_loop(total_timesteps, callback, log_interval)
+        finally:
+            if self._prefetcher is not None:
+                self._prefetcher.close()  # the unused batch's draw goes back to the generator
+                self._prefetcher = None
+        return self
+
+    def _learn_loop(self, total_timesteps: int, callback: BaseCallback,
+                    log_interval: int) -> None:
         callback.on_training_start(locals(), globals())
         while self.num_timesteps < total_timesteps:
             self._update_current_progress_remaining(self.num_timesteps, total_timesteps)
@@ -671,7 +704,6 @@ class SRCP(OffPolicyAlgorithm):
             self.dump_logs()
             self._last_dump_step = self.num_timesteps
         callback.on_training_end()
-        return self
 
     def _update_learning_rate(
         self, optimizers: list[torch.optim.Optimizer] | torch.optim.Optimizer
@@ -686,23 +718,30 @@ class SRCP(OffPolicyAlgorithm):
                 group["lr"] = lr * group.get("lr_scale", 1.0)
 
     def train(self, gradient_steps: int, batch_size: int = 512) -> None:
-        """``gradient_steps`` SRCP updates on fresh dataset batches of ``batch_size``."""
-        dataset = self._require_dataset()
+        """``gradient_steps`` SRCP updates on fresh dataset batches of ``batch_size``.
+
+        Inside ``learn`` the next batch is drawn in a background thread meanwhile
+        (:class:`~srcp_sb3.common.prefetch.BatchPrefetcher`); the batches are the same.
+        """
+        self._require_dataset()
         self.policy.set_training_mode(True)
         self._update_learning_rate(list(self.policy.optimizers.values()))
         for _ in range(gradient_steps):
-            data = dataset.sample(
-                batch_size,
-                self._np_rng,
-                p_randomgoal=self.p_randomgoal,
-                future_discount=self.future_discount,
-            )
+            if self._prefetcher is not None and self._prefetch_batch_size == batch_size:
+                data = self._prefetcher.next()
+            else:
+                data = self._draw_batch(batch_size)
             batch = self._batch_to_tensors(data)
             self.last_losses = self.train_step(batch)
             self._n_updates += 1
             for key, value in self.last_losses.items():
                 self.logger.record_mean(f"train/{key}", value)
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+
+    def _draw_batch(self, batch_size: int) -> dict[str, np.ndarray]:
+        return self._require_dataset().sample(batch_size, self._np_rng,
+                                              p_randomgoal=self.p_randomgoal,
+                                              future_discount=self.future_discount)
 
     def _batch_to_tensors(self, data: dict[str, np.ndarray]) -> dict[str, Tensor]:
         shape = tuple(self.observation_space.shape)

@@ -476,3 +476,41 @@ def test_progress_bar_counts_gradient_steps(capsys):
     model.learn(4, reset_num_timesteps=False, log_interval=0, progress_bar=True)
     text = capsys.readouterr().err
     assert "pretraining" in text and "7/7" in text and "3/7" in text
+
+
+def test_prefetching_trains_on_the_same_batches(tmp_path):
+    """learn() draws the next batch in a thread; the batches, and so the parameters, are
+    those of drawing in the loop, also across a save taken with a batch drawn ahead."""
+    a, b = make_model(prefetch=True), make_model(prefetch=False)
+    seen = []
+    original = a._batch_to_tensors
+    a._batch_to_tensors = lambda data: seen.append(data["obs"].copy()) or original(data)
+    a.learn(3, log_interval=0)
+    a.save(tmp_path / "mid")  # after learn: the drawn-ahead batch was given back
+    a.learn(3, reset_num_timesteps=False, log_interval=0)
+    b.learn(6, log_interval=0)
+    assert state_dicts_equal(a.policy.state_dict(), b.policy.state_dict())
+    c = make_model(prefetch=False)
+    c.learn(3, log_interval=0)
+    np.testing.assert_array_equal(seen[0], c.dataset.sample(
+        c.batch_size, np.random.default_rng(0), 0.375, 0.99)["obs"])
+    resumed = SRCP.load(tmp_path / "mid", env=make_env())
+    resumed.learn(3, reset_num_timesteps=False, log_interval=0)
+    assert state_dicts_equal(resumed.policy.state_dict(), b.policy.state_dict())
+
+
+def test_a_checkpoint_taken_with_a_batch_drawn_ahead_resumes_exactly(tmp_path):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class SaveAt2(BaseCallback):
+        def _on_step(self):
+            if self.model.num_timesteps == 2:
+                self.model.save(tmp_path / "ckpt")
+            return True
+
+    full = make_model()
+    full.learn(4, callback=SaveAt2(), log_interval=0)
+    resumed = SRCP.load(tmp_path / "ckpt", env=make_env())
+    assert resumed.num_timesteps == 2
+    resumed.learn(2, reset_num_timesteps=False, log_interval=0)
+    assert state_dicts_equal(resumed.policy.state_dict(), full.policy.state_dict())
