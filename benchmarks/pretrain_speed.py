@@ -6,7 +6,7 @@ prints steps/s and the extrapolated time of the paper's 500k steps (the paper: 2
 steps on an A800, about 2.4 h per 500k).
 
     python benchmarks/pretrain_speed.py --device cuda --steps 2000 --batch-size 512 --precision bf16
-    python benchmarks/pretrain_speed.py --device cpu --steps 10 --batch-size 16 --episodes 2  # dry run
+    python benchmarks/pretrain_speed.py --device cpu --steps 10 --batch-size 16 --episodes 2
 """
 
 from __future__ import annotations
