@@ -4,11 +4,17 @@
    frames are filled cheaply, not rendered) as a memory-mapped frame store, then samples
    batches of ``--batch-size`` stacked observations (obs, next_obs, future_obs, goal) for
    ``--seconds`` and reports batches/s and the peak resident set size (must stay < 4 GiB).
-2. Renders a small collected walker dataset with 1 and 2 worker processes, default and fast
+2. Trains SRCP (the authors' full-size networks) on that store for ``--train-steps`` steps
+   at the same batch size in ``--precision`` (default bf16), with the next batch prefetched
+   in a background thread, and reports the share of a step that sampling takes: on its own
+   (sampling ms / step ms) and what prefetching leaves exposed (time spent waiting for a
+   batch / training time; it must stay <= 5%).
+3. Renders a small collected walker dataset with 1 and 2 worker processes, default and fast
    look, and reports frames/s.
 
     python benchmarks/dataset_scale.py                   # the full-size run
     python benchmarks/dataset_scale.py --frames 100000 --seconds 10 --render-steps 100
+    python benchmarks/dataset_scale.py --frames 20000 --seconds 3 --skip-render --train-steps 2
 """
 
 from __future__ import annotations
@@ -29,8 +35,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import srcp_gym  # noqa: E402,F401  (picks the headless GL backend)
 from srcp_gym.datasets import OfflineDataset, collect, render_dataset  # noqa: E402
 from srcp_gym.datasets.frames import build_store, default_settings  # noqa: E402
-
-TRAIN_STEP_S = 1.9  # a DrQ-style training step at batch 512 on this CPU (DESIGN.md / issue)
 
 
 def rss_now_gib() -> float:
@@ -106,6 +110,33 @@ def bench_sampling(ds: OfflineDataset, batch_size: int, seconds: float) -> dict:
             "lifetime_peak_gib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20}
 
 
+def bench_training(ds: OfflineDataset, batch_size: int, steps: int, precision: str) -> dict:
+    """ms per gradient step and the time ``learn`` waited for prefetched batches."""
+    import torch
+    from stable_baselines3.common.logger import configure
+
+    from srcp_sb3 import SRCP
+
+    ds.tasks = srcp_gym.DOMAINS["walker"].tasks
+    model = SRCP("CnnPolicy", None, dataset=ds, batch_size=batch_size, seed=0, device="cpu",
+                 precision=precision)
+    model.set_logger(configure(None, []))
+    model.learn(1, log_interval=0)  # warm-up (kernel selection)
+    waited = []
+    original = model._learn_loop
+
+    def loop(*args, **kwargs):
+        original(*args, **kwargs)
+        waited.append(model._prefetcher.waited)
+
+    model._learn_loop = loop
+    t = time.perf_counter()
+    model.learn(steps, reset_num_timesteps=False, log_interval=0)
+    seconds = time.perf_counter() - t
+    return {"step_ms": 1e3 * seconds / steps, "waited_ms": 1e3 * waited[0] / steps,
+            "threads": torch.get_num_threads(), "precision": precision}
+
+
 def bench_render(work: Path, episodes: int, steps: int) -> list[tuple]:
     data = work / "render_src"
     collect("walker", "random", episodes, out=data, workers=0, max_episode_steps=steps,
@@ -134,6 +165,8 @@ def main() -> None:
     p.add_argument("--render-episodes", type=int, default=4)
     p.add_argument("--render-steps", type=int, default=100, help="steps per render episode")
     p.add_argument("--skip-render", action="store_true")
+    p.add_argument("--train-steps", type=int, default=4, help="timed training steps (0: skip)")
+    p.add_argument("--precision", default="bf16", choices=["fp32", "bf16"])
     args = p.parse_args()
 
     work = Path(args.dir or tempfile.mkdtemp(prefix="srcp_bench_"))
@@ -145,6 +178,8 @@ def main() -> None:
     try:
         ds = build_synthetic(work / "synthetic", args.frames, args.episode_length)
         s = bench_sampling(ds, args.batch_size, args.seconds)
+        train = bench_training(ds, args.batch_size, args.train_steps, args.precision) \
+            if args.train_steps > 0 else None
         ds.close()
         del ds
         render_rows = [] if args.skip_render else bench_render(
@@ -161,7 +196,14 @@ def main() -> None:
     print("| --- | --- |")
     print(f"| batches / s | {s['batches_per_s']:.1f} ({s['batches']} in {args.seconds:.0f} s) |")
     print(f"| ms / batch (median, p95) | {s['ms_median']:.1f}, {s['ms_p95']:.1f} |")
-    print(f"| share of a {TRAIN_STEP_S} s training step | {100 * per_batch / TRAIN_STEP_S:.2f} % |")
+    if train is not None:
+        step_s = train["step_ms"] / 1e3
+        print(f"| SRCP training step, batch {args.batch_size}, {train['precision']}, "
+              f"{train['threads']} threads (same run) | {train['step_ms']:.0f} ms |")
+        print(f"| sampling / training step (no prefetch) | {100 * per_batch / step_s:.1f} % |")
+        share = 100 * train["waited_ms"] / train["step_ms"]
+        print(f"| waiting for a batch / training step (prefetch) | {share:.2f} % "
+              f"({'ok' if share <= 5 else 'OVER 5%'}) |")
     label = "peak RSS while sampling" if s["peak_is_phase"] else "peak RSS (whole run)"
     print(f"| {label} | {s['rss_peak_gib']:.2f} GiB |")
     print(f"| peak RSS (whole process) | {s['lifetime_peak_gib']:.2f} GiB |")
