@@ -11,6 +11,7 @@ evaluated the same way, shows what no learning gets.
 
     python benchmarks/zero_shot_small.py                  # README numbers, 3000 steps
     python benchmarks/zero_shot_small.py --steps 8000     # README numbers, 8000 steps
+    python benchmarks/zero_shot_small.py --precision bf16 # the bf16 quality gate, 3000 steps
     python benchmarks/zero_shot_small.py --steps 20 --seeds 0 --episodes 4 --eval-episodes 1 \
         --max-episode-steps 50 --out /tmp/zs_quick        # a smoke run in a minute
 
@@ -86,7 +87,7 @@ def train_and_evaluate(args, data: str, method: str, seed: int, out: str) -> tup
     cfg = RunConfig(domain=args.domain, dataset=data, method=method,
                     steps=args.steps, seed=seed, obs_type="states",
                     batch_size=args.batch_size, checkpoint_every=max(1, args.steps // 3),
-                    device="cpu",
+                    device="cpu", precision=args.precision,
                     policy_kwargs={} if args.full_networks else dict(SMALL_NETWORKS))
     timing = run / "train_time.json"
     if (run / "config.json").exists() and RunConfig.load(run).steps != args.steps:
@@ -128,6 +129,8 @@ def main() -> None:
                         help="the authors' widths instead of 256")
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--jobs", type=int, default=2, help="runs trained at once")
+    parser.add_argument("--precision", default="fp32", choices=["fp32", "bf16"],
+                        help="training precision (the bf16 quality gate)")
     parser.add_argument("--out", default=None,
                         help="output folder (default bench_runs/zero_shot_small_<steps>)")
     args = parser.parse_args()
@@ -140,7 +143,8 @@ def main() -> None:
     from srcp_sb3.runs import RunConfig
     from srcp_sb3.statistics import compare
 
-    out = Path(args.out or f"bench_runs/zero_shot_small_{args.steps}")
+    out = Path(args.out or f"bench_runs/zero_shot_small_{args.steps}"
+               + ("" if args.precision == "fp32" else f"_{args.precision}"))
     data = out / "data" / args.domain / "random_skill"
     t = time.perf_counter()
     collect(args.domain, "random_skill", args.episodes, out=data,
