@@ -144,8 +144,26 @@ def test_relabel_equals_live_rewards(data, request):
         assert got.dtype == np.float32 and got.shape == (ds.n_transitions,)
         np.testing.assert_array_equal(got, live)
         assert ds.relabel(task) is got  # cached per task
-    if domain == "point_mass_maze":  # its reward depends on the control: relabel must set it
-        assert np.ptp(ds.relabel("reach_top_left")) >= 0
+        assert np.ptp(got) > 0 or domain == "point_mass_maze"  # rewards that tell steps apart
+
+
+def test_relabel_applies_each_steps_control(tmp_path):
+    """The maze reward depends on the control. Every stored state sits on the top-left
+    target, so each row's reward is (mean(small_control(a)) + 4) / 5 of its own action."""
+    from srcp_gym.domains.point_mass_maze import TARGETS, reach_reward
+
+    rng = np.random.default_rng(0)
+    n = 6
+    physics = np.zeros((n + 1, 4))
+    physics[:, :2] = TARGETS["reach_top_left"][:2]
+    action = rng.uniform(-1, 1, (n + 1, 2)).astype(np.float32)
+    ep = {"observation": physics.astype(np.float32), "action": action, "physics": physics,
+          "reward": np.zeros((n + 1, 1), np.float32), "discount": np.ones((n + 1, 1), np.float32)}
+    save_like_exorl(tmp_path / "buffer", 0, ep)
+    got = load_dataset(tmp_path, "point_mass_maze", "states").relabel("reach_top_left")
+    expected = [reach_reward(0.0, action[i]) for i in range(1, n + 1)]
+    np.testing.assert_allclose(got, expected, rtol=1e-5)
+    assert np.ptp(got) > 0.01  # the actions differ, so do the rewards
 
 
 def test_relabel_is_cached_on_disk(walker_data, monkeypatch):

@@ -300,3 +300,58 @@ def test_eval_callback_log_survives_a_resume(walker_model, tmp_path):
     other = ZeroShotTaskEvalCallback(data, make_walker, ["stand"], eval_freq=1, log_path=log)
     with pytest.raises(ValueError, match="another log_path"):
         model.learn(1, callback=other, log_interval=0, reset_num_timesteps=False)
+
+
+# ----- what reaches where: per-task data, skills and seeds --------------------------------
+class TaskRewards(CountingDataset):
+    """Rewards near 10·k for the k-th task: the skill inferred from them shows the task."""
+
+    tasks = ("reach_top_left", "reach_top_right", "reach_bottom_left")
+
+    def sample_labelled(self, n, task, rng):
+        batch = super().sample_labelled(n, task, rng)
+        batch["reward"] = batch["reward"] + 10.0 * self.tasks.index(task)
+        return batch
+
+
+class Echo:
+    """infer_skill echoes its inputs; set_skill and predict record what they were given."""
+
+    eval_deterministic = True
+
+    def __init__(self):
+        self.set_calls, self.modes = [], set()
+
+    def infer_skill(self, rewards, obs):
+        return np.array([float(np.mean(rewards)), float(len(rewards)), float(len(obs))])
+
+    def set_skill(self, z, n_envs=None):
+        self.set_calls.append(np.asarray(z).copy())
+        return self
+
+    def predict(self, obs, deterministic=False):
+        self.modes.add(deterministic)
+        return np.zeros((len(obs), 2), np.float32), None
+
+
+def test_each_task_gets_its_own_data_skill_and_seed():
+    import gymnasium as gym
+
+    resets = []
+
+    class Seeds(gym.Wrapper):
+        def reset(self, *, seed=None, options=None):
+            if seed is not None:
+                resets.append((self.env.unwrapped.task, seed))
+            return self.env.reset(seed=seed, options=options)
+
+    data, echo = TaskRewards(), Echo()
+    tasks = list(data.tasks)
+    result = evaluate_zero_shot(echo, data, lambda t: Seeds(make_maze(t)), tasks, seed=7,
+                                n_episodes=1, n_inference=40, progress_bar=False)
+    for k, task in enumerate(tasks):
+        mean, n, n_obs = result.meta["skills"][task]
+        assert 10 * k < mean < 10 * k + 1 and n == n_obs == 40
+        np.testing.assert_array_equal(echo.set_calls[k], result.meta["skills"][task])
+    assert resets == [(t, 7 + 1000 * k) for k, t in enumerate(tasks)]
+    assert echo.modes == {True} and result.deterministic is True

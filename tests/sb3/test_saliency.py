@@ -15,17 +15,19 @@ from srcp_sb3.common.skills import sample_skills
 from srcp_sb3.common.successor_features import ForwardMap
 
 
-def _hand_attribution(b=2, n_frames=3, side=10, seed=0):
-    """Per frame the scores are a permutation of 1..side², placed in a random RGB
-    channel with a random sign; the other two channels hold smaller magnitudes."""
+def _hand_attribution(b=2, n_frames=3, side=10, seed=0, spread=1.0):
+    """Per frame the ranks are a permutation of 1..side²; the score is the rank times
+    ``spread**frame · (sample + 1)``, placed in a random RGB channel with a random sign; the
+    other two channels hold smaller magnitudes. Returns (attribution, ranks)."""
     g = torch.Generator().manual_seed(seed)
     n = side * side
     attr = torch.empty(b, 3 * n_frames, n)
     score = torch.empty(b, n_frames, n)
     for i in range(b):
         for f in range(n_frames):
-            s = (torch.randperm(n, generator=g) + 1).float()
-            score[i, f] = s
+            rank = (torch.randperm(n, generator=g) + 1).float()
+            score[i, f] = rank
+            s = rank * spread**f * (i + 1)
             chan = torch.randint(0, 3, (n,), generator=g)
             sign = torch.randint(0, 2, (3, n), generator=g).float() * 2 - 1
             vals = torch.rand(3, n, generator=g) * 0.5 * s  # strictly below the score
@@ -35,7 +37,9 @@ def _hand_attribution(b=2, n_frames=3, side=10, seed=0):
 
 
 def test_mask_keeps_exactly_top_10_percent_per_frame():
-    attr, score = _hand_attribution()
+    # Frames (and samples) differ in scale, so a threshold over the whole stack or batch
+    # would keep another set of pixels than one per frame.
+    attr, score = _hand_attribution(spread=10.0)
     mask = saliency_mask(attr, n_frames=3, quantile=0.9)
     assert mask.dtype == torch.bool and mask.shape == attr.shape
     m = mask.reshape(2, 3, 3, 100)

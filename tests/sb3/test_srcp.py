@@ -72,7 +72,8 @@ def test_learn_save_load_round_trip(kind, tmp_path):
     model.save(path)
     loaded = SRCP.load(path, env=make_env(kind))
     assert loaded.replay_buffer is None
-    assert loaded.dataset is tiny_state_dataset() or kind == "pixels"
+    expected = tiny_pixel_dataset() if kind == "pixels" else tiny_state_dataset()
+    assert loaded.dataset is expected  # the env's dataset is attached again
     np.testing.assert_array_equal(loaded.skill, z)
     a2, _ = loaded.predict(obs, deterministic=True)
     np.testing.assert_array_equal(a1, a2)
