@@ -55,11 +55,11 @@ def render_domain_grid(out: Path, frames_per_domain: int = 6, seed: int = 0,
         env.close()
     fig.suptitle("srcp_gym: 64x64 observations under random actions", fontsize=9)
     fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.stem}.tmp.png")
-    fig.savefig(tmp, dpi=110)
+    from srcp_gym.atomic import atomic_path
+
+    with atomic_path(out, keep_suffix=True) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
-    tmp.replace(out)
     return out
 
 

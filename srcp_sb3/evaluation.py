@@ -15,7 +15,6 @@ import csv
 import io
 import json
 import os
-import tempfile
 import warnings
 from collections import defaultdict
 from collections.abc import Callable, Iterable, Sequence
@@ -26,6 +25,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from tqdm.auto import tqdm
+
+from srcp_gym.atomic import atomic_path, write_json_atomic
 
 from .common.callbacks import ZeroShotEvalCallback
 
@@ -150,17 +151,6 @@ class ZeroShotResult:
     def label(self, task: str) -> str:
         """The task's row name in tables: goal-reaching rows are marked."""
         return task if self.protocol == "reward" else f"{task}{GOAL_MARK}"
-
-
-def write_json_atomic(path: str | os.PathLike, data: Any) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(data, f, indent=1)
-    os.chmod(tmp, 0o644)  # mkstemp creates 0600
-    os.replace(tmp, path)
-    return path
 
 
 def check_render_match(dataset, env: gym.Env) -> None:
@@ -506,11 +496,9 @@ class ZeroShotTaskEvalCallback(ZeroShotEvalCallback):
         return {**means, "mean_return": float(np.mean(list(means.values())))}
 
     def _save(self) -> None:
-        self.log_path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = self.log_path.with_name(f".{self.log_path.stem}.tmp.npz")
-        np.savez(tmp, timesteps=np.asarray(self._timesteps),
-                 results=np.asarray(self._returns), tasks=np.asarray(self.tasks))
-        os.replace(tmp, self.log_path)
+        with atomic_path(self.log_path, keep_suffix=True) as tmp:
+            np.savez(tmp, timesteps=np.asarray(self._timesteps),
+                     results=np.asarray(self._returns), tasks=np.asarray(self.tasks))
 
 
 def _method_name(model, given: str | None) -> str:

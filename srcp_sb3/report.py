@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from srcp_gym.atomic import atomic_path, write_text_atomic
+
 from .evaluation import ZeroShotResult, aggregate, to_csv, to_markdown
 
 
@@ -25,9 +27,8 @@ def _plt():
 
 
 def _save(fig, path: Path) -> Path:
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    os.replace(tmp, path)
+    with atomic_path(path, keep_suffix=True) as tmp:
+        fig.savefig(tmp, dpi=110, bbox_inches="tight")
     return path
 
 
@@ -187,8 +188,4 @@ def write_report(paths: Sequence[str | os.PathLike], out: str | os.PathLike) -> 
                       "Observation, saliency mask (top 10% of |guided backprop| per frame) and "
                       "attention heatmap for dataset frames.", "",
                       f"![saliency]({target.name})", ""]
-    report = out / "report.md"
-    tmp = out / ".report.md.tmp"
-    tmp.write_text("\n".join(lines))
-    os.replace(tmp, report)
-    return report
+    return write_text_atomic(out / "report.md", "\n".join(lines))

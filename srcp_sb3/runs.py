@@ -19,6 +19,8 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
+from srcp_gym.atomic import atomic_path
+
 from .evaluation import (
     DEFAULT_EPISODES,
     DEFAULT_INFERENCE_TRANSITIONS,
@@ -155,10 +157,8 @@ def checkpoints(run: str | os.PathLike) -> list[tuple[int, Path]]:
 
 
 def save_atomic(model, path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp.zip")
-    model.save(tmp)
-    os.replace(tmp, path)
+    with atomic_path(path, keep_suffix=True) as tmp:
+        model.save(tmp)
     return path
 
 

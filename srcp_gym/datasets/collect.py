@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from ..atomic import write_json_atomic
 from ._pool import resolve_workers, run_jobs
 from .agents import make_agent
 from .errors import DatasetError
@@ -215,7 +216,4 @@ def _check_manifest(path: Path, config: dict[str, Any]) -> None:
                 f"{path.parent} was collected with other options ({detail}). Resuming would mix "
                 "two collections: pass the same options, or choose another --name / --out.")
         return
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(config, indent=1))
-    os.replace(tmp, path)
+    write_json_atomic(path, config)

@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import functools
 import json
-import os
 from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 
+from ..atomic import write_json_atomic
 from .errors import CorruptEpisodeError, DatasetMismatchError
 
 WIDTH_KEYS = ("action", "physics", "observation")
@@ -92,12 +92,10 @@ def record_domain(directory: Path, domain: str) -> None:
     path = Path(directory) / DOMAIN_RECORD
     if path.exists():
         return
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
-        tmp.write_text(json.dumps({"domain": domain}))
-        os.replace(tmp, path)
+        write_json_atomic(path, {"domain": domain})
     except OSError:
-        tmp.unlink(missing_ok=True)
+        pass
 
 
 def recorded_domain(directory: Path) -> str | None:

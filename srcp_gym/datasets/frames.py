@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from ..atomic import write_json_atomic
 from ._pool import resolve_workers, run_jobs
 from .errors import DatasetError, DatasetMismatchError, FramesNotRenderedError
 from .exorl import EpisodeFile, load_buffer, read_episode, require_key
@@ -237,12 +238,7 @@ def read_meta(directory: Path) -> dict[str, Any] | None:
 
 
 def _write_json_atomic(path: Path, data: Any) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "w") as f:
-        json.dump(data, f, indent=1)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    write_json_atomic(path, data, fsync=True)
 
 
 def available_stores(pixels_dir: Path) -> list[tuple[Path, dict[str, Any]]]:

@@ -8,7 +8,6 @@ the control). One pass computes every task of the domain; results are cached per
 
 from __future__ import annotations
 
-import os
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
@@ -16,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from ..atomic import atomic_path
 from ._pool import resolve_workers, run_jobs
 from .errors import DatasetError, DatasetMismatchError
 from .exorl import EpisodeFile, read_episode
@@ -123,11 +123,8 @@ def save_cached_rewards(cache_dir: Path | None, fingerprint: str,
         return
     path = cache_path(cache_dir, fingerprint)
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        with open(tmp, "wb") as f:
+        with atomic_path(path) as tmp, open(tmp, "wb") as f:
             np.savez(f, **rewards)
-        os.replace(tmp, path)
     except OSError as exc:
         warnings.warn(f"Could not cache relabelled rewards in {path.parent} ({exc}); they are "
                       "kept in memory only.", stacklevel=3)

@@ -1,0 +1,47 @@
+"""Atomic file writes: a reader sees the old file or the new one, never half of one."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike, keep_suffix: bool = False,
+                fsync: bool = False) -> Iterator[Path]:
+    """A hidden temporary path beside ``path``, renamed onto it when the block succeeds and
+    removed when it raises. ``keep_suffix`` ends the temporary name with ``path``'s suffix,
+    for writers that choose the format from it (``savefig``, ``np.savez``, SB3's ``save``)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    pid = os.getpid()
+    tmp = path.with_name(f".{path.stem}.{pid}.tmp{path.suffix}" if keep_suffix
+                         else f".{path.name}.{pid}.tmp")
+    try:
+        yield tmp
+        if fsync:
+            fd = os.open(tmp, os.O_RDONLY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
+    return Path(path)
+
+
+def write_json_atomic(path: str | os.PathLike, data: Any, fsync: bool = False) -> Path:
+    with atomic_path(path, fsync=fsync) as tmp:
+        with open(tmp, "w") as f:
+            json.dump(data, f, indent=1)
+    return Path(path)
