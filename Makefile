@@ -4,7 +4,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 export MUJOCO_GL ?= egl
 
-.PHONY: install test test-slow lint bench demo clean
+.PHONY: install test test-slow lint bench demo mutation clean
 
 $(VENV)/.installed: pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -29,6 +29,10 @@ bench: install
 	$(PY) benchmarks/env_throughput.py --steps 200
 	$(PY) benchmarks/dataset_scale.py --frames 100000 --seconds 10
 	$(PY) benchmarks/train_step.py --batch-sizes 64 --steps 3 --warmup 1
+
+# Plants one-line bugs in a copy of the tree and checks the tests catch each (not in `make test`).
+mutation: install
+	$(PY) tests/mutation.py
 
 demo: install
 	$(PY) -m srcp_sb3 demo

@@ -184,3 +184,28 @@ def test_fast_mish_equals_mish_and_its_gradient():
     xr = x.detach().clone().requires_grad_()
     (gr,) = torch.autograd.grad(torch.nn.functional.mish(xr).sum(), xr)
     torch.testing.assert_close(g, gr)
+
+
+def test_actor_loss_consistency_terms_by_hand():
+    """λ1·CL(a_data; s, z) + λ2·CL(a_rand; s, ∅) with a_rand = π(s, z_perm): recomputed from
+    the same draws, in the same order."""
+    from srcp_sb3.common.torch_utils import randperm
+
+    pol = _policy()
+    fm = ForwardMap(6, 2, z_dim=4, hidden_dim=8, embed_dim=5)
+    obs, z = _batch()
+    a_data = torch.rand(5, 2) * 2 - 1
+    out = actor_loss(pol, fm, obs, z, a_data, lambda_cond=0.3, lambda_uncond=0.7, omega=2.0,
+                     generator=torch.Generator().manual_seed(0))
+    gen = torch.Generator().manual_seed(0)
+    with torch.no_grad():
+        action = pol.sample(obs, z, 2.0, generator=gen)
+        perm = randperm(5, device=obs.device, generator=gen)
+        a_rand = pol.sample(obs, z[perm], 2.0, generator=gen)
+        cl = consistency_loss_per_sample(pol, torch.cat([a_data, a_rand]), obs.repeat(2, 1),
+                                         torch.cat([z, torch.zeros_like(z)]), gen)
+    torch.testing.assert_close(out.action.detach(), action)
+    torch.testing.assert_close(out.cl_cond.detach(), cl[:5].mean())
+    torch.testing.assert_close(out.cl_uncond.detach(), cl[5:].mean())
+    torch.testing.assert_close(out.loss.detach(),
+                               out.q_loss.detach() + 0.3 * cl[:5].mean() + 0.7 * cl[5:].mean())

@@ -237,3 +237,38 @@ def test_each_eval_flag_reaches_evaluate_run(flags, monkeypatch, tmp_path):
     for k, v in defaults.items():
         if k != key:
             assert seen[k] == v
+
+
+def test_srcp_passes_its_settings_to_the_losses(monkeypatch):
+    """The values reach the very calls that use them (not only some other path)."""
+    import srcp_sb3.srcp.srcp as algo
+
+    seen = {}
+    for name in ("actor_loss", "representation_loss", "hilbert_feature_loss", "sf_loss",
+                 "sf_target"):
+        original = getattr(algo, name)
+
+        def spy(*args, _name=name, _original=original, **kwargs):
+            seen[_name] = (args, kwargs)
+            return _original(*args, **kwargs)
+
+        monkeypatch.setattr(algo, name, spy)
+    quantiles = []
+    model = build("srcp", {}, cfg_omega=1.5, lambda_cond=0.7, lambda_uncond=0.3,
+                  cfg_mix="clamped", saliency_beta=0.25, squared_rep_error=True,
+                  hilp_discount=0.8, expectile=0.6, sf_q_loss_only=True, sf_discount=0.9,
+                  saliency_quantile=0.75)
+    original_saliency = model.policy.saliency_obs
+    model.policy.saliency_obs = lambda o, a, z, q, g: quantiles.append(q) or \
+        original_saliency(o, a, z, q, g)
+    model.train(1, model.batch_size)
+    kw = seen["actor_loss"][1]
+    assert (kw["omega"], kw["lambda_cond"], kw["lambda_uncond"], kw["cfg_mix"]) == \
+        (1.5, 0.7, 0.3, "clamped")
+    assert seen["representation_loss"][1] == {"beta": 0.25, "squared": True}
+    assert seen["hilbert_feature_loss"][0][-2:] == (0.8, 0.6)
+    assert seen["sf_loss"][1] == {"q_only": True}
+    assert seen["sf_target"][0][4] == 0.9
+    discount = seen["sf_target"][0][5]
+    assert discount is not None and (discount == 0).any()  # the dataset's terminal steps
+    assert quantiles == [0.75]

@@ -1,0 +1,221 @@
+# ruff: noqa: E501  (rows quote exact lines of the code)
+"""`make mutation`: plant realistic one-line bugs, one at a time, in a copy of the tree, and
+check that the tests meant to catch each one fail. Prints the score.
+
+    python tests/mutation.py              # every mutation (~10-20 min on 2 cores)
+    python tests/mutation.py -k cfg       # those whose name contains "cfg"
+    python tests/mutation.py --list
+
+Each mutation replaces one exact text (it must occur once) in one file; a mutation whose text
+is gone is reported as stale, so the list keeps up with the code. Add a row with every new
+component.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import NamedTuple
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+class Mutation(NamedTuple):
+    name: str
+    path: str
+    old: str
+    new: str
+    tests: str  # pytest arguments, space-separated
+
+
+A = "srcp_sb3/srcp/srcp.py"
+CP = "srcp_sb3/common/consistency_policy.py"
+EV = "srcp_sb3/evaluation.py"
+MUTATIONS = [
+    # --- the four examples the issue found surviving -------------------------------------
+    Mutation("saliency_quantile default 0.9 -> 0.5", A, "saliency_quantile: float = 0.9,",
+             "saliency_quantile: float = 0.5,", "tests/sb3/test_wiring.py"),
+    Mutation("cfg_omega not passed to the actor loss", A,
+             "omega=self.cfg_omega, generator=gen, cfg_mix=self.cfg_mix,",
+             "omega=3.0, generator=gen, cfg_mix=self.cfg_mix,", "tests/sb3/test_wiring.py"),
+    Mutation("unconditional CL term uses the permuted skill", CP,
+             "        cond=cond.cat(null_cond),\n", "        cond=cond.cat(perm_cond),\n",
+             "tests/sb3/test_consistency_policy.py"),
+    Mutation("reward cache written in place", "srcp_gym/datasets/relabel.py",
+             'with atomic_path(path) as tmp, open(tmp, "wb") as f:',
+             'with open(path, "wb") as f:', "tests/sb3/test_atomic_writes.py"),
+    # --- the algorithm's wiring -------------------------------------------------------------
+    Mutation("lambda_cond ignored", A, "lambda_cond=self.lambda_cond,", "lambda_cond=0.2,",
+             "tests/sb3/test_wiring.py"),
+    Mutation("saliency_beta ignored", A, "beta=self.saliency_beta,", "beta=0.5,",
+             "tests/sb3/test_wiring.py"),
+    Mutation("dataset discount dropped", A,
+             'discount = batch["discount"] if self.use_dataset_discount else None',
+             "discount = None", "tests/sb3/test_wiring.py"),
+    Mutation("phi_tau ignored", A, "p.features.soft_update_targets(self.phi_tau)",
+             "p.features.soft_update_targets(0.005)", "tests/sb3/test_wiring.py"),
+    Mutation("psi target soft update skipped", A,
+             "soft_update(p.forward_map_target, p.forward_map, self.tau)", "pass",
+             "tests/sb3/test_wiring.py"),
+    Mutation("mix_ratio ignored", A, "return mix_skills_from_features(z, feats, self.mix_ratio, gen)",
+             "return mix_skills_from_features(z, feats, 0.5, gen)", "tests/sb3/test_wiring.py"),
+    Mutation("FB B sees s' with encoder gradient", A,
+             "b_next = p.backward_map(next_h)", "b_next = p.backward_map(hg.get('obs', next_h))",
+             "tests/sb3/test_fidelity.py"),
+    Mutation("FB mixes skills of next states", A, 'skill_key = "next" if hilp else "obs"',
+             'skill_key = "next"', "tests/sb3/test_fidelity.py"),
+    Mutation("srcp_cheetah goal not detached", A, "and not self.phi_detach_goal:", ":",
+             "tests/sb3/test_fidelity.py"),
+    Mutation("HILP baseline filters rewards", A, "reward_quantile = None if baseline else 0.9",
+             "reward_quantile = 0.9", "tests/sb3/test_fidelity.py"),
+    Mutation("DDPG evaluated with its training noise", "srcp_sb3/common/ddpg_actor.py",
+             "eval_deterministic: ClassVar[bool] = True",
+             "eval_deterministic: ClassVar[bool] = False", "tests/sb3/test_fidelity.py"),
+    # --- components -------------------------------------------------------------------------
+    Mutation("CFG clamps each branch (paper text) by default", CP,
+             'def cfg_combine(g_cond: Tensor, g_uncond: Tensor, omega: float = 3.0, mix: str = "raw")',
+             'def cfg_combine(g_cond: Tensor, g_uncond: Tensor, omega: float = 3.0, mix: str = "clamped")',
+             "tests/sb3/test_consistency_policy.py"),
+    Mutation("CFG mixes the wrong way round", CP,
+             "return (g_uncond + omega * (g_cond - g_uncond)).clamp(-1.0, 1.0)",
+             "return (g_cond + omega * (g_uncond - g_cond)).clamp(-1.0, 1.0)",
+             "tests/sb3/test_consistency_policy.py"),
+    Mutation("consistency target not stop-gradient", CP,
+             "    with torch.no_grad():\n        target_cond",
+             "    if True:\n        target_cond", "tests/sb3/test_consistency_policy.py"),
+    Mutation("Karras weight uses sigma^-1", CP, "return sigma.pow(-2) + sigma_data**-2",
+             "return sigma.pow(-1) + sigma_data**-2", "tests/sb3/test_consistency_policy.py"),
+    Mutation("c_skip without sigma_min", CP,
+             "c_skip = sigma_data**2 / ((sigma - sigma_min) ** 2 + sigma_data**2)",
+             "c_skip = sigma_data**2 / (sigma**2 + sigma_data**2)",
+             "tests/sb3/test_consistency_policy.py"),
+    Mutation("saliency threshold over the whole stack", "srcp_sb3/common/saliency.py",
+             "n_frames: int = 3", "n_frames: int = 1", "tests/sb3/test_saliency.py"),
+    Mutation("skill inference filter keeps the bottom rows", "srcp_sb3/common/skills.py",
+             "keep = r >= torch.quantile(r, quantile)", "keep = r <= torch.quantile(r, quantile)",
+             "tests/sb3/test_skills.py"),
+    Mutation("HILP skills not normalised", "srcp_sb3/common/skills.py",
+             "return normalize_skill(phi @ torch.linalg.pinv(cov))",
+             "return phi @ torch.linalg.pinv(cov)", "tests/sb3/test_skills.py"),
+    Mutation("fast Mish is softplus", "srcp_sb3/common/torch_utils.py",
+             "return x * torch.tanh(torch.nn.functional.softplus(x))",
+             "return torch.nn.functional.softplus(x)", "tests/sb3/test_consistency_policy.py"),
+    Mutation("mixed precision keeps LayerNorm in bf16", "srcp_sb3/common/precision.py",
+             "handles.append(module.register_forward_pre_hook(_inputs_to_float))", "pass",
+             "tests/sb3/test_precision.py"),
+    # --- evaluation ---------------------------------------------------------------------------
+    Mutation("every task gets the first task's seed", EV,
+             "seed=seed + 1000 * k + ROUND_SEED_STRIDE * r, n_envs=n_envs,",
+             "seed=seed, n_envs=n_envs,", "tests/sb3/test_evaluation.py"),
+    Mutation("rounds reuse one skill", EV,
+             "                z = infer_task_skill(model, dataset, task, n_inference, rng)\n",
+             "                z = infer_task_skill(model, dataset, task, n_inference,\n"
+             "                                     np.random.default_rng(seed))\n",
+             "tests/sb3/test_fidelity.py"),
+    Mutation("evaluation ignores the actor's mode", EV,
+             'return bool(getattr(model, "eval_deterministic", False))', "return False",
+             "tests/sb3/test_fidelity.py"),
+    Mutation("goal from the dataset's lowest reward", EV, "best = int(np.argmax(rewards))",
+             "best = int(np.argmin(rewards))", "tests/sb3/test_fidelity.py"),
+    Mutation("per-episode goal skill recomputed every step", EV,
+             'if skill_fn is not None and (skill_update == "per_step" or fresh.any()):',
+             "if skill_fn is not None:", "tests/sb3/test_fidelity.py"),
+    Mutation("results of other settings share a file", EV,
+             'return f"{self.method}_{self.domain}_{self.dataset}_seed{self.seed}_{self.tag}.json"',
+             'return f"{self.method}_{self.domain}_{self.dataset}_seed{self.seed}.json"',
+             "tests/sb3/test_cli.py -k keep_earlier"),
+    # --- data and runs -----------------------------------------------------------------------
+    Mutation("widths from the first file again", "srcp_gym/datasets/exorl.py",
+             "            if domain is not None:\n                check_episode(",
+             "            if False:\n                check_episode(",
+             "tests/environments/test_datasets.py -k 'domain or widths'"),
+    Mutation("NaN physics accepted", "srcp_gym/datasets/exorl.py",
+             "and not np.isfinite(value).all():", "and False:",
+             "tests/environments/test_datasets.py -k nan"),
+    Mutation("resume below the steps done is allowed", "srcp_sb3/runs.py",
+             "        if cfg.steps < done:", "        if False:",
+             "tests/sb3/test_cli_errors.py -k newer"),
+    Mutation("config.json written before the run starts", "srcp_sb3/runs.py",
+             "    cfg.validate()\n    run = Path(out)\n",
+             "    cfg.validate()\n    run = Path(out)\n    cfg.save(run)\n",
+             "tests/sb3/test_cli_errors.py -k failed_start"),
+    Mutation("model domain not checked on load", A,
+             "        model._record_env_identity(model._local_env(model.env))\n", "",
+             "tests/sb3/test_reliability.py"),
+    Mutation("predict accepts floats for pixels", A,
+             "        check_observation(observation, self.observation_space)\n", "",
+             "tests/sb3/test_reliability.py"),
+    Mutation("prefetch saves the generator after the drawn-ahead batch", A,
+             "        rewound = self._prefetcher.rewound() if self._prefetcher is not None else None",
+             "        rewound = None", "tests/sb3/test_srcp.py -k drawn_ahead"),
+    Mutation("atomic writes leave the temporary on failure", "srcp_gym/atomic.py",
+             "        tmp.unlink(missing_ok=True)", "        pass",
+             "tests/sb3/test_atomic_writes.py"),
+]
+
+
+def copy_tree(dst: Path) -> None:
+    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT,
+                           capture_output=True, text=True, check=True).stdout.split()
+    for name in files:
+        src = ROOT / name
+        if src.is_file():
+            (dst / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dst / name)
+
+
+def run_one(m: Mutation, work: Path, python: str, timeout: int) -> tuple[str, float]:
+    path = work / m.path
+    original = path.read_text()
+    if original.count(m.old) != 1:
+        return "stale", 0.0
+    path.write_text(original.replace(m.old, m.new))
+    t = time.perf_counter()
+    try:
+        import shlex
+
+        out = subprocess.run([python, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider",
+                              *shlex.split(m.tests)], cwd=work, capture_output=True, text=True,
+                             timeout=timeout, env={**os.environ, "PYTHONDONTWRITEBYTECODE": "1"})
+        status = "caught" if out.returncode != 0 else "SURVIVED"
+    except subprocess.TimeoutExpired:
+        status = "caught (timeout)"
+    finally:
+        path.write_text(original)
+    return status, time.perf_counter() - t
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("-k", default="", help="only mutations whose name contains this")
+    ap.add_argument("--list", action="store_true")
+    ap.add_argument("--timeout", type=int, default=600)
+    args = ap.parse_args()
+    chosen = [m for m in MUTATIONS if args.k.lower() in m.name.lower()]
+    if args.list:
+        for m in chosen:
+            print(f"{m.name:55} {m.path}  [{m.tests}]")
+        return 0
+    with tempfile.TemporaryDirectory(prefix="srcp_mutation_") as tmp:
+        work = Path(tmp)
+        copy_tree(work)
+        caught = stale = 0
+        for i, m in enumerate(chosen, 1):
+            status, secs = run_one(m, work, sys.executable, args.timeout)
+            caught += status.startswith("caught")
+            stale += status == "stale"
+            print(f"[{i:2}/{len(chosen)}] {status:16} {secs:5.0f} s  {m.name}", flush=True)
+    live = len(chosen) - stale
+    print(f"\nmutation score: {caught}/{live} caught ({100 * caught / max(1, live):.0f}%)"
+          + (f"; {stale} stale (their text is gone: update the list)" if stale else ""))
+    return 0 if caught == live else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
