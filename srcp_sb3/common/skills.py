@@ -82,7 +82,9 @@ def infer_skill_from_rewards(phi: Tensor, rewards: Tensor, quantile: float | Non
         if quantile is not None:
             keep = r >= torch.quantile(r, quantile)
             phi, r = phi[keep], r[keep]
-        z = torch.linalg.lstsq(phi, r[:, None]).solution[:, 0]
+        # z's direction does not depend on the reward scale; tiny rewards (a gaussian
+        # tolerance's tails, ~1e-20) would otherwise give a z below normalize's epsilon.
+        z = torch.linalg.lstsq(phi, _unit_scale(r)[:, None]).solution[:, 0]
         return normalize_skill(z)
 
 
@@ -96,5 +98,11 @@ def fb_infer_skill(backward: Tensor, rewards: Tensor) -> Tensor:
 
     ``backward``: B(s') of the labelled transitions, (N, d); ``rewards`` (N,) or (N, 1).
     """
-    r = rewards.detach().reshape(-1, 1).to(backward.dtype)
+    r = _unit_scale(rewards.detach().reshape(-1, 1).to(backward.dtype))
     return normalize_skill((r * backward.detach()).mean(dim=0))
+
+
+def _unit_scale(r: Tensor) -> Tensor:
+    """``r / max|r|`` (``r`` itself when it is all zeros)."""
+    peak = r.abs().max()
+    return r / peak if peak > 0 else r

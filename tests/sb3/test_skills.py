@@ -88,3 +88,16 @@ def test_mix_skills():
     from_phi = torch.isclose(mixed, new).all(-1)
     assert torch.all(from_z ^ from_phi) and 0 < from_z.sum() < 16
     assert not mixed.requires_grad
+
+
+def test_inferred_skill_does_not_depend_on_the_reward_scale():
+    """Rewards of 1e-20 (a tolerance's tails) give the same skill as rewards of 1."""
+    g = torch.Generator().manual_seed(3)
+    phi = torch.randn(200, 5, generator=g)
+    r = torch.rand(200, generator=g)
+    for quantile in (0.9, None):
+        big = infer_skill_from_rewards(phi, r, quantile)
+        tiny = infer_skill_from_rewards(phi, r * 1e-20, quantile)
+        torch.testing.assert_close(tiny, big, rtol=1e-4, atol=1e-4)
+        assert abs(tiny.norm().item() - math.sqrt(5)) < 1e-4
+    torch.testing.assert_close(fb_infer_skill(phi, r * 1e-30), fb_infer_skill(phi, r))
