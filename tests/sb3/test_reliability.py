@@ -72,3 +72,46 @@ def test_missing_or_truncated_model_files_say_so(walker_pixel_model, tmp_path):
         z.writestr("other", json.dumps({}))
     with pytest.raises(ValueError, match="not a complete SRCP model file"):
         SRCP.load(emptied)
+
+
+def test_a_skill_off_the_sphere_is_warned_about():
+    model = SRCP("MlpPolicy", make_env(), policy_kwargs=dict(TINY_POLICY), **TINY_ALGO)
+    d = TINY_ALGO["z_dim"]
+    with pytest.warns(UserWarning, match="far from"):
+        model.set_skill(np.full(d, 10.0))
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        model.set_skill(np.sqrt(d) * np.eye(d)[0])  # on the sphere: silent
+        model.set_skill(np.zeros(d))  # the null skill, on purpose: silent
+
+
+def test_an_inference_budget_above_the_dataset_is_capped_and_said(capsys):
+    from fakes import tiny_state_dataset
+
+    from srcp_sb3.evaluation import evaluate_zero_shot
+
+    model = SRCP("MlpPolicy", make_env(), policy_kwargs=dict(TINY_POLICY), **TINY_ALGO)
+    data = tiny_state_dataset()
+    with pytest.warns(UserWarning, match=f"holds {data.n_transitions} transitions"):
+        result = evaluate_zero_shot(
+            model, data, lambda t: srcp_gym.SRCPEnv("point_mass_maze", t, obs_type="states",
+                                                    max_episode_steps=3),
+            ["reach_top_left"], n_episodes=1, n_inference=10**6, progress_bar=False)
+    assert result.n_inference == data.n_transitions
+
+
+def test_mistyped_network_sizes_are_one_line(tmp_path, capsys):
+    from test_cli import collect_args, pretrain_args
+
+    from srcp_sb3.cli import main
+
+    data = tmp_path / "walker"
+    assert main(collect_args("walker", data, episodes=1, steps=10)) == 0
+    args = pretrain_args(data, tmp_path / "run", 1)
+    args[args.index("--policy-kwargs") + 1] = json.dumps({"sf_hidden_dim": "wide"})
+    assert main(args) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "error" in err
+    assert not (tmp_path / "run" / "config.json").exists()
