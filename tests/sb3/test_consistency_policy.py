@@ -191,10 +191,14 @@ def test_actor_loss_consistency_terms_by_hand():
     the same draws, in the same order."""
     from srcp_sb3.common.torch_utils import randperm
 
-    pol = _policy()
-    fm = ForwardMap(6, 2, z_dim=4, hidden_dim=8, embed_dim=5)
-    obs, z = _batch()
-    a_data = torch.rand(5, 2) * 2 - 1
+    # float64, and a skill embedding that matters: at init z moves F by ~1e-6, which float32
+    # tolerances would not see.
+    pol = _policy().double()
+    with torch.no_grad():
+        pol.skill_net[-1].weight.mul_(50.0)
+    fm = ForwardMap(6, 2, z_dim=4, hidden_dim=8, embed_dim=5).double()
+    obs, z = (t.double() for t in _batch())
+    a_data = torch.rand(5, 2, dtype=torch.float64) * 2 - 1
     out = actor_loss(pol, fm, obs, z, a_data, lambda_cond=0.3, lambda_uncond=0.7, omega=2.0,
                      generator=torch.Generator().manual_seed(0))
     gen = torch.Generator().manual_seed(0)
