@@ -91,6 +91,7 @@ def test_cfg_combine_pinned_example():
     cond, uncond = torch.tensor([0.9]), torch.tensor([1.5], requires_grad=True)
     raw = cfg_combine(cond, uncond, 3.0, "raw")
     torch.testing.assert_close(raw, torch.tensor([-0.3]))
+    torch.testing.assert_close(cfg_combine(cond, uncond), raw.detach())  # the default
     torch.testing.assert_close(cfg_combine(cond, uncond, 3.0, "clamped"), torch.tensor([0.7]))
     raw.sum().backward()  # no per-branch clamp: the unclamped branch still gets a gradient
     torch.testing.assert_close(uncond.grad, torch.tensor([-2.0]))

@@ -83,3 +83,20 @@ def test_precision_in_the_run_config_reaches_the_model(tmp_path):
     assert main(pretrain_args(data, run, 4, "--resume")) == 1  # fp32 is another run
     assert main(pretrain_args(data, run, 4, "--resume", "--precision", "bf16")) == 0
     assert load_run_model(run)[1].precision == "bf16"
+
+
+def test_bf16_keeps_norms_and_network_outputs_in_fp32():
+    m = model(precision="bf16")
+    p = m.policy
+    seen = {}
+    ln = p.forward_map.obs_action_net[1]
+    out_layer = p.forward_map.obs_action_net[3]
+    ln.register_forward_hook(lambda mod, i, o: seen.update(ln_in=i[0].dtype, ln_out=o.dtype))
+    out_layer.register_forward_hook(lambda mod, i, o: seen.update(linear_in=i[0].dtype))
+    data = m._batch_to_tensors(m.dataset.sample(8, np.random.default_rng(0)))
+    with autocast("bf16", m.device):
+        h = p.encoder(data["obs"])
+        f = p.forward_map(h, data["action"], torch.zeros(8, m.z_dim))
+    assert h.dtype == torch.float32 and f[0].dtype == torch.float32  # outputs
+    assert seen["ln_in"] == seen["ln_out"] == torch.float32  # the normalisation
+    assert seen["linear_in"] == torch.float32 and out_layer.weight.dtype == torch.float32

@@ -46,7 +46,7 @@ TABLE = {
     "expectile": (0.9, "srcp", {}, STEP),
     "p_randomgoal": (1.0, "srcp", {}, STEP),
     "future_discount": (0.5, "srcp", {}, STEP),
-    "mix_ratio": (0.0, "srcp", {}, STEP),
+    "mix_ratio": (0.9, "srcp", {}, STEP),  # not 0: that returns before the mixing
     "saliency_beta": (2.0, "srcp", {}, STEP),
     "saliency_quantile": (0.5, "srcp", {}, STEP),
     "squared_rep_error": (True, "srcp", {}, STEP),
