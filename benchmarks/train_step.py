@@ -90,6 +90,32 @@ class SyntheticPixels:
         }
 
 
+class SyntheticStates(SyntheticPixels):
+    """The same, with 24-d float state vectors (walker's size)."""
+
+    obs_type = "states"
+    frame_stack = 1
+
+    def __init__(self, n: int = 4096, dim: int = 24, action_dim: int = 6, seed: int = 0):
+        import numpy as np
+
+        rng = np.random.default_rng(seed)
+        self.observation_shape = (dim,)
+        self.action_dim = action_dim
+        self.n_episodes = 1
+        self.n_transitions = n - 1
+        self._obs = rng.normal(size=(n, dim)).astype(np.float32)
+        self._act = rng.uniform(-1, 1, (n, action_dim)).astype(np.float32)
+
+
+#: zero_shot_small's network widths (the state-path benchmark).
+SMALL_NETWORKS = dict(
+    repr_dim=128, encoder_hidden_dim=256, icm_hidden_dim=256, sf_hidden_dim=256,
+    sf_embed_dim=128, phi_hidden_dim=256, backward_hidden_dim=256, actor_hidden_dim=256,
+    actor_embed_dim=128,
+)
+
+
 def peak_memory_mb(device) -> float:
     import torch
 
@@ -102,7 +128,8 @@ MALLOC_ENV = {"MALLOC_MMAP_THRESHOLD_": str(2**30), "MALLOC_TRIM_THRESHOLD_": st
 
 
 def run_single(method: str, batch: int, steps: int, warmup: int, device: str,
-               channels_last: bool | None, threads: int | None, precision: str = "fp32") -> dict:
+               channels_last: bool | None, threads: int | None, precision: str = "fp32",
+               obs_type: str = "pixels") -> dict:
     import numpy as np
     import torch
     from stable_baselines3.common.logger import configure
@@ -111,9 +138,12 @@ def run_single(method: str, batch: int, steps: int, warmup: int, device: str,
 
     if threads:
         torch.set_num_threads(threads)
-    ds = SyntheticPixels()
-    policy_kwargs = {} if channels_last is None else {"channels_last": channels_last}
-    model = SRCP("CnnPolicy", None, dataset=ds, batch_size=batch, seed=0, device=device,
+    states = obs_type == "states"
+    ds = SyntheticStates() if states else SyntheticPixels()
+    policy_kwargs = {} if channels_last is None or states else {"channels_last": channels_last}
+    if states:
+        policy_kwargs.update(SMALL_NETWORKS)
+    model = SRCP("MlpPolicy" if states else "CnnPolicy", None, dataset=ds, batch_size=batch, seed=0, device=device,
                  policy_kwargs=policy_kwargs, precision=precision, **method_kwargs(method))
     model.set_logger(configure(None, []))
     dev = model.device
@@ -156,7 +186,8 @@ def run_single(method: str, batch: int, steps: int, warmup: int, device: str,
         "peak_mb": peak_memory_mb(dev),
         "params_m": n_params / 1e6,
         "device": str(dev),
-        "channels_last": model.policy.encoder.channels_last,
+        "channels_last": getattr(model.policy.encoder, "channels_last", None),
+        "obs_type": obs_type,
         "malloc_tuned": all(os.environ.get(k) == v for k, v in MALLOC_ENV.items()),
         "threads": torch.get_num_threads(),
         "precision": precision,
@@ -175,7 +206,7 @@ def _result(cmd: list[str], env=None) -> dict:
 def ours(args, method: str, batch: int, precision: str) -> dict:
     cmd = [sys.executable, os.path.abspath(__file__), "--single", method, str(batch),
            "--steps", str(args.steps), "--warmup", str(args.warmup), "--device", args.device,
-           "--precision", precision]
+           "--precision", precision, "--obs-type", args.obs_type]
     if args.threads:
         cmd += ["--threads", str(args.threads)]
     if args.channels_first:
@@ -206,6 +237,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rounds", type=int, default=1,
                     help="alternate ours and theirs this many times (medians over rounds)")
     ap.add_argument("--device", default="cpu")
+    ap.add_argument("--obs-type", default="pixels", choices=["pixels", "states"],
+                    help="states: 24-d observations and zero_shot_small's 256-wide networks")
     ap.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
     ap.add_argument("--channels-first", action="store_true",
                     help="NCHW convolutions (default: channels-last on CPU)")
@@ -223,7 +256,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.single:
         res = run_single(args.single[0], int(args.single[1]), args.steps, args.warmup,
                          args.device, False if args.channels_first else None, args.threads,
-                         args.precision[0])
+                         args.precision[0], args.obs_type)
         print("RESULT " + json.dumps(res))
         return 0
     side_by_side = bool(args.authors_python and args.authors_src)
@@ -243,7 +276,7 @@ def main(argv: list[str] | None = None) -> int:
                           f"{res['ms_median']:8.1f} ms/step (min {res['ms_min']:.1f}; saliency "
                           f"pass {sal} ms) peak {res['peak_mb']:6.0f} MB params "
                           f"{res['params_m']:.1f}M", flush=True)
-                if side_by_side and method in AUTHORS_AGENT:
+                if side_by_side and method in AUTHORS_AGENT and args.obs_type == "pixels":
                     ref = theirs(args, method, batch)
                     ref.update(method=method, round=rnd)
                     authors.append(ref)
