@@ -143,8 +143,9 @@ def run_single(method: str, batch: int, steps: int, warmup: int, device: str,
     policy_kwargs = {} if channels_last is None or states else {"channels_last": channels_last}
     if states:
         policy_kwargs.update(SMALL_NETWORKS)
-    model = SRCP("MlpPolicy" if states else "CnnPolicy", None, dataset=ds, batch_size=batch, seed=0, device=device,
-                 policy_kwargs=policy_kwargs, precision=precision, **method_kwargs(method))
+    model = SRCP("MlpPolicy" if states else "CnnPolicy", None, dataset=ds, batch_size=batch,
+                 seed=0, device=device, policy_kwargs=policy_kwargs, precision=precision,
+                 **method_kwargs(method))
     model.set_logger(configure(None, []))
     dev = model.device
     n_params = sum(p.numel() for p in model.policy.parameters())
