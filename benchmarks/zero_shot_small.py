@@ -88,6 +88,7 @@ def train_and_evaluate(args, data: str, method: str, seed: int, out: str) -> tup
                     steps=args.steps, seed=seed, obs_type="states",
                     batch_size=args.batch_size, checkpoint_every=max(1, args.steps // 3),
                     device="cpu", precision=args.precision,
+                    hyperparameters=dict(args.hyperparameters or {}),
                     policy_kwargs={} if args.full_networks else dict(SMALL_NETWORKS))
     timing = run / "train_time.json"
     if (run / "config.json").exists() and RunConfig.load(run).steps != args.steps:
@@ -129,6 +130,9 @@ def main() -> None:
                         help="the authors' widths instead of 256")
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--jobs", type=int, default=2, help="runs trained at once")
+    parser.add_argument("--hyperparameters", type=json.loads, default=None,
+                        help="JSON dict of SRCP arguments for every run, e.g. an option of "
+                        "docs/fidelity.md ('{\"cfg_mix\": \"clamped\"}'); use its own --out")
     parser.add_argument("--precision", default="fp32", choices=["fp32", "bf16"],
                         help="training precision (the bf16 quality gate)")
     parser.add_argument("--out", default=None,
