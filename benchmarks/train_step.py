@@ -221,8 +221,9 @@ def theirs(args, method: str, batch: int) -> dict:
            AUTHORS_AGENT[method], "--batch", str(batch), "--steps", str(args.steps),
            "--warmup", str(args.warmup), "--threads", str(args.threads or 2)]
     res = _result(cmd, {**os.environ, "AUTHORS_SRC": os.path.expanduser(args.authors_src)})
-    if res.get("skipped"):
-        raise RuntimeError(f"the authors' {method} at batch {batch}: {res['skipped']}")
+    if res.get("skipped") or "median_ms" not in res:
+        print(f"theirs {method} batch {batch}: not timed ({res.get('skipped')})", flush=True)
+        return None
     return res
 
 
@@ -279,6 +280,8 @@ def main(argv: list[str] | None = None) -> int:
                           f"{res['params_m']:.1f}M", flush=True)
                 if side_by_side and method in AUTHORS_AGENT and args.obs_type == "pixels":
                     ref = theirs(args, method, batch)
+                    if ref is None:
+                        continue
                     ref.update(method=method, round=rnd)
                     authors.append(ref)
                     print(f"theirs {method:>11} fp32 batch {batch:>4} round {rnd}: "

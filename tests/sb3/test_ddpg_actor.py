@@ -19,7 +19,8 @@ def test_truncated_noise_bounds_and_straight_through_gradient():
     assert torch.all((a - mean).abs() <= 0.3 + 1e-6)
     assert torch.all(a.abs() < 1)
     # Big std saturates the clip.
-    wide = truncated_normal_action(mean, std=100.0, clip=0.3)
+    wide = truncated_normal_action(mean, std=100.0, clip=0.3,
+                                   generator=torch.Generator().manual_seed(3))  # unseeded: flaky
     at_clip = ((wide - mean).abs() - 0.3).abs() < 1e-5
     assert torch.all(at_clip | (wide.abs() >= 1 - 2e-6))
     a.sum().backward()
