@@ -402,7 +402,8 @@ def load_dataset(name_or_path: str | os.PathLike, domain: str, obs_type: str = "
     if obs_type == "states":
         buf = load_buffer(loc.buffer, ["observation", "action", "discount", "reward"],
                           on_corrupt=on_corrupt, required=("observation", "action"),
-                          progress=progress, domain=domain, need_observation=True)
+                          progress=progress, domain=domain, need_observation=True,
+                          check=("physics",))  # relabelling sets these states
         record_domain(loc.derived, domain)
         a = buf.arrays
         return OfflineDataset(

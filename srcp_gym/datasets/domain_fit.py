@@ -38,8 +38,9 @@ def domain_widths(domain: str) -> dict[str, int]:
         env.close()
 
 
-def episode_widths(episode: Mapping[str, np.ndarray]) -> dict[str, int]:
-    return {k: int(np.prod(episode[k].shape[1:])) for k in WIDTH_KEYS if k in episode}
+def episode_widths(shapes: Mapping[str, tuple[int, ...]]) -> dict[str, int]:
+    """Row widths from array shapes (T, ...) of an episode."""
+    return {k: int(np.prod(shapes[k][1:])) for k in WIDTH_KEYS if k in shapes}
 
 
 def fitting_domains(widths: Mapping[str, int]) -> list[str]:
@@ -57,12 +58,12 @@ def describe_fit(widths: Mapping[str, int]) -> str:
     return f"{shown}; {which}"
 
 
-def check_episode(path: Path, episode: Mapping[str, np.ndarray], domain: str,
+def check_episode(path: Path, shapes: Mapping[str, tuple[int, ...]], domain: str,
                   need_observation: bool) -> None:
     """Raise CorruptEpisodeError (with ``mismatch = True``) when the episode is not
     ``domain``'s. The observation must match when ``need_observation``; otherwise a
     different observation width only counts when the widths fit another domain exactly."""
-    widths = episode_widths(episode)
+    widths = episode_widths(shapes)
     expected = domain_widths(domain)
     wrong = [k for k in ("action", "physics") if k in widths and widths[k] != expected[k]]
     if "observation" in widths and widths["observation"] != expected["observation"]:

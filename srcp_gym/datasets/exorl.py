@@ -182,6 +182,29 @@ def read_episode(path: str | os.PathLike, keys: Iterable[str] | None = None
     return out
 
 
+def array_shapes(path: Path, keys: Iterable[str]) -> dict[str, tuple[int, ...]]:
+    """Shapes of some arrays of an ``.npz`` from their ``.npy`` headers (a few bytes each)."""
+    out: dict[str, tuple[int, ...]] = {}
+    keys = list(keys)
+    if not keys:
+        return out
+    try:
+        with zipfile.ZipFile(path) as z:
+            names = set(z.namelist())
+            for key in keys:
+                if f"{key}.npy" in names:
+                    with z.open(f"{key}.npy") as f:
+                        major, _ = np.lib.format.read_magic(f)
+                        read = (np.lib.format.read_array_header_1_0 if major == 1
+                                else np.lib.format.read_array_header_2_0)
+                        shape, _, _ = read(f)
+                        out[key] = tuple(shape)
+    except _READ_ERRORS as exc:
+        raise CorruptEpisodeError(f"{path}: cannot be read ({type(exc).__name__}: {exc}); "
+                                  "the file is truncated or damaged.") from exc
+    return out
+
+
 @dataclass
 class LoadedBuffer:
     """The episodes of a buffer that could be read, with the requested arrays per episode."""
@@ -207,7 +230,7 @@ def load_buffer(buffer_dir: str | os.PathLike, keys: Sequence[str],
                 on_corrupt: str = "warn", required: Sequence[str] = ("action",),
                 progress: bool = False, keep: bool = True,
                 only: set[str] | None = None, domain: str | None = None,
-                need_observation: bool = False) -> LoadedBuffer:
+                need_observation: bool = False, check: Sequence[str] = ()) -> LoadedBuffer:
     """Read ``keys`` of every episode of a buffer, applying the corrupt-file policy.
 
     ``required`` keys missing from a file make it corrupt; other missing keys are reported in
@@ -216,7 +239,8 @@ def load_buffer(buffer_dir: str | os.PathLike, keys: Sequence[str],
     ``only`` restricts reading to those file names. ``arrays[key]`` is aligned with ``files``
     and holds None for an episode without that key. ``domain`` checks every episode's widths
     against that domain's (see :mod:`srcp_gym.datasets.domain_fit`; the observation is read
-    for the check even when not in ``keys``).
+    for the check even when not in ``keys``). ``check`` keys are read to be checked
+    (finite values) but not kept; the other width keys are checked from headers only.
     """
     from .domain_fit import WIDTH_KEYS, check_episode, mismatch_error
 
@@ -232,7 +256,8 @@ def load_buffer(buffer_dir: str | os.PathLike, keys: Sequence[str],
     skipped: list[tuple[Path, str]] = []
     missing: dict[str, list[Path]] = {}
     widths: dict[str, tuple[int, ...]] = {}
-    read_keys = list(keys) if domain is None else sorted({*keys, *WIDTH_KEYS})
+    read_keys = [*keys, *(k for k in check if k not in keys)]
+    header_keys = [] if domain is None else [k for k in WIDTH_KEYS if k not in read_keys]
     mismatched: list[dict[str, int]] = []
     iterator: Iterable[Path] = paths
     if progress and len(paths) > 200:
@@ -246,7 +271,9 @@ def load_buffer(buffer_dir: str | os.PathLike, keys: Sequence[str],
                 if key not in episode:
                     raise CorruptEpisodeError(f"{path}: has no {key!r} array.")
             if domain is not None:
-                check_episode(path, episode, domain, need_observation)
+                shapes = {k: v.shape for k, v in episode.items()}
+                shapes.update(array_shapes(path, header_keys))  # headers only: no decompressing
+                check_episode(path, shapes, domain, need_observation)
             for key, value in episode.items():
                 shape = value.shape[1:]
                 if widths.setdefault(key, shape) != shape:
@@ -258,7 +285,6 @@ def load_buffer(buffer_dir: str | os.PathLike, keys: Sequence[str],
                     raise CorruptEpisodeError(
                         f"{path}: {key!r} holds NaN or infinite values (first at row "
                         f"{int(np.argwhere(~np.isfinite(value))[0][0])}).")
-            episode = {k: v for k, v in episode.items() if k in keys}
         except CorruptEpisodeError as exc:
             if hasattr(exc, "widths"):
                 mismatched.append(exc.widths)
@@ -266,6 +292,7 @@ def load_buffer(buffer_dir: str | os.PathLike, keys: Sequence[str],
                 raise
             skipped.append((path, str(exc)))
             continue
+        episode = {k: v for k, v in episode.items() if k in keys}
         index, length = parse_episode_file_name(path.name)  # type: ignore[misc]
         files.append(EpisodeFile(path, index, length, path.stat().st_size))
         for key in keys:

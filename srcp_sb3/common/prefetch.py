@@ -20,8 +20,10 @@ import numpy as np
 class BatchPrefetcher:
     """``next()`` returns ``draw()``'s next result; the one after it is drawn meanwhile."""
 
-    def __init__(self, draw: Callable[[], Any], rng: np.random.Generator) -> None:
+    def __init__(self, draw: Callable[[], Any], rng: np.random.Generator,
+                 batch_size: int) -> None:
         self._draw, self._rng = draw, rng
+        self.batch_size = batch_size  # what ``draw`` returns batches of
         self._pool = ThreadPoolExecutor(1, thread_name_prefix="srcp-prefetch")
         self._pending: Future | None = None
         self._state_before: dict | None = None

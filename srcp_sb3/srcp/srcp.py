@@ -325,7 +325,6 @@ class SRCP(OffPolicyAlgorithm):
         self.precision = precision
         self.prefetch = prefetch
         self._prefetcher: BatchPrefetcher | None = None
-        self._prefetch_batch_size = 0
 
         self._dataset: Any = None
         #: What the model was trained for (from its dataset or env): ``load`` and ``set_env``
@@ -677,8 +676,7 @@ class SRCP(OffPolicyAlgorithm):
         if self.prefetch:
             batch_size = self.batch_size
             self._prefetcher = BatchPrefetcher(lambda: self._draw_batch(batch_size),
-                                               self._np_rng)
-            self._prefetch_batch_size = batch_size
+                                               self._np_rng, batch_size)
         try:
             self._learn_loop(total_timesteps, callback, log_interval)
         finally:
@@ -727,7 +725,7 @@ class SRCP(OffPolicyAlgorithm):
         self.policy.set_training_mode(True)
         self._update_learning_rate(list(self.policy.optimizers.values()))
         for _ in range(gradient_steps):
-            if self._prefetcher is not None and self._prefetch_batch_size == batch_size:
+            if self._prefetcher is not None and self._prefetcher.batch_size == batch_size:
                 data = self._prefetcher.next()
             else:
                 data = self._draw_batch(batch_size)
