@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The GPU check, one short script (<= 8 minutes on one GPU):
 #   1. the CUDA and precision tests;
-#   2. ms per gradient step on the device at batch 256 and 512, fp32 and bf16, with peak memory;
+#   2. ms per gradient step on the device at batch 256 and 512, fp32 and bf16, eager and
+#      compiled (SRCP(compile=True), compile time apart), with peak memory;
 #   3. a 2,000-step pixel pretraining on a small dataset: steps/s and the time of 500k steps.
 # Usage: bash benchmarks/gpu_check.sh [--device cuda|cpu] [--dry-run]
 #   --dry-run: tiny sizes, to check the script itself on a CPU (`--device cpu --dry-run`).
@@ -31,12 +32,15 @@ echo "== 1/3 tests"
 if [ "$DRY" = 1 ]; then
   $PY -m pytest -q tests/sb3/test_precision.py -k "close or finite"
 else
-  $PY -m pytest -q tests/sb3/test_srcp.py tests/sb3/test_precision.py -k "cuda or precision or bf16"
+  $PY -m pytest -q tests/sb3/test_srcp.py tests/sb3/test_precision.py tests/sb3/test_compile.py \
+      -k "cuda or precision or bf16 or compile"
 fi
 echo "== 2/3 ms per gradient step on $DEVICE"
 PRECISIONS="fp32 bf16"
+# Compiling on a CPU takes minutes (inductor), so the dry run leaves it out.
+if [ "$DRY" = 1 ]; then COMPILE=""; else COMPILE="--compile"; fi
 $PY benchmarks/train_step.py --device "$DEVICE" --batch-sizes $BATCHES --methods srcp hilp \
-    --precision $PRECISIONS --steps $STEPS --warmup $WARMUP --json "$OUT/train_step.json"
+    --precision $PRECISIONS $COMPILE --steps $STEPS --warmup $WARMUP --json "$OUT/train_step.json"
 echo "== 3/3 ${PRE_STEPS}-step pixel pretraining on $DEVICE"
 for P in $PRECISIONS; do
   $PY benchmarks/pretrain_speed.py --device "$DEVICE" --steps $PRE_STEPS --batch-size $PRE_BATCH \

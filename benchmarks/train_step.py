@@ -10,6 +10,7 @@ itself plus a cheap index gather.
     python benchmarks/train_step.py --methods srcp hilp hilp_trunk --device cuda
     python benchmarks/train_step.py --tune-malloc    # glibc keeps freed memory (see below)
     python benchmarks/train_step.py --precision fp32 bf16   # mixed precision side by side
+    python benchmarks/train_step.py --compile --device cuda  # each precision also compiled
     python benchmarks/train_step.py --threads 2 --rounds 2 \
         --authors-python ~/.cache/authors_bench/venv/bin/python \
         --authors-src ~/.cache/authors_bench/src          # the authors' agents beside ours
@@ -129,7 +130,7 @@ MALLOC_ENV = {"MALLOC_MMAP_THRESHOLD_": str(2**30), "MALLOC_TRIM_THRESHOLD_": st
 
 def run_single(method: str, batch: int, steps: int, warmup: int, device: str,
                channels_last: bool | None, threads: int | None, precision: str = "fp32",
-               obs_type: str = "pixels") -> dict:
+               obs_type: str = "pixels", compile: bool = False) -> dict:
     import numpy as np
     import torch
     from stable_baselines3.common.logger import configure
@@ -145,7 +146,7 @@ def run_single(method: str, batch: int, steps: int, warmup: int, device: str,
         policy_kwargs.update(SMALL_NETWORKS)
     model = SRCP("MlpPolicy" if states else "CnnPolicy", None, dataset=ds, batch_size=batch,
                  seed=0, device=device, policy_kwargs=policy_kwargs, precision=precision,
-                 **method_kwargs(method))
+                 compile=compile, **method_kwargs(method))
     model.set_logger(configure(None, []))
     dev = model.device
     n_params = sum(p.numel() for p in model.policy.parameters())
@@ -154,12 +155,14 @@ def run_single(method: str, batch: int, steps: int, warmup: int, device: str,
         if dev.type == "cuda":
             torch.cuda.synchronize(dev)
 
-    times = []
+    times, first_step_s = [], None
     for i in range(warmup + steps):
         sync()
         t = time.perf_counter()
         model.train(gradient_steps=1, batch_size=batch)
         sync()
+        if i == 0:
+            first_step_s = time.perf_counter() - t  # with compile: the compile time
         if i >= warmup:
             times.append(1000 * (time.perf_counter() - t))
 
@@ -192,6 +195,8 @@ def run_single(method: str, batch: int, steps: int, warmup: int, device: str,
         "malloc_tuned": all(os.environ.get(k) == v for k, v in MALLOC_ENV.items()),
         "threads": torch.get_num_threads(),
         "precision": precision,
+        "compile": compile,
+        "first_step_s": first_step_s,
         "losses_finite": all(np.isfinite(v) for v in model.last_losses.values()),
     }
 
@@ -204,10 +209,12 @@ def _result(cmd: list[str], env=None) -> dict:
     return json.loads(lines[-1][len("RESULT "):])
 
 
-def ours(args, method: str, batch: int, precision: str) -> dict:
+def ours(args, method: str, batch: int, precision: str, compile: bool = False) -> dict:
     cmd = [sys.executable, os.path.abspath(__file__), "--single", method, str(batch),
            "--steps", str(args.steps), "--warmup", str(args.warmup), "--device", args.device,
            "--precision", precision, "--obs-type", args.obs_type]
+    if compile:
+        cmd.append("--compile")
     if args.threads:
         cmd += ["--threads", str(args.threads)]
     if args.channels_first:
@@ -234,6 +241,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="srcp, hilp, hilp_trunk or any SRCP preset name")
     ap.add_argument("--precision", nargs="+", default=["fp32"],
                     choices=["fp32", "bf16", "fp16"], help="one or more; each is timed")
+    ap.add_argument("--compile", action="store_true",
+                    help="also time each precision with SRCP(compile=True); the first step's "
+                    "time (the compile) is printed apart")
     ap.add_argument("--steps", type=int, default=10, help="timed gradient steps")
     ap.add_argument("--warmup", type=int, default=2, help="untimed gradient steps first")
     ap.add_argument("--rounds", type=int, default=1,
@@ -258,25 +268,30 @@ def main(argv: list[str] | None = None) -> int:
     if args.single:
         res = run_single(args.single[0], int(args.single[1]), args.steps, args.warmup,
                          args.device, False if args.channels_first else None, args.threads,
-                         args.precision[0], args.obs_type)
+                         args.precision[0], args.obs_type, args.compile)
         print("RESULT " + json.dumps(res))
         return 0
     side_by_side = bool(args.authors_python and args.authors_src)
     if bool(args.authors_python) != bool(args.authors_src):
         ap.error("--authors-python and --authors-src go together")
 
+    variants = [(p, False) for p in args.precision]
+    if args.compile:
+        variants += [(p, True) for p in args.precision]
     results, authors = [], []
     for batch in args.batch_sizes:
         for method in args.methods:
             for rnd in range(args.rounds):
-                for precision in args.precision:
-                    res = ours(args, method, batch, precision)
+                for precision, compiled in variants:
+                    res = ours(args, method, batch, precision, compiled)
                     res["round"] = rnd
+                    res["variant"] = precision + ("+compile" if compiled else "")
                     results.append(res)
                     sal = f"{res['saliency_ms']:.0f}" if res["saliency_ms"] is not None else "-"
-                    print(f"ours   {method:>11} {precision} batch {batch:>4} round {rnd}: "
+                    first = f"; first step {res['first_step_s']:.1f} s" if compiled else ""
+                    print(f"ours   {method:>11} {res['variant']} batch {batch:>4} round {rnd}: "
                           f"{res['ms_median']:8.1f} ms/step (min {res['ms_min']:.1f}; saliency "
-                          f"pass {sal} ms) peak {res['peak_mb']:6.0f} MB params "
+                          f"pass {sal} ms{first}) peak {res['peak_mb']:6.0f} MB params "
                           f"{res['params_m']:.1f}M", flush=True)
                 if side_by_side and method in AUTHORS_AGENT and args.obs_type == "pixels":
                     ref = theirs(args, method, batch)
@@ -293,9 +308,9 @@ def main(argv: list[str] | None = None) -> int:
 
     print()
     for batch in args.batch_sizes:
-        for precision in args.precision:
+        for precision in dict.fromkeys(r["variant"] for r in results):
             mine = {m: [r for r in results if r["method"] == m and r["batch"] == batch
-                        and r["precision"] == precision] for m in args.methods}
+                        and r["variant"] == precision] for m in args.methods}
             if mine.get("srcp") and mine.get("hilp"):
                 print(f"batch {batch} {precision}: SRCP/HILP time ratio "
                       f"{med(mine['srcp'], 'ms_median') / med(mine['hilp'], 'ms_median'):.2f} "

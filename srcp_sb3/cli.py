@@ -72,7 +72,7 @@ def _run_config(args: argparse.Namespace):
         checkpoint_every=args.checkpoint_every, eval_every=args.eval_every,
         eval_episodes=args.eval_episodes, eval_inference=args.eval_inference,
         render_quality=args.render_quality, domain_preset=args.domain_preset,
-        precision=args.precision,
+        precision=args.precision, compile=args.compile,
         dataset_root=args.root, pixels_dir=args.pixels_dir, device=args.device,
         policy_kwargs=args.policy_kwargs or {},
         hyperparameters=args.hyperparameters or {})
@@ -244,6 +244,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--precision", default="fp32", choices=["fp32", "bf16", "fp16"],
                    help="mixed precision: bf16 (CPUs with AVX512-BF16/AMX, GPUs) or fp16 "
                    "(CUDA, gradient scaler); losses, norms and linear algebra stay fp32")
+    p.add_argument("--compile", action="store_true",
+                   help="torch.compile the networks (for CUDA; on CPU it did not pay)")
     p.add_argument("--policy-kwargs", type=_json_object, default=None,
                    help="JSON dict of network sizes, e.g. '{\"sf_hidden_dim\": 256}'")
     p.add_argument("--hyperparameters", type=_json_object, default=None,

@@ -54,6 +54,7 @@ class RunConfig:
     render_quality: str = "default"
     domain_preset: str | None = None  # e.g. "hilp_authors" (methods.DOMAIN_PRESETS)
     precision: str = "fp32"  # "bf16" / "fp16": mixed precision (SRCP(precision=...))
+    compile: bool = False  # torch.compile the networks (SRCP(compile=True)); for CUDA
     dataset_root: str | None = None
     pixels_dir: str | None = None  # frames and caches outside a read-only dataset
     device: str = "auto"
@@ -245,7 +246,7 @@ def pretrain(cfg: RunConfig, out: str | os.PathLike, resume: bool = False,
         _rotate_progress(run)
     else:
         kwargs = {**method_kwargs(cfg.method), **domain_preset(cfg.domain_preset, cfg.domain),
-                  "precision": cfg.precision, **cfg.hyperparameters}
+                  "precision": cfg.precision, "compile": cfg.compile, **cfg.hyperparameters}
         try:
             model = algo(policy, None, dataset=dataset, batch_size=cfg.batch_size,
                          seed=cfg.seed, policy_kwargs=cfg.policy_kwargs or None,

@@ -1,5 +1,5 @@
-"""``srcp collect`` and ``srcp render``: argparse sub-commands (wired into the ``srcp`` script
-by ``add_subcommands``; also ``python -m srcp_gym.datasets collect|render ...``)."""
+"""``srcp collect``, ``srcp render`` and ``srcp download``: argparse sub-commands (wired into the
+``srcp`` script by ``add_subcommands``; also ``python -m srcp_gym.datasets collect|render ...``)."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ def _workers_help() -> str:
 
 
 def add_subcommands(subparsers) -> None:
-    """Add ``collect`` and ``render`` to an ``argparse`` sub-parser group (each sets
+    """Add ``collect``, ``render`` and ``download`` to an ``argparse`` sub-parser group (each sets
     ``func``, called with the parsed namespace)."""
     from ..domains import DOMAINS
     from .agents import AGENTS
@@ -72,6 +72,29 @@ def add_subcommands(subparsers) -> None:
     r.add_argument("--no-progress", action="store_true")
     r.set_defaults(func=run_render)
 
+    d = subparsers.add_parser(
+        "download", help="download an ExORL dataset (or --list what is available)",
+        description="Download ExORL's <domain>/<algo>.zip and unpack its episodes into "
+        "<root>/<domain>/<algo>/buffer. Resumable: rerun after an interruption to continue; "
+        "a second run with the same request does nothing.")
+    d.add_argument("--list", action="store_true",
+                   help="list ExORL's datasets and the episodes already on disk")
+    d.add_argument("--domain", default=None, help="walker, quadruped, cheetah, jaco, "
+                   "point_mass_maze")
+    d.add_argument("--algo", default=None, help="aps, diayn, disagreement, icm, icm_apt (= apt), "
+                   "proto, random, rnd, smm")
+    d.add_argument("--episodes", type=int, default=None,
+                   help="unpack only the first N episodes (default: all)")
+    d.add_argument("--root", default=None, help="dataset root instead of $SRCP_DATA")
+    d.add_argument("--out", default=None,
+                   help="dataset directory (default <root>/<domain>/<algo>)")
+    d.add_argument("--base-url", default=None,
+                   help="where <domain>/<algo>.zip are (default $SRCP_EXORL_URL or ExORL's)")
+    d.add_argument("--keep-archive", action="store_true",
+                   help="keep the downloaded zip beside the buffer")
+    d.add_argument("--no-progress", action="store_true")
+    d.set_defaults(func=run_download)
+
 
 def run_collect(args: argparse.Namespace) -> int:
     from .collect import collect
@@ -96,6 +119,22 @@ def run_render(args: argparse.Namespace) -> int:
         f"incomplete, {report.remaining_episodes} episode(s) left (rerun to continue)"
     print(f"{report.store}: {report.n_frames} frames, rendered {report.rendered_episodes} "
           f"episode(s), reused {report.reused_episodes}; {state}.")
+    return 0
+
+
+def run_download(args: argparse.Namespace) -> int:
+    from . import download as dl
+
+    if args.list:
+        print(dl.format_listing(args.root, args.base_url))
+        return 0
+    if not args.domain or not args.algo:
+        raise dl.DownloadError("srcp download needs --domain and --algo (or --list to see "
+                               "what ExORL publishes).")
+    report = dl.download(args.domain, args.algo, episodes=args.episodes, root=args.root,
+                         out=args.out, base=args.base_url, keep_archive=args.keep_archive,
+                         progress=not args.no_progress)
+    print(dl.describe(report))
     return 0
 
 

@@ -41,6 +41,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
 from torch import Tensor
 
 from srcp_sb3.common.callbacks import OfflineProgressBarCallback
+from srcp_sb3.common.compilation import compile_networks, compile_options
 from srcp_sb3.common.consistency_policy import ConsistencyPolicy, actor_loss
 from srcp_sb3.common.ddpg_actor import ddpg_actor_loss
 from srcp_sb3.common.dynamics import icm_errors, representation_loss
@@ -183,6 +184,9 @@ class SRCP(OffPolicyAlgorithm):
         (CUDA, with a gradient scaler): autocast over the convolutions and linear layers;
         normalisations, network outputs, losses, linear algebra and the optimiser stay fp32
         (:mod:`srcp_sb3.common.precision`). Saved with the model; a resumed run keeps it.
+    :param compile: ``torch.compile`` the networks (each MLP and the encoder, in place);
+        ``True`` for torch's defaults or a dict of ``torch.compile`` options. For CUDA: on
+        a 2-core CPU it did not pay (README). Saved with the model; ``load`` recompiles.
     :param prefetch: draw the next batch in a background thread during each step of
         ``learn`` (the same batches, in the same order).
     :param policy_kwargs: network sizes etc. for the policy (see ``SRCPPolicy``).
@@ -241,6 +245,7 @@ class SRCP(OffPolicyAlgorithm):
         inference_samples: int = 10_000,
         check_finite: bool = True,
         precision: str = "fp32",
+        compile: bool | dict[str, Any] = False,
         prefetch: bool = True,
         policy_kwargs: dict[str, Any] | None = None,
         tensorboard_log: str | None = None,
@@ -323,6 +328,8 @@ class SRCP(OffPolicyAlgorithm):
         self.inference_samples = inference_samples
         self.check_finite = check_finite
         self.precision = precision
+        self.compile = compile
+        compile_options(compile)  # a bad value fails here, before anything is built
         self.prefetch = prefetch
         self._prefetcher: BatchPrefetcher | None = None
 
@@ -533,6 +540,9 @@ class SRCP(OffPolicyAlgorithm):
         if self.precision != "fp32":
             keep_fp32_boundaries(self.policy, self.policy.encoder)
         self._scaler = torch.amp.GradScaler("cuda") if self.precision == "fp16" else None
+        options = compile_options(getattr(self, "compile", False))  # older files: absent
+        if options is not None:
+            compile_networks(self.policy, options, (self.policy.encoder,))
         self._generator = torch.Generator(device=self.device)
         saved = getattr(self, "_generator_state", None)
         if saved is not None and saved[0] == self.device.type:
