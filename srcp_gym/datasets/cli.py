@@ -21,19 +21,30 @@ def add_subcommands(subparsers) -> None:
     ``func``, called with the parsed namespace)."""
     from ..domains import DOMAINS
     from .agents import AGENTS
+    from .online import ONLINE_AGENTS
 
     c = subparsers.add_parser(
         "collect", help="collect reward-free episodes in ExORL format",
         description="Collect reward-free episodes (state observation, action, physics state "
         "and every task's reward per step) into <out>/buffer/*.npz, ExORL's format. Resumable: "
-        "episodes on disk are kept and numbering continues; --episodes is the total wanted.")
+        "episodes on disk are kept and numbering continues; --episodes is the total wanted. "
+        "Exploration agents (URLB's, as ExORL collected its data) learn online for --steps "
+        "env steps, checkpointing every --checkpoint-every steps so a rerun resumes.")
     c.add_argument("--domain", required=True, choices=sorted(DOMAINS))
     c.add_argument("--agent", default="random",
-                   help=f"{' | '.join(sorted(AGENTS))} | package.module:Class (default random); "
-                   "a package.module:Class is imported, which runs its code: name only code "
-                   "you trust")
-    c.add_argument("--episodes", type=int, required=True,
-                   help="number of episodes the buffer should hold")
+                   help=f"{' | '.join(sorted(AGENTS))} (with --episodes) | "
+                   f"{' | '.join(ONLINE_AGENTS)} (learn online, with --steps) | "
+                   "package.module:Class (default random; an SB3 OffPolicyAlgorithm subclass "
+                   "learns online); a package.module:Class is imported, which runs its code: "
+                   "name only code you trust")
+    c.add_argument("--episodes", type=int, default=None,
+                   help="number of episodes the buffer should hold (non-learning agents)")
+    c.add_argument("--steps", type=int, default=None,
+                   help="total env steps to train an online agent for, rounded up to whole "
+                   "episodes; every episode it experiences is written")
+    c.add_argument("--checkpoint-every", type=int, default=100_000,
+                   help="online agents: checkpoint the agent and its replay buffer every this "
+                   "many steps (at episode ends; default 100000)")
     c.add_argument("--out", default=None,
                    help="dataset directory (default $SRCP_DATA or ~/.srcp/datasets, then "
                    "<domain>/<name>)")
@@ -98,11 +109,36 @@ def add_subcommands(subparsers) -> None:
 
 def run_collect(args: argparse.Namespace) -> int:
     from .collect import collect
+    from .errors import DatasetError
+    from .online import ONLINE_AGENTS, is_online_agent
 
-    report = collect(args.domain, args.agent, args.episodes, out=args.out, name=args.name,
-                     root=args.root, workers=args.workers, seed=args.seed,
-                     max_episode_steps=args.max_episode_steps, task=args.task,
-                     agent_options=args.agent_options, progress=not args.no_progress)
+    try:
+        online = is_online_agent(args.agent)
+    except ValueError as exc:
+        raise DatasetError(str(exc)) from exc
+    if online:
+        if args.episodes is not None or args.steps is None:
+            raise DatasetError(f"--agent {args.agent} learns online: give --steps N (total env "
+                               "steps), not --episodes.")
+        if args.workers not in (None, 0, 1):
+            raise DatasetError("An online agent learns in one process: drop --workers.")
+        from srcp_sb3.exploration.collect import collect_online
+
+        report = collect_online(args.domain, args.agent, args.steps, out=args.out,
+                                name=args.name, root=args.root, seed=args.seed,
+                                max_episode_steps=args.max_episode_steps, task=args.task,
+                                agent_options=args.agent_options,
+                                checkpoint_every=args.checkpoint_every,
+                                progress=not args.no_progress)
+    else:
+        if args.steps is not None or args.episodes is None:
+            raise DatasetError(f"--agent {args.agent} does not learn: give --episodes N. --steps "
+                               f"is for online agents ({', '.join(ONLINE_AGENTS)} or an SB3 "
+                               "OffPolicyAlgorithm class).")
+        report = collect(args.domain, args.agent, args.episodes, out=args.out, name=args.name,
+                         root=args.root, workers=args.workers, seed=args.seed,
+                         max_episode_steps=args.max_episode_steps, task=args.task,
+                         agent_options=args.agent_options, progress=not args.no_progress)
     print(f"{report.buffer}: wrote {len(report.written)} episode(s), kept {report.kept}.")
     return 0
 

@@ -46,33 +46,54 @@ def episode_seeds(seed: int, index: int) -> tuple[int, np.random.Generator]:
     return int(env_ss.generate_state(1)[0]), np.random.default_rng(agent_ss)
 
 
+class EpisodeRows:
+    """Accumulates one episode as ExORL rows: row 0 is the reset (zero action, reward 0,
+    discount 1); every step adds the state, the action, the reward, the discount (0 after a
+    termination), the physics state and every task's reward. Shared by :func:`rollout` and
+    the online recorder, so both write the same layout."""
+
+    def __init__(self, obs: np.ndarray, info: Mapping[str, Any], action_dim: int):
+        self.rows: dict[str, list] = {"observation": [obs],
+                                      "action": [np.zeros(action_dim, np.float32)],
+                                      "reward": [0.0], "discount": [1.0],
+                                      "physics": [info["physics"]]}
+        self.tasks = list(info["task_rewards"])
+        self.task_rows = {t: [info["task_rewards"][t]] for t in self.tasks}
+
+    def add(self, next_obs: np.ndarray, action: np.ndarray, reward: float, terminated: bool,
+            info: Mapping[str, Any]) -> None:
+        for key, value in (("observation", next_obs), ("action", action), ("reward", reward),
+                           ("discount", 0.0 if terminated else 1.0),
+                           ("physics", info["physics"])):
+            self.rows[key].append(value)
+        for t in self.tasks:
+            self.task_rows[t].append(info["task_rewards"][t])
+
+    def __len__(self) -> int:
+        return len(self.rows["action"]) - 1
+
+    def episode(self) -> dict[str, np.ndarray]:
+        episode = {k: np.asarray(v) for k, v in self.rows.items()}
+        episode.update({TASK_REWARD_PREFIX + t: np.asarray(v) for t, v in self.task_rows.items()})
+        return episode
+
+
 def rollout(env, agent, seed: int, index: int) -> dict[str, np.ndarray]:
     """One episode as ExORL rows: row 0 is the reset (zero action, reward 0, discount 1)."""
     env_seed, rng = episode_seeds(seed, index)
     obs, info = env.reset(seed=env_seed)
     agent.begin_episode(rng)
-    action_dim = env.action_space.shape[0]
-    rows: dict[str, list] = {"observation": [obs], "action": [np.zeros(action_dim, np.float32)],
-                             "reward": [0.0], "discount": [1.0], "physics": [info["physics"]]}
-    tasks = list(info["task_rewards"])
-    task_rows = {t: [info["task_rewards"][t]] for t in tasks}
+    rows = EpisodeRows(obs, info, env.action_space.shape[0])
     observe = getattr(agent, "observe", None)
     step, done = 0, False
     while not done:
         action = np.clip(np.asarray(agent.act(obs, step), np.float32), -1.0, 1.0)
         next_obs, reward, terminated, truncated, info = env.step(action)
-        for key, value in (("observation", next_obs), ("action", action), ("reward", reward),
-                           ("discount", 0.0 if terminated else 1.0),
-                           ("physics", info["physics"])):
-            rows[key].append(value)
-        for t in tasks:
-            task_rows[t].append(info["task_rewards"][t])
+        rows.add(next_obs, action, reward, terminated, info)
         if observe is not None:
             observe(obs, action, next_obs)
         obs, step, done = next_obs, step + 1, terminated or truncated
-    episode = {k: np.asarray(v) for k, v in rows.items()}
-    episode.update({TASK_REWARD_PREFIX + t: np.asarray(v) for t, v in task_rows.items()})
-    return episode
+    return rows.episode()
 
 
 _worker: dict[str, Any] = {}

@@ -1,0 +1,139 @@
+"""``srcp collect --agent rnd --steps N``: online, reward-free collection with resume."""
+
+import json
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.save_util import load_from_pkl
+
+from srcp_gym.datasets import collect
+from srcp_gym.datasets.cli import main
+from srcp_gym.datasets.errors import DatasetError
+from srcp_gym.datasets.exorl import parse_episode_file_name, read_episode, scan_buffer
+from srcp_gym.datasets.online import is_online_agent
+from srcp_sb3.exploration.collect import collect_online
+
+TINY = {"hidden_dim": 32, "batch_size": 16, "learning_starts": 30, "buffer_size": 500,
+        "device": "cpu"}
+
+
+@pytest.fixture(autouse=True)
+def deterministic_torch():
+    threads = th.get_num_threads()
+    th.set_num_threads(1)
+    th.use_deterministic_algorithms(True)
+    yield
+    th.use_deterministic_algorithms(False)
+    th.set_num_threads(threads)
+
+
+def episodes(directory) -> dict[int, dict[str, np.ndarray]]:
+    return {parse_episode_file_name(p.name)[0]: read_episode(p)
+            for p in scan_buffer(directory / "buffer")}
+
+
+class KillAt(BaseCallback):
+    """Raises as a kill would, after ``step`` env steps (mid-episode)."""
+
+    def __init__(self, step: int):
+        super().__init__()
+        self.step = step
+
+    def _on_step(self) -> bool:
+        if self.model.num_timesteps >= self.step:
+            raise KeyboardInterrupt
+        return True
+
+
+@pytest.mark.parametrize("agent, options", [("rnd", {"rnd_rep_dim": 8}),
+                                            ("aps", {"sf_dim": 4, "knn_k": 3})])
+def test_resumed_collection_equals_uninterrupted(tmp_path, agent, options):
+    kw = dict(agent=agent, steps=100, max_episode_steps=20, seed=3, checkpoint_every=40,
+              agent_options={**TINY, **options}, progress=False)
+    full = collect_online("walker", out=tmp_path / "full", **kw)
+    assert [parse_episode_file_name(p.name)[0] for p in full.written] == [0, 1, 2, 3, 4]
+    with pytest.raises(KeyboardInterrupt):  # killed in episode 3, after the checkpoint at 40
+        collect_online("walker", out=tmp_path / "cut", callback=KillAt(70), **kw)
+    pointer = json.loads((tmp_path / "cut/checkpoint/latest.json").read_text())
+    assert pointer["next_episode"] == 2 and pointer["num_timesteps"] == 40
+    assert sorted(episodes(tmp_path / "cut")) == [0, 1, 2]  # episode 2 is past the checkpoint
+    resumed = collect_online("walker", out=tmp_path / "cut", **kw)
+    assert resumed.kept == 2 and len(resumed.written) == 3
+    a, b = episodes(tmp_path / "full"), episodes(tmp_path / "cut")
+    assert sorted(a) == sorted(b) == [0, 1, 2, 3, 4]
+    for i in a:
+        assert a[i].keys() == b[i].keys()
+        for key in a[i]:
+            assert np.array_equal(a[i][key], b[i][key]), (i, key)
+    # a longer --steps continues the same run
+    longer = collect_online("walker", out=tmp_path / "cut", **{**kw, "steps": 120})
+    assert longer.kept == 5 and len(longer.written) == 1
+
+
+def test_online_episode_layout_matches_collect(tmp_path):
+    collect("walker", "random", 1, out=tmp_path / "random", max_episode_steps=20, workers=0,
+            progress=False)
+    collect_online("walker", "icm", 20, out=tmp_path / "icm", max_episode_steps=20,
+                   agent_options=TINY, progress=False)
+    ref, ep = episodes(tmp_path / "random")[0], episodes(tmp_path / "icm")[0]
+    assert ref.keys() == ep.keys()
+    assert {k: v.shape for k, v in ref.items()} == {k: v.shape for k, v in ep.items()}
+    assert {k: v.dtype for k, v in ref.items()} == {k: v.dtype for k, v in ep.items()}
+    assert np.all(ep["action"][0] == 0) and ep["reward"][0] == 0 and ep["discount"][0] == 1
+    # 'reward' is the first task's (row 0 is the reset's 0)
+    assert np.allclose(ep["reward"].ravel()[1:], ep["task_reward_stand"].ravel()[1:])
+    assert np.abs(ep["action"]).max() <= 1
+    # reset seeds are the non-learning collection's: same first state
+    assert np.array_equal(ep["physics"][0], ref["physics"][0])
+
+
+def test_cli_collect_steps_writes_manifest_with_settings(tmp_path):
+    out = tmp_path / "rnd"
+    args = ["collect", "--domain", "walker", "--agent", "rnd", "--steps", "40",
+            "--max-episode-steps", "20", "--out", str(out), "--no-progress",
+            "--agent-options", json.dumps({**TINY, "rnd_rep_dim": 8})]
+    assert main(args) == 0
+    assert len(episodes(out)) == 2
+    manifest = json.loads((out / "collect.json").read_text())
+    assert manifest["agent"] == "rnd" and manifest["mode"] == "online"
+    settings = manifest["agent_settings"]
+    assert settings["rnd_rep_dim"] == 8 and settings["rnd_scale"] == 1.0
+    assert settings["n_step"] == 3 and settings["tau"] == 0.01 and settings["hidden_dim"] == 32
+    # resuming with other settings is an error, naming the difference
+    bad = args[:-1] + [json.dumps({**TINY, "rnd_rep_dim": 16})]
+    with pytest.raises(DatasetError, match="rnd_rep_dim"):
+        collect_online("walker", "rnd", 40, out=out, max_episode_steps=20, progress=False,
+                       agent_options={**TINY, "rnd_rep_dim": 16})
+    assert main(bad) == 2
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--agent", "rnd", "--episodes", "2"], "learns online: give --steps"),
+    (["--agent", "random", "--steps", "20"], "does not learn: give --episodes"),
+    (["--agent", "nope", "--steps", "20"], "Unknown agent 'nope'.*rnd"),
+    (["--agent", "rnd", "--steps", "20", "--agent-options", '{"bogus": 1}'],
+     "accepts .*rnd_rep_dim"),
+])
+def test_cli_errors(tmp_path, capsys, args, message):
+    rc = main(["collect", "--domain", "walker", "--out", str(tmp_path / "d"), "--no-progress",
+               *args])
+    assert rc == 2
+    assert pytest.importorskip("re").search(message, capsys.readouterr().err)
+
+
+def test_sb3_algorithm_class_collects_reward_free(tmp_path):
+    assert is_online_agent("stable_baselines3:TD3")
+    assert not is_online_agent("srcp_gym.datasets.agents:RandomAgent")
+    options = {"learning_starts": 10, "buffer_size": 100, "batch_size": 8, "device": "cpu",
+               "policy_kwargs": {"net_arch": [16]}}
+    report = collect_online("walker", "stable_baselines3:TD3", 40, out=tmp_path / "td3",
+                            max_episode_steps=20, agent_options=options, progress=False)
+    assert len(report.written) == 2
+    manifest = json.loads((tmp_path / "td3/collect.json").read_text())
+    assert manifest["agent_settings"] == json.loads(json.dumps(options))
+    buffer = load_from_pkl(next((tmp_path / "td3/checkpoint").glob("step_*")) /
+                           "replay_buffer.pkl")
+    assert buffer.pos == 40 and np.all(buffer.rewards == 0)  # it never saw a reward
+    assert np.any(episodes(tmp_path / "td3")[0]["reward"] != 0)  # the dataset keeps them
