@@ -77,6 +77,7 @@ TABLE = {
     "reward_quantile": (0.5, "srcp", {}, INFER),
     "inference_samples": (50, "srcp", {}, INFER),
     "prefetch": (False, "srcp", {}, SAME),  # the same batches by design
+    "compile": ({"backend": "aot_eager"}, "srcp", {}, SAME),  # the same maths, traced
 }
 # Not about what is learnt: where data and logs come from, and how the object is built.
 NOT_LEARNING = {"self", "policy", "env", "dataset", "tensorboard_log", "verbose", "device",
