@@ -76,11 +76,11 @@ def random_reference(cfg, seeds, n_episodes, max_episode_steps, out: Path):
     return results
 
 
-def train_and_evaluate(args, data: str, method: str, seed: int, out: str) -> tuple[float, str]:
-    """One run folder: pretrain (resumable), then evaluate; (training seconds, result path)."""
+def train_run(args, data: str, method: str, seed: int, out: str) -> tuple[float, Path]:
+    """One run folder, pretrained (resumable); (training seconds, run folder)."""
     import torch
 
-    from srcp_sb3.runs import RunConfig, evaluate_run, pretrain
+    from srcp_sb3.runs import RunConfig, pretrain
 
     torch.set_num_threads(args.threads)
     run = Path(out) / "runs" / f"{method}_s{seed}"
@@ -101,11 +101,19 @@ def train_and_evaluate(args, data: str, method: str, seed: int, out: str) -> tup
                  verbose=0)
         seconds = done_before + time.perf_counter() - t
         timing.write_text(json.dumps({"seconds": seconds}))
+    return json.loads(timing.read_text())["seconds"], run
+
+
+def train_and_evaluate(args, data: str, method: str, seed: int, out: str) -> tuple[float, str]:
+    """One run folder: pretrain (resumable), then evaluate; (training seconds, result path)."""
+    from srcp_sb3.runs import evaluate_run
+
+    seconds, run = train_run(args, data, method, seed, out)
     evals = sorted((run / "eval").glob("*.json"))
     path = evals[-1] if evals else evaluate_run(
         run, n_episodes=args.eval_episodes, n_inference=args.inference_transitions,
         max_episode_steps=args.max_episode_steps, progress_bar=False)
-    return json.loads(timing.read_text())["seconds"], str(path)
+    return seconds, str(path)
 
 
 def _tasks(domain: str):
