@@ -17,3 +17,4 @@ def test_gpu_check_dry_run_on_cpu(tmp_path):
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
     assert "hours_per_500k" in out.stdout and "SRCP/HILP time ratio" in out.stdout
     assert (tmp_path / "train_step.json").exists()
+    assert "ms per env step" in out.stdout and (tmp_path / "collect_speed.json").exists()
