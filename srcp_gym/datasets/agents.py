@@ -96,15 +96,20 @@ def register_agent(name: str, factory: AgentFactory) -> None:
     AGENTS[name] = factory
 
 
+def import_agent(spec: str) -> Any:
+    """The object named by ``"package.module:attr"`` (imported: it runs that module's code)."""
+    module, _, attr = spec.partition(":")
+    try:
+        return getattr(importlib.import_module(module), attr)
+    except (ImportError, AttributeError) as exc:
+        raise ValueError(f"Cannot import agent {spec!r}: {exc}") from exc
+
+
 def resolve_agent(spec: str) -> AgentFactory:
     if spec in AGENTS:
         return AGENTS[spec]
     if ":" in spec:
-        module, _, attr = spec.partition(":")
-        try:
-            factory = getattr(importlib.import_module(module), attr)
-        except (ImportError, AttributeError) as exc:
-            raise ValueError(f"Cannot import agent {spec!r}: {exc}") from exc
+        factory = import_agent(spec)
         if not callable(factory):
             raise ValueError(f"Agent {spec!r} is a {type(factory).__name__}, not a class: name "
                              "a class as 'package.module:ClassName'.")

@@ -7,7 +7,6 @@ training loop is ``srcp_sb3.exploration.collect.collect_online``.
 
 from __future__ import annotations
 
-import importlib
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -15,7 +14,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from .agents import AGENTS
+from .agents import AGENTS, import_agent
 from .collect import EpisodeRows, episode_seeds
 from .exorl import write_episode
 
@@ -32,11 +31,7 @@ def is_online_agent(spec: str) -> bool:
     if spec in AGENTS:
         return False
     if ":" in spec:
-        module, _, attr = spec.partition(":")
-        try:
-            obj = getattr(importlib.import_module(module), attr)
-        except (ImportError, AttributeError) as exc:
-            raise ValueError(f"Cannot import agent {spec!r}: {exc}") from exc
+        obj = import_agent(spec)
         try:
             from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
         except ImportError:
