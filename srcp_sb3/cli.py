@@ -127,23 +127,44 @@ def _cmd_saliency(args: argparse.Namespace) -> int:
     import numpy as np
 
     from .runs import RunConfig, load_run_dataset, load_run_model
-    from .visualization import saliency_grid
+    from .visualization import attention_comparison, saliency_grid
 
-    cfg = RunConfig.load(args.run)
-    if cfg.obs_type != "pixels":
-        raise ValueError("Saliency pictures need a pixel run (obs_type='pixels').")
-    dataset = load_run_dataset(cfg)
-    _, model = load_run_model(args.run, dataset=dataset, device=cfg.device)
+    runs = args.run
+    cfgs = [RunConfig.load(run) for run in runs]
+    for run, cfg in zip(runs, cfgs, strict=True):
+        if cfg.obs_type != "pixels":
+            raise ValueError(f"Saliency pictures need pixel runs (obs_type='pixels'); {run} "
+                             f"is a {cfg.obs_type} run.")
+    looks = {(c.domain, c.render_quality) for c in cfgs}
+    if len(looks) > 1:
+        raise ValueError(f"The runs see different frames {sorted(looks)} (domain, look): "
+                         "compare runs of one domain and render look.")
+    cfg = cfgs[0]
+    dataset = load_run_dataset(cfg)  # every run is shown the same frames, from the first's data
     batch = dataset.sample(args.frames, np.random.default_rng(args.seed))
-    if args.task:
-        z = model.infer_skill(task=args.task)
-    else:
+    models = {}
+    for run, c in zip(runs, cfgs, strict=True):
+        label = c.method if [x.method for x in cfgs].count(c.method) == 1 else \
+            f"{c.method} ({Path(run).name})"
+        models[label] = load_run_model(run, dataset=dataset, device=c.device)[1]
+
+    def skill(model):
+        if args.task:
+            return model.infer_skill(task=args.task)
         z = np.random.default_rng(args.seed).normal(size=model.z_dim)
-        z = z / np.linalg.norm(z) * np.sqrt(model.z_dim)
-    out = Path(args.out) / f"saliency_{cfg.domain}.png"
-    saliency_grid(model.policy, batch["obs"], batch["action"], z, out,
-                  quantile=model.saliency_quantile,
-                  title=f"{cfg.method} {cfg.domain} — skill: {args.task or 'random'}")
+        return z / np.linalg.norm(z) * np.sqrt(model.z_dim)
+
+    what = f"skill: {args.task or 'random'}"
+    if len(models) == 1:
+        (label, model), = models.items()
+        out = Path(args.out) / f"saliency_{cfg.domain}.png"
+        saliency_grid(model.policy, batch["obs"], batch["action"], skill(model), out,
+                      quantile=model.saliency_quantile, title=f"{label} {cfg.domain} — {what}")
+    else:
+        out = Path(args.out) / f"attention_{cfg.domain}_{'_'.join(c.method for c in cfgs)}.png"
+        attention_comparison({k: m.policy for k, m in models.items()}, batch["obs"],
+                             batch["action"], {k: skill(m) for k, m in models.items()}, out,
+                             title=f"{cfg.domain}: attention of each method — {what}")
     print(f"Saliency grid: {out}")
     return 0
 
@@ -349,8 +370,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="report")
     p.set_defaults(func=_cmd_report)
 
-    p = sub.add_parser("saliency", help="saliency pictures (observation, mask, heatmap)")
-    p.add_argument("--run", required=True)
+    p = sub.add_parser("saliency", help="saliency pictures (observation, mask, heatmap); with "
+                       "several --run, their attention side by side on the same frames")
+    p.add_argument("--run", required=True, nargs="+",
+                   help="one run, or several (e.g. SRCP, HILP, FB) to compare on the same frames")
     p.add_argument("--out", default="pics")
     p.add_argument("--frames", type=int, default=4)
     p.add_argument("--task", default=None, help="skill of this task (default: a random skill)")

@@ -75,6 +75,49 @@ def saliency_grid(policy, obs: np.ndarray, action: np.ndarray, z: np.ndarray,
     return path
 
 
+def attention_comparison(policies: dict[str, object], obs: np.ndarray, action: np.ndarray,
+                         skills: dict[str, np.ndarray], path: str | os.PathLike,
+                         title: str = "") -> Path:
+    """The paper's SR-methods attention figure: one row per observation, the newest frame,
+    then one column per method with its guided-backprop attention overlaid (each map scaled
+    to its own maximum, so columns compare where a method looks, not how strongly)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from srcp_gym.atomic import atomic_path
+
+    if obs.ndim != 4 or obs.shape[1] % 3:
+        raise ValueError(
+            f"Attention maps need stacked RGB pixels (B, 3k, H, W), got {obs.shape}."
+        )
+    heats = {name: saliency_maps(pol, obs, action, skills[name])[0][:, -1]
+             for name, pol in policies.items()}
+    n, m = len(obs), len(policies)
+    fig, axes = plt.subplots(n, m + 1, figsize=(1.8 * (m + 1), 1.9 * n), squeeze=False)
+    for i in range(n):
+        frame = obs[i, -3:].transpose(1, 2, 0)
+        axes[i, 0].imshow(frame)
+        for j, heat in enumerate(heats.values(), start=1):
+            h = heat[i] / (heat[i].max() + 1e-12)
+            axes[i, j].imshow(frame)
+            axes[i, j].imshow(h, cmap="jet", alpha=0.5)
+        for ax in axes[i]:
+            ax.set_xticks([])
+            ax.set_yticks([])
+    for ax, label in zip(axes[0], ["observation", *policies], strict=True):
+        ax.set_title(label, fontsize=8)
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    path = Path(path)
+    with atomic_path(path, keep_suffix=True) as tmp:
+        fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    return path
+
+
 VIDEO_FORMATS = (".gif", ".mp4")
 
 

@@ -197,6 +197,38 @@ def test_saliency_command_writes_a_png_grid(pixel_run, tmp_path, capsys):
     assert w > h  # frames in rows, observation | mask | heatmap in columns
 
 
+def test_saliency_of_several_runs_compares_them_on_the_same_frames(pixel_run, tmp_path,
+                                                                   capsys):
+    import matplotlib.image as mpimg
+
+    from srcp_sb3.runs import RunConfig
+
+    cfg = RunConfig.load(pixel_run)
+    runs = {}
+    for method in ("hilp", "fb"):
+        runs[method] = tmp_path / method
+        assert main(["pretrain", "--domain", "walker", "--dataset", cfg.dataset, "--method",
+                     method, "--render-quality", "fast", "--steps", "1", "--batch-size", "4",
+                     "--policy-kwargs", json.dumps(TINY), "--hyperparameters",
+                     json.dumps({"z_dim": 4}), "--out", str(runs[method]), "--verbose", "0",
+                     "--no-progress"]) == 0
+    out = tmp_path / "pics"
+    assert main(["saliency", "--run", str(pixel_run), str(runs["hilp"]), str(runs["fb"]),
+                 "--out", str(out), "--frames", "3"]) == 0
+    png = out / "attention_walker_srcp_hilp_fb.png"
+    assert str(png) in capsys.readouterr().out
+    h, w = mpimg.imread(png).shape[:2]
+    assert w > h  # 3 frames in rows; observation + 3 methods in columns
+    # Runs that see other frames cannot share a figure.
+    other = tmp_path / "default_look"
+    assert main(["pretrain", "--domain", "walker", "--dataset", cfg.dataset, "--steps", "1",
+                 "--batch-size", "4", "--policy-kwargs", json.dumps(TINY), "--hyperparameters",
+                 json.dumps({"z_dim": 4}), "--out", str(other), "--verbose", "0",
+                 "--no-progress"]) == 0
+    assert main(["saliency", "--run", str(pixel_run), str(other), "--out", str(out)]) == 1
+    assert "different frames" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("suffix", [".gif", ".mp4"])
 def test_video_command_writes_an_episode(pixel_run, tmp_path, capsys, suffix):
     import imageio.v3 as iio
