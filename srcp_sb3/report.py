@@ -188,4 +188,7 @@ def write_report(paths: Sequence[str | os.PathLike], out: str | os.PathLike) -> 
                       "Observation, saliency mask (top 10% of |guided backprop| per frame) and "
                       "attention heatmap for dataset frames.", "",
                       f"![saliency]({target.name})", ""]
+    from .analysis import report_sections
+
+    lines += report_sections(run_dirs, out)
     return write_text_atomic(out / "report.md", "\n".join(lines))

@@ -122,3 +122,25 @@ def test_analyze_value_fb_has_no_predicted_reward(tiny_run, tmp_path, capsys):
     assert "successor-feature" in result["note"]
     assert (run / "analysis" / "value_stand.png").exists()
     assert "n/a" in capsys.readouterr().out
+
+
+def test_report_includes_the_analyses(tiny_run, tmp_path):
+    assert main(["analyze", "probe", "--run", str(tiny_run), "--iterations", "10",
+                 "--frames-per-episode", "5"]) == 0
+    assert main(["analyze", "value", "--run", str(tiny_run), "--task", "stand",
+                 "--noise-scales", "0", "--episodes", "2", "--random-episodes", "1",
+                 "--max-episode-steps", "5", "--inference-transitions", "50"]) == 0
+    assert main(["analyze", "budget", "--run", str(tiny_run), "--budgets", "20", "--tasks",
+                 "stand", "--episodes", "1", "--rounds", "1", "--max-episode-steps", "5",
+                 "--no-progress"]) == 0
+    assert main(["eval", "--run", str(tiny_run), "--tasks", "stand", "--episodes", "1",
+                 "--max-episode-steps", "5", "--inference-transitions", "50",
+                 "--no-progress"]) == 0
+    assert main(["report", str(tiny_run), "--out", str(tmp_path / "rep")]) == 0
+    text = (tmp_path / "rep" / "report.md").read_text()
+    for heading in ("## Linear probe of the encoder", "## Value and return",
+                    "## Inference budget"):
+        assert heading in text
+    assert (tmp_path / "rep" / "probe.png").exists()
+    assert f"value_stand_{tiny_run.name}.png" in text
+    assert (tmp_path / "rep" / f"budget_{tiny_run.name}.png").exists()
