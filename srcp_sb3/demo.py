@@ -1,7 +1,8 @@
 """`make demo`: the whole SRCP pipeline on a small walker dataset, on a CPU, in minutes.
 
 collect (random-skill agent) → render pixels → pretrain SRCP → zero-shot eval on all four
-tasks → saliency grid, episode gif → report. Re-running resumes wherever it stopped.
+tasks → saliency grid, episode gif → linear probe of the encoder → report. Re-running
+resumes wherever it stopped.
 """
 
 from __future__ import annotations
@@ -52,24 +53,24 @@ def run_demo(out: Path, quick: bool = False) -> Path:
     data = out / "data" / DOMAIN / "random_skill"
     run = out / "runs" / "srcp_walker"
 
-    _stage(f"1/6 collect {sizes.episodes} reward-free walker episodes", t0)
+    _stage(f"1/7 collect {sizes.episodes} reward-free walker episodes", t0)
     collect(DOMAIN, "random_skill", sizes.episodes, out=data,
             max_episode_steps=sizes.episode_steps, workers=0 if quick else None)
 
-    _stage("2/6 pretrain SRCP (pixels are rendered from physics first)", t0)
+    _stage("2/7 pretrain SRCP (pixels are rendered from physics first)", t0)
     cfg = RunConfig(domain=DOMAIN, dataset=str(data), method="srcp", steps=sizes.train_steps,
                     seed=0, obs_type="pixels", batch_size=sizes.batch_size,
                     checkpoint_every=sizes.checkpoint_every, render_quality=LOOK)
     if not (run / "model.zip").exists():
         pretrain(cfg, run, resume=(run / "config.json").exists(), verbose=0)
 
-    _stage(f"3/6 zero-shot evaluation, {sizes.eval_episodes} episode(s) per task", t0)
+    _stage(f"3/7 zero-shot evaluation, {sizes.eval_episodes} episode(s) per task", t0)
     result = evaluate_run(run, n_episodes=sizes.eval_episodes,
                           n_inference=sizes.inference_transitions,
                           max_episode_steps=sizes.episode_steps)
     print(f"results: {result}")
 
-    _stage("4/6 saliency pictures", t0)
+    _stage("4/7 saliency pictures", t0)
     import numpy as np
 
     dataset = load_run_dataset(cfg)
@@ -79,12 +80,20 @@ def run_demo(out: Path, quick: bool = False) -> Path:
     saliency_grid(model.policy, batch["obs"], batch["action"], z, run / "saliency.png",
                   quantile=model.saliency_quantile, title="SRCP walker, skill for 'walk'")
 
-    _stage("5/6 a zero-shot 'walk' episode as a gif, and the domains", t0)
+    _stage("5/7 a zero-shot 'walk' episode as a gif, and the domains", t0)
     record_episode(model, make_eval_env(cfg, "walk", max_episode_steps=sizes.episode_steps), z,
                    out / "walk.gif", max_steps=sizes.episode_steps)
     render_domain_grid(out / "domains.png", quality=LOOK)
 
-    _stage("6/6 report", t0)
+    _stage("6/7 linear probe: how well f(o) predicts the physics state", t0)
+    from .analysis.probe import plot_probe_curves, probe_run
+
+    probe = probe_run(run, iterations=30 if quick else 300,
+                      frames_per_episode=5 if quick else 40)
+    plot_probe_curves([probe], run / "analysis" / "probe.png")
+    print(f"probe validation MSE {probe['final_val_mse']:.3f} (1 = the mean's)")
+
+    _stage("7/7 report", t0)
     report = write_report([run], out / "report")
     _stage(f"done: {report}", t0)
     return report

@@ -125,7 +125,8 @@ def test_demo_quick(tmp_path):
     report = run_demo(tmp_path, quick=True)
     text = report.read_text()
     assert "| walker | walk |" in text and "saliency" in text
-    for png in ("returns.png", "saliency_srcp_walker.png"):
+    assert "## Linear probe of the encoder" in text
+    for png in ("returns.png", "saliency_srcp_walker.png", "probe.png"):
         assert (report.parent / png).read_bytes()[:4] == b"\x89PNG"
     assert (tmp_path / "walk.gif").exists()
     np.testing.assert_equal(len(json.loads(next(
