@@ -8,9 +8,15 @@ try:
 except (ImportError, AttributeError, RuntimeError) as _exc:
     raise RuntimeError(gl_help(_exc)) from _exc
 
+from .distractions import DISTRACTIONS  # noqa: E402
 from .domains import DOMAINS, make_domain  # noqa: E402
 from .env import SRCPEnv  # noqa: E402
-from .registration import all_env_ids, env_id, register_envs  # noqa: E402
+from .registration import (  # noqa: E402
+    all_env_ids,
+    distraction_env_id,
+    env_id,
+    register_envs,
+)
 
 register_envs()
 
@@ -28,4 +34,5 @@ def _preload_in_forkserver() -> None:
 _preload_in_forkserver()
 
 __version__ = "0.1.0"
-__all__ = ["DOMAINS", "SRCPEnv", "all_env_ids", "env_id", "make_domain", "register_envs"]
+__all__ = ["DISTRACTIONS", "DOMAINS", "SRCPEnv", "all_env_ids", "distraction_env_id", "env_id",
+           "make_domain", "register_envs"]

@@ -8,12 +8,14 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from .distractions import ColorDistraction, VideoDistraction, check_distraction
 from .domains import Domain, make_domain
 from .rendering import (
     FrameRenderer,
     check_camera_and_size,
     check_render_quality,
     configure_model_for_quality,
+    upload_textures,
 )
 
 OBS_TYPES = ("pixels", "states")
@@ -30,6 +32,11 @@ class SRCPEnv(gym.Env):
     ``info`` at every step and at reset holds ``task_rewards`` (all tasks of the domain, from
     the same physics state) and ``physics`` (the state vector of ``physics.get_state()``);
     domains with goal states (point-mass maze) add ``goal_distance`` per task.
+
+    ``distraction`` (None, ``"color_easy"``, ``"color_hard"``, ``"video_easy"``,
+    ``"video_hard"``) renders DMC-GB's evaluation distractions (see `srcp_gym.distractions`);
+    video modes take their videos from ``distraction_videos`` or ``$SRCP_VIDEOS``. Physics,
+    rewards and state observations are unchanged, and a reset seed fixes the distraction too.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
@@ -46,6 +53,8 @@ class SRCPEnv(gym.Env):
         render_quality: str = "default",
         render_mode: str | None = None,
         max_episode_steps: int | None = None,
+        distraction: str | None = None,
+        distraction_videos: str | None = None,
     ):
         if obs_type not in OBS_TYPES:
             raise ValueError(f"Unknown obs_type {obs_type!r}; valid values are {list(OBS_TYPES)}.")
@@ -84,6 +93,13 @@ class SRCPEnv(gym.Env):
             dim = self.domain.observation().shape[0]
             self.observation_space = gym.spaces.Box(-np.inf, np.inf, (dim,), np.float32)
         self._frames: deque[np.ndarray] = deque(maxlen=self.frame_stack)
+        self.distraction = check_distraction(distraction)
+        self._color = self._video = None
+        if self.distraction in ("color_easy", "color_hard"):
+            self._color = ColorDistraction(self.domain.physics, self.distraction)
+        elif self.distraction is not None:
+            self._video = VideoDistraction(self.domain.physics, self.distraction,
+                                           distraction_videos, self.image_size)
         self._elapsed = 0
         self._was_reset = False
 
@@ -91,8 +107,11 @@ class SRCPEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         # dm_control's initialisers expect a RandomState; derive it from the env's own RNG.
-        random = np.random.RandomState(int(self.np_random.integers(2**31)))
-        self.domain.reset(random)
+        episode_seed = int(self.np_random.integers(2**31))
+        self.domain.reset(np.random.RandomState(episode_seed))
+        # The distraction's RNG derives from the same draw: the env's RNG stream (and so every
+        # later episode's physics) stays that of the clean env.
+        self._start_distraction(np.random.default_rng((episode_seed, 0xD15)))
         self._elapsed = 0
         self._was_reset = True
         if self.obs_type == "pixels":
@@ -186,13 +205,25 @@ class SRCPEnv(gym.Env):
         a = np.clip(a, -1.0, 1.0)
         return self._low + (a + 1.0) * 0.5 * (self._high - self._low)
 
+    def _start_distraction(self, rng: np.random.Generator) -> None:
+        if self._color is not None:
+            changed = self._color.apply(self.domain.physics, rng)
+            upload_textures(self.domain.physics, changed)
+        elif self._video is not None:
+            self._video.start_episode(rng)
+
     def _render_obs_frame(self) -> np.ndarray:
         if self._renderer is None:
             self._renderer = FrameRenderer(
                 self.domain.physics, self.image_size, self.image_size, self.camera_id,
                 self.render_quality,
             )
-        return self._renderer.render(self.domain.physics)
+        frame = self._renderer.render(self.domain.physics)
+        if self._video is not None and self._video.frames is not None:
+            # The video advances one frame per env step, from frame 0 at reset (as DMC-GB).
+            frame = self._video.composite(frame, self._renderer.render_segmentation(),
+                                          self._elapsed)
+        return frame
 
     def _observation(self) -> np.ndarray:
         if self.obs_type == "pixels":

@@ -1,10 +1,12 @@
-"""Gymnasium ids: ``SRCP/{Domain}{Pixels|States}-v0``, ``SRCP/{Domain}{Task}{...}-v0`` and, with
-an offline dataset attached, ``SRCP/{Domain}{Pixels|States}-{Dataset}-v0``."""
+"""Gymnasium ids: ``SRCP/{Domain}{Pixels|States}-v0``, ``SRCP/{Domain}{Task}{...}-v0``, with
+an offline dataset attached ``SRCP/{Domain}{Pixels|States}-{Dataset}-v0``, and with a DMC-GB
+distraction ``SRCP/{Domain}Pixels-{Distraction}-v0`` (e.g. ``SRCP/WalkerPixels-ColorHard-v0``)."""
 
 from __future__ import annotations
 
 import gymnasium as gym
 
+from .distractions import DISTRACTIONS
 from .domains import DOMAINS
 
 NAMESPACE = "SRCP"
@@ -48,6 +50,16 @@ def dataset_env_id(domain: str, dataset: str, obs_type: str = "pixels") -> str:
     return f"{NAMESPACE}/{camel(domain)}{camel(obs_type)}-{camel(dataset)}-v0"
 
 
+def distraction_env_id(domain: str, distraction: str) -> str:
+    """E.g. ``SRCP/WalkerPixels-ColorHard-v0`` = ``SRCP/WalkerPixels-v0`` with
+    ``distraction="color_hard"``."""
+    return f"{NAMESPACE}/{camel(domain)}Pixels-{camel(distraction)}-v0"
+
+
+def distraction_env_ids() -> list[str]:
+    return [distraction_env_id(domain, name) for domain in DOMAINS for name in DISTRACTIONS]
+
+
 def all_env_ids() -> list[str]:
     ids = []
     for domain, cls in DOMAINS.items():
@@ -78,3 +90,11 @@ def register_envs() -> None:
                     gym.register(id=eid, entry_point=ENTRY_POINT,
                                  kwargs={**base, "task": cls.tasks[0], "dataset": name},
                                  disable_env_checker=True)
+        for name in DISTRACTIONS:
+            eid = distraction_env_id(domain, name)
+            if eid not in gym.registry:
+                gym.register(id=eid, entry_point=ENTRY_POINT,
+                             kwargs={"domain": domain, "obs_type": "pixels",
+                                     "render_quality": "default", "task": cls.tasks[0],
+                                     "distraction": name},
+                             disable_env_checker=True)

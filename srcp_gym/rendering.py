@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 
+import numpy as np
+
 RENDER_QUALITIES = ("default", "fast")
 
 # EGL/OSMesa state does not survive fork(): a child forked after its parent rendered hangs.
@@ -94,9 +96,25 @@ class FrameRenderer:
         # dm_control returns a view of a buffer it reuses: copy, or stacked frames alias.
         return self._camera.render(render_flag_overrides=self._flags).copy()
 
+    def render_segmentation(self) -> np.ndarray:
+        """(H, W, 2) int32 of the last bound physics: object id (-1: none) and object type."""
+        return self._camera.render(segmentation=True).copy()
+
     def close(self) -> None:
         self._camera = None
         self._physics = None
+
+
+def upload_textures(physics, texture_ids) -> None:
+    """Send edited ``model.tex_data`` to the GPU; a context made later uploads it itself."""
+    import mujoco
+
+    if getattr(physics, "_contexts", None) is None:
+        return
+    contexts = physics.contexts
+    with contexts.gl.make_current() as ctx:
+        for tex_id in texture_ids:
+            ctx.call(mujoco.mjr_uploadTexture, physics.model.ptr, contexts.mujoco.ptr, tex_id)
 
 
 def gl_help(exc: BaseException) -> str:

@@ -15,6 +15,9 @@ from pathlib import Path
 from .evaluation import DEFAULT_EPISODES, DEFAULT_INFERENCE_TRANSITIONS, DEFAULT_ROUNDS
 from .methods import DOMAIN_PRESETS, METHODS
 
+# = srcp_gym.DISTRACTIONS, written out: importing srcp_gym loads MuJoCo and GL.
+DISTRACTIONS = ("color_easy", "color_hard", "video_easy", "video_hard")
+
 
 def _cmd_envs(args: argparse.Namespace) -> int:
     import srcp_gym
@@ -100,7 +103,9 @@ def _cmd_eval(args: argparse.Namespace) -> int:
                         max_episode_steps=args.max_episode_steps,
                         progress_bar=not args.no_progress, protocol=args.protocol,
                         n_rounds=args.rounds, deterministic=args.deterministic,
-                        goal_source=args.goal_source, skill_update=args.skill_update)
+                        goal_source=args.goal_source, skill_update=args.skill_update,
+                        distraction=args.distraction,
+                        distraction_videos=args.distraction_videos)
     from .evaluation import ZeroShotResult
 
     result = ZeroShotResult.load(path)
@@ -363,6 +368,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--checkpoint", default=None, help="a checkpoint file instead of model.zip")
     p.add_argument("--max-episode-steps", type=int, default=None)
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--distraction", default=None, choices=list(DISTRACTIONS),
+                   help="evaluate under a DMC-GB distraction (pixel runs; z still from the "
+                   "clean dataset); the result gets its own file and report table")
+    p.add_argument("--distraction-videos", default=None, metavar="DIR",
+                   help="videos for video_easy/video_hard (default: $SRCP_VIDEOS)")
     p.set_defaults(func=_cmd_eval)
 
     p = sub.add_parser("report", help="results table, bar chart, learning curves, saliency")

@@ -160,14 +160,22 @@ def write_report(paths: Sequence[str | os.PathLike], out: str | os.PathLike) -> 
         raise ValueError(
             f"No zero-shot results found in {[str(p) for p in paths]}; run `srcp eval` first."
         )
-    table = aggregate(results)
+    # One table per DMC-GB distraction (as the paper's DMC-GB table); the clean one first.
+    by_distraction: dict[str, list[ZeroShotResult]] = {}
+    for r in results:
+        by_distraction.setdefault(r.settings.get("distraction"), []).append(r)
+    clean = by_distraction.pop(None, [])
+    table = aggregate(clean or results)
     (out / "results.csv").write_text(to_csv(table))
     lines = ["# SRCP zero-shot report", "",
              f"{len(results)} evaluation run(s): "
              + ", ".join(sorted({f"{r.method}/{r.domain}/{r.dataset}/seed{r.seed}"
                                  for r in results})), "",
-             "## Returns", "", to_markdown(table), "",
-             "## Evaluation settings", "", settings_table(results), ""]
+             "## Returns", "", to_markdown(table), ""]
+    for name, group in sorted(by_distraction.items()):
+        (out / f"results_{name}.csv").write_text(to_csv(aggregate(group)))
+        lines += [f"## Returns under distraction {name}", "", to_markdown(aggregate(group)), ""]
+    lines += ["## Evaluation settings", "", settings_table(results), ""]
     bar_chart(table, out / "returns.png")
     lines += ["![returns per task](returns.png)", ""]
     success = aggregate([r for r in results if r.success], metric="success")

@@ -317,8 +317,13 @@ def evaluate_run(run: str | os.PathLike, tasks: list[str] | None = None,
                  max_episode_steps: int | None = None, progress_bar: bool = True,
                  protocol: str = "reward", n_rounds: int = DEFAULT_ROUNDS,
                  deterministic: bool | None = None, goal_source: str = "dataset",
-                 skill_update: str = "per_step") -> Path:
+                 skill_update: str = "per_step", distraction: str | None = None,
+                 distraction_videos: str | os.PathLike | None = None) -> Path:
     """Zero-shot evaluation of a run on its domain's tasks; writes ``eval/<...>.json``.
+
+    ``distraction`` (a DMC-GB mode, `srcp_gym.DISTRACTIONS`) renders the evaluation episodes
+    with it while z is still inferred from the clean dataset; it is part of the settings, so
+    the result gets its own file (video modes: ``distraction_videos`` or ``$SRCP_VIDEOS``).
 
     ``protocol="reward"`` infers z from ``n_inference`` labelled transitions, afresh in each
     of ``n_rounds`` rounds; ``"goal"`` (point-mass maze) conditions on each task's goal
@@ -327,11 +332,20 @@ def evaluate_run(run: str | os.PathLike, tasks: list[str] | None = None,
     settings keeps the tasks this evaluation did not redo.
     """
     import srcp_gym
+    from srcp_gym.distractions import check_distraction, resolve_video_dir
 
     if protocol not in PROTOCOLS:
         raise ValueError(f"Unknown protocol {protocol!r}; valid: {list(PROTOCOLS)}.")
     run = Path(run)
     cfg = RunConfig.load(run)
+    env_kwargs: dict[str, Any] = {}
+    if check_distraction(distraction) is not None:
+        if cfg.obs_type != "pixels":
+            raise ValueError(f"--distraction changes pixels; run {run} observes {cfg.obs_type}.")
+        env_kwargs["distraction"] = distraction
+        if distraction.startswith("video"):  # resolved here: workers need not see the env var
+            env_kwargs["distraction_videos"] = str(resolve_video_dir(distraction,
+                                                                     distraction_videos))
     all_tasks = list(srcp_gym.DOMAINS[cfg.domain].tasks)
     tasks = all_tasks if not tasks or tasks == ["all"] else tasks
     unknown = set(tasks) - set(all_tasks)
@@ -347,7 +361,7 @@ def evaluate_run(run: str | os.PathLike, tasks: list[str] | None = None,
                   seed=cfg.seed if seed is None else seed, n_episodes=n_episodes,
                   n_inference=n_inference, n_envs=n_envs, deterministic=deterministic,
                   progress_bar=progress_bar)
-    make_env = _EnvFactory(cfg, max_episode_steps)
+    make_env = _EnvFactory(cfg, max_episode_steps, env_kwargs)
     if protocol == "goal":
         result = evaluate_goal_reaching(model, make_env, tasks, dataset=dataset,
                                         goal_source=goal_source, skill_update=skill_update,
@@ -356,6 +370,11 @@ def evaluate_run(run: str | os.PathLike, tasks: list[str] | None = None,
         result = evaluate_zero_shot(model, dataset, make_env, tasks, n_rounds=n_rounds,
                                     **common)
     result.meta["steps"] = int(model.num_timesteps)
+    result.meta["distraction"] = distraction
+    if distraction is not None:  # in the file name: it does not overwrite the clean result
+        result.settings["distraction"] = distraction
+        if "distraction_videos" in env_kwargs:
+            result.meta["distraction_videos"] = env_kwargs["distraction_videos"]
     if checkpoint:  # another model than the run's final one
         result.settings["step"] = int(model.num_timesteps)
     path = inside(run / "eval", result.filename)
@@ -390,11 +409,14 @@ def inside(folder: Path, name: str) -> Path:
 class _EnvFactory:
     """Picklable env maker for subprocess evaluation."""
 
-    def __init__(self, cfg: RunConfig, max_episode_steps: int | None):
+    def __init__(self, cfg: RunConfig, max_episode_steps: int | None,
+                 env_kwargs: dict[str, Any] | None = None):
         self.cfg, self.max_episode_steps = cfg, max_episode_steps
+        self.env_kwargs = dict(env_kwargs or {})
 
     def __call__(self, task: str):
-        return make_eval_env(self.cfg, task, max_episode_steps=self.max_episode_steps)
+        return make_eval_env(self.cfg, task, max_episode_steps=self.max_episode_steps,
+                             **self.env_kwargs)
 
 
 def sample_observations(dataset, n: int, seed: int = 0) -> dict[str, np.ndarray]:
