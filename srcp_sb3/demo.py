@@ -1,8 +1,8 @@
 """`make demo`: the whole SRCP pipeline on a small walker dataset, on a CPU, in minutes.
 
 collect (random-skill agent) → render pixels → pretrain SRCP → zero-shot eval on all four
-tasks → saliency grid, episode gif → linear probe of the encoder → report. Re-running
-resumes wherever it stopped.
+tasks, clean and under DMC-GB's color_hard → saliency grid, episode gif → linear probe of
+the encoder → report. Re-running resumes wherever it stopped.
 """
 
 from __future__ import annotations
@@ -64,11 +64,17 @@ def run_demo(out: Path, quick: bool = False) -> Path:
     if not (run / "model.zip").exists():
         pretrain(cfg, run, resume=(run / "config.json").exists(), verbose=0)
 
-    _stage(f"3/7 zero-shot evaluation, {sizes.eval_episodes} episode(s) per task", t0)
+    _stage(f"3/7 zero-shot evaluation, {sizes.eval_episodes} episode(s) per task, clean and "
+           "under color_hard", t0)
     result = evaluate_run(run, n_episodes=sizes.eval_episodes,
                           n_inference=sizes.inference_transitions,
                           max_episode_steps=sizes.episode_steps)
     print(f"results: {result}")
+    # The same model under DMC-GB's colour_hard distraction (the report has its own table).
+    hard = evaluate_run(run, n_episodes=sizes.eval_episodes,
+                        n_inference=sizes.inference_transitions,
+                        max_episode_steps=sizes.episode_steps, distraction="color_hard")
+    print(f"results under color_hard: {hard}")
 
     _stage("4/7 saliency pictures", t0)
     import numpy as np

@@ -126,6 +126,7 @@ def test_demo_quick(tmp_path):
     text = report.read_text()
     assert "| walker | walk |" in text and "saliency" in text
     assert "## Linear probe of the encoder" in text
+    assert "## Returns under distraction color_hard" in text
     for png in ("returns.png", "saliency_srcp_walker.png", "probe.png"):
         assert (report.parent / png).read_bytes()[:4] == b"\x89PNG"
     assert (tmp_path / "walk.gif").exists()
