@@ -130,6 +130,37 @@ def settings_table(results: Sequence[ZeroShotResult]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def aggregate_section(table, out: Path) -> list[str]:
+    """IQM / mean / median / optimality gap over tasks × seeds with stratified-bootstrap
+    intervals, probability of improvement, and performance profiles (rliable)."""
+    try:
+        import rliable  # noqa: F401
+    except ImportError:
+        return ["## Aggregate metrics", "",
+                "Not computed: they need rliable (`pip install 'srcp[stats]'`).", ""]
+    import srcp_gym
+
+    from .statistics import aggregate_table, normalized_scores, plot_performance_profiles
+
+    keys = {k for per in table.values() for k in per}
+    max_returns = {(d, t): float(srcp_gym.DOMAINS[d](srcp_gym.DOMAINS[d].tasks[0]).episode_steps)
+                   for d, t in keys}
+    try:
+        scores = normalized_scores(table, max_returns)
+    except ValueError as exc:  # e.g. methods evaluated on different domains
+        return ["## Aggregate metrics", "", f"Not computed: {exc}", ""]
+    note = ("Scores: return ÷ the task's maximum return (episode length × 1: "
+            + ", ".join(sorted({f"{d} {int(v)}" for (d, _), v in max_returns.items()})) + ").")
+    reference = "srcp" if "srcp" in scores else None
+    plot_performance_profiles(scores, out / "performance_profiles.png", note)
+    return ["## Aggregate metrics", "",
+            "Over all tasks × seeds of each method, with 95% stratified-bootstrap intervals "
+            "(rliable); optimality gap: lower is better."
+            + (" P(srcp > method): rliable's probability of improvement." if reference
+               else ""), "", aggregate_table(scores, reference), note, "",
+            "![performance profiles](performance_profiles.png)", "", note, ""]
+
+
 def write_report(paths: Sequence[str | os.PathLike], out: str | os.PathLike) -> Path:
     """Build `out/report.md` from result JSON files and/or run folders holding them."""
     out = Path(out)
@@ -175,6 +206,7 @@ def write_report(paths: Sequence[str | os.PathLike], out: str | os.PathLike) -> 
     for name, group in sorted(by_distraction.items()):
         (out / f"results_{name}.csv").write_text(to_csv(aggregate(group)))
         lines += [f"## Returns under distraction {name}", "", to_markdown(aggregate(group)), ""]
+    lines += aggregate_section(table, out)
     lines += ["## Evaluation settings", "", settings_table(results), ""]
     bar_chart(table, out / "returns.png")
     lines += ["![returns per task](returns.png)", ""]

@@ -5,6 +5,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 
@@ -62,3 +64,101 @@ def compare(scores: dict[str, np.ndarray], reference: str) -> str:
             p = f"{probability_of_improvement(ref, s):.2f} ({plo:.2f}–{phi:.2f})"
         lines.append(f"| {method} | {avg.mean():.1f} ({lo:.1f}–{hi:.1f}) | {len(s)} | {p} |")
     return "\n".join(lines) + "\n"
+
+
+# ----- aggregate metrics over tasks × seeds (rliable) ----------------------------------------
+AGGREGATES = ("IQM", "mean", "median", "optimality gap")
+
+
+def normalized_scores(table, max_returns: dict[tuple[str, str], float]
+                      ) -> dict[str, np.ndarray]:
+    """(seeds, tasks) arrays of return ÷ the task's maximum return, per method, over the
+    (domain, task) columns every method has; ``table`` is :func:`~srcp_sb3.evaluation.aggregate`'s
+    ``{method: {(domain, task): [per-seed mean]}}``. Methods with unequal seed counts on
+    their tasks keep the smallest count (rliable needs a full matrix)."""
+    keys = sorted(set.intersection(*(set(per) for per in table.values()))) if table else []
+    if not keys:
+        raise ValueError("No task is shared by every method: nothing to aggregate.")
+    out = {}
+    for method, per in table.items():
+        n = min(len(per[k]) for k in keys)
+        out[method] = np.array([[per[k][i] / max_returns[k] for k in keys] for i in range(n)])
+    return out
+
+
+def aggregate_metrics(scores: dict[str, np.ndarray], reps: int = 2000, seed: int = 0
+                      ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """IQM, mean, median and optimality gap of each method's (seeds, tasks) normalised scores,
+    with stratified-bootstrap 95% intervals (rliable): ``(points, intervals)``, points
+    ``{method: (4,)}`` and intervals ``{method: (2, 4)}`` in :data:`AGGREGATES` order."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    def funcs(x):
+        return np.array([metrics.aggregate_iqm(x), metrics.aggregate_mean(x),
+                         metrics.aggregate_median(x), metrics.aggregate_optimality_gap(x)])
+
+    with warnings.catch_warnings():  # arch deprecates the RandomState that rliable passes
+        warnings.simplefilter("ignore", FutureWarning)
+        return rly.get_interval_estimates(dict(scores), funcs, reps=reps,
+                                          random_state=np.random.RandomState(seed))
+
+
+def performance_profiles(scores: dict[str, np.ndarray], taus: np.ndarray, reps: int = 2000
+                         ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """Score distributions (share of runs scoring above τ, for each τ) with 95% intervals."""
+    from rliable import library as rly
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)
+        return rly.create_performance_profile(dict(scores), taus, reps=reps)
+
+
+def aggregate_table(scores: dict[str, np.ndarray], reference: str | None = None) -> str:
+    """Markdown of :func:`aggregate_metrics`, and P(reference > method) from rliable."""
+    points, cis = aggregate_metrics(scores)
+    head = "| method | runs × tasks | " + " | ".join(AGGREGATES)
+    lines = [head + (f" | P({reference} > method) |" if reference else " |"),
+             "| --- " * (2 + len(AGGREGATES) + bool(reference)) + "|"]
+    for method, s in scores.items():
+        cells = [f"{points[method][i]:.3f} ({cis[method][0][i]:.3f}–{cis[method][1][i]:.3f})"
+                 for i in range(len(AGGREGATES))]
+        row = f"| {method} | {s.shape[0]} × {s.shape[1]} | " + " | ".join(cells)
+        if reference:
+            if method == reference or reference not in scores:
+                row += " | –"
+            else:
+                from rliable import metrics
+
+                p = metrics.probability_of_improvement(scores[reference], s)
+                row += f" | {p:.2f}"
+        lines.append(row + " |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_performance_profiles(scores: dict[str, np.ndarray], path, note: str = ""):
+    """rliable's performance-profile plot (share of runs above τ, with 95% bands)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from rliable import plot_utils
+
+    from srcp_gym.atomic import atomic_path
+
+    taus = np.linspace(0.0, 1.0, 101)
+    profiles, cis = performance_profiles(scores, taus)
+    fig, ax = plt.subplots(figsize=(5, 3.6))
+    plot_utils.plot_performance_profiles(profiles, taus, performance_profile_cis=cis,
+                                         colors=dict(zip(scores, plt.cm.tab10.colors)),
+                                         xlabel=r"normalised score $\tau$",
+                                         ylabel=r"share of runs with score > $\tau$",
+                                         labelsize=10, ticklabelsize=8, ax=ax)
+    ax.legend(ax.get_lines()[:len(scores)], list(scores), fontsize=8)
+    if note:
+        fig.text(0.01, 0.01, note, fontsize=6)
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
+    with atomic_path(path, keep_suffix=True) as tmp:
+        fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    return path
