@@ -45,3 +45,13 @@ def write_json_atomic(path: str | os.PathLike, data: Any, fsync: bool = False) -
         with open(tmp, "w") as f:
             json.dump(data, f, indent=1)
     return Path(path)
+
+
+def save_figure(fig: Any, path: str | os.PathLike, dpi: int = 110) -> Path:
+    """``fig.savefig`` atomically (a reader never sees half a PNG), then close the figure."""
+    import matplotlib.pyplot as plt
+
+    with atomic_path(path, keep_suffix=True) as tmp:
+        fig.savefig(tmp, dpi=dpi)
+    plt.close(fig)
+    return Path(path)

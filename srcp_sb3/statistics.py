@@ -144,7 +144,7 @@ def plot_performance_profiles(scores: dict[str, np.ndarray], path, note: str = "
     import matplotlib.pyplot as plt
     from rliable import plot_utils
 
-    from srcp_gym.atomic import atomic_path
+    from srcp_gym.atomic import save_figure
 
     taus = np.linspace(0.0, 1.0, 101)
     profiles, cis = performance_profiles(scores, taus)
@@ -158,7 +158,4 @@ def plot_performance_profiles(scores: dict[str, np.ndarray], path, note: str = "
     if note:
         fig.text(0.01, 0.01, note, fontsize=6)
     fig.tight_layout(rect=(0, 0.04, 1, 1))
-    with atomic_path(path, keep_suffix=True) as tmp:
-        fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

@@ -66,13 +66,9 @@ def saliency_grid(policy, obs: np.ndarray, action: np.ndarray, z: np.ndarray,
     if title:
         fig.suptitle(title, fontsize=9)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    os.replace(tmp, path)
-    return path
+    from srcp_gym.atomic import save_figure
+
+    return save_figure(fig, path)
 
 
 def attention_comparison(policies: dict[str, object], obs: np.ndarray, action: np.ndarray,
@@ -86,7 +82,7 @@ def attention_comparison(policies: dict[str, object], obs: np.ndarray, action: n
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from srcp_gym.atomic import atomic_path
+    from srcp_gym.atomic import save_figure
 
     if obs.ndim != 4 or obs.shape[1] % 3:
         raise ValueError(
@@ -111,11 +107,7 @@ def attention_comparison(policies: dict[str, object], obs: np.ndarray, action: n
     if title:
         fig.suptitle(title, fontsize=9)
     fig.tight_layout()
-    path = Path(path)
-    with atomic_path(path, keep_suffix=True) as tmp:
-        fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 VIDEO_FORMATS = (".gif", ".mp4")

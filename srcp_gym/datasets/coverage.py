@@ -88,7 +88,7 @@ def plot_coverage(grids: dict[str, np.ndarray], domain: str, path: str | os.Path
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..atomic import atomic_path
+    from ..atomic import save_figure
 
     spec = spec_for(domain)
     n = len(grids)
@@ -105,8 +105,4 @@ def plot_coverage(grids: dict[str, np.ndarray], domain: str, path: str | os.Path
     fig.suptitle(f"{domain}: visited cells of a {grids[next(iter(grids))].shape[0]}² grid "
                  "(colour: log10 visits)", fontsize=9)
     fig.tight_layout()
-    path = Path(path)
-    with atomic_path(path, keep_suffix=True) as tmp:
-        fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

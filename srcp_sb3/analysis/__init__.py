@@ -10,7 +10,8 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+
+from srcp_gym.atomic import save_figure  # noqa: F401  (re-exported for the analyses)
 
 ANALYSIS_DIR = "analysis"
 
@@ -20,18 +21,6 @@ def analysis_dir(run: str | os.PathLike) -> Path:
     out = Path(run) / ANALYSIS_DIR
     out.mkdir(parents=True, exist_ok=True)
     return out
-
-
-def save_figure(fig: Any, path: str | os.PathLike, dpi: int = 110) -> Path:
-    """``fig.savefig`` atomically (a reader never sees half a PNG), then close it."""
-    import matplotlib.pyplot as plt
-
-    from srcp_gym.atomic import atomic_path
-
-    with atomic_path(path, keep_suffix=True) as tmp:
-        fig.savefig(tmp, dpi=dpi)
-    plt.close(fig)
-    return Path(path)
 
 
 def pyplot():
