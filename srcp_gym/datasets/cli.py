@@ -1,5 +1,6 @@
-"""``srcp collect``, ``srcp render`` and ``srcp download``: argparse sub-commands (wired into the
-``srcp`` script by ``add_subcommands``; also ``python -m srcp_gym.datasets collect|render ...``)."""
+"""``srcp collect``, ``render``, ``download``, ``export-minari`` and ``import-minari``:
+argparse sub-commands (wired into the ``srcp`` script by ``add_subcommands``; also
+``python -m srcp_gym.datasets collect|render ...``)."""
 
 from __future__ import annotations
 
@@ -17,8 +18,8 @@ def _workers_help() -> str:
 
 
 def add_subcommands(subparsers) -> None:
-    """Add ``collect``, ``render`` and ``download`` to an ``argparse`` sub-parser group (each sets
-    ``func``, called with the parsed namespace)."""
+    """Add ``collect``, ``render``, ``download``, ``export-minari`` and ``import-minari`` to
+    an ``argparse`` sub-parser group (each sets ``func``, called with the parsed namespace)."""
     from ..domains import DOMAINS
     from .agents import AGENTS
     from .online import ONLINE_AGENTS
@@ -105,6 +106,48 @@ def add_subcommands(subparsers) -> None:
                    help="keep the downloaded zip beside the buffer")
     d.add_argument("--no-progress", action="store_true")
     d.set_defaults(func=run_download)
+    _add_minari_subcommands(subparsers, sorted(DOMAINS))
+
+
+def _add_minari_subcommands(subparsers, domains: list[str]) -> None:
+    """``export-minari`` and ``import-minari`` (need the ``srcp[minari]`` extra)."""
+    e = subparsers.add_parser(
+        "export-minari", help="write a dataset as a Minari dataset",
+        description="Write an ExORL-format dataset as the Minari dataset NAME (under "
+        "$MINARI_DATASETS_PATH, default ~/.minari/datasets): observations, actions and TASK's "
+        "rewards, with infos holding the physics state, discount and every task's reward. "
+        "recover_environment() gives srcp's env for TASK. Needs `pip install 'srcp[minari]'`.")
+    e.add_argument("name", metavar="NAME", help="Minari dataset id, e.g. srcp/walker-rnd-v0")
+    e.add_argument("--dataset", required=True, help="dataset name under the root, or a path")
+    e.add_argument("--domain", required=True, choices=domains)
+    e.add_argument("--task", required=True, help="task whose rewards fill Minari's rewards")
+    e.add_argument("--obs-type", choices=("states", "pixels"), default="states",
+                   help="pixels: the frames `srcp render` made (run it first)")
+    e.add_argument("--root", default=None, help="dataset root instead of $SRCP_DATA")
+    e.add_argument("--image-size", type=int, default=64, help="pixels: the rendered size")
+    e.add_argument("--camera-id", type=_camera, default=None,
+                   help="pixels: the rendered camera (default: the domain's)")
+    e.add_argument("--render-quality", choices=("default", "fast"), default="default",
+                   help="pixels: the rendered look")
+    e.add_argument("--author", default=None, help="author recorded in the Minari metadata")
+    e.add_argument("--overwrite", action="store_true", help="replace an existing NAME")
+    e.set_defaults(func=run_export_minari)
+
+    i = subparsers.add_parser(
+        "import-minari", help="read a Minari dataset into an ExORL-format buffer",
+        description="Read the Minari dataset NAME (one whose infos hold physics states, as "
+        "`srcp export-minari` writes) into <root>/<domain>/<name>/buffer/*.npz or "
+        "<out>/buffer. Needs `pip install 'srcp[minari]'`.")
+    i.add_argument("name", metavar="NAME", help="Minari dataset id, e.g. srcp/walker-rnd-v0")
+    where = i.add_mutually_exclusive_group()
+    where.add_argument("--out", default=None, help="dataset directory to write")
+    where.add_argument("--root", default=None, help="dataset root instead of $SRCP_DATA")
+    i.add_argument("--as", dest="dataset_name", default=None,
+                   help="dataset name under the root (default: NAME without its namespace)")
+    i.add_argument("--domain", default=None, choices=domains,
+                   help="domain, when the Minari env spec is not srcp's")
+    i.add_argument("--overwrite", action="store_true", help="replace existing episodes")
+    i.set_defaults(func=run_import_minari)
 
 
 def run_collect(args: argparse.Namespace) -> int:
@@ -171,6 +214,28 @@ def run_download(args: argparse.Namespace) -> int:
                          out=args.out, base=args.base_url, keep_archive=args.keep_archive,
                          progress=not args.no_progress)
     print(dl.describe(report))
+    return 0
+
+
+def run_export_minari(args: argparse.Namespace) -> int:
+    from .minari_io import export_minari
+
+    r = export_minari(args.dataset, args.domain, args.task, args.name, obs_type=args.obs_type,
+                      root=args.root, image_size=args.image_size, camera_id=args.camera_id,
+                      render_quality=args.render_quality, overwrite=args.overwrite,
+                      author=args.author)
+    relabelled = f", {r.relabelled} relabelled from physics" if r.relabelled else ""
+    print(f"{r.dataset_id} ({r.path}): {r.n_episodes} episode(s), {r.n_steps} steps, env "
+          f"{r.env_id}{relabelled}.")
+    return 0
+
+
+def run_import_minari(args: argparse.Namespace) -> int:
+    from .minari_io import import_minari
+
+    r = import_minari(args.name, out=args.out, root=args.root, name=args.dataset_name,
+                      domain=args.domain, overwrite=args.overwrite)
+    print(f"{r.buffer}: wrote {r.n_episodes} {r.domain} episode(s), {r.n_steps} steps.")
     return 0
 
 
