@@ -34,16 +34,19 @@ def render_dataset(name_or_path, domain: str, *, root=None, render_settings=None
                    image_size: int = 64, camera_id=None, render_quality: str = "default",
                    workers: int | None = None, max_episodes: int | None = None,
                    on_corrupt: str = "warn", progress: bool = True,
-                   work_dir=None) -> RenderReport:
+                   work_dir=None, ray: bool = False, ray_address: str | None = None
+                   ) -> RenderReport:
     """Render (or finish rendering) the frames of a dataset given by name or path
-    (``work_dir``: write the frames there instead of beside the buffer)."""
+    (``work_dir``: write the frames there instead of beside the buffer; ``ray``: on a Ray
+    cluster, see :func:`render_frames`)."""
     loc = locate(name_or_path, domain, root, work_dir)
     settings = render_settings or default_settings(domain, image_size, camera_id,
                                                    render_quality)
     if not scan_buffer(loc.buffer):
         raise DatasetNotFoundError(not_found_message(loc, domain, str(name_or_path)))
     return render_frames(loc.buffer, loc.pixels, settings, workers=workers,
-                         max_episodes=max_episodes, on_corrupt=on_corrupt, progress=progress)
+                         max_episodes=max_episodes, on_corrupt=on_corrupt, progress=progress,
+                         ray=ray, ray_address=ray_address)
 
 
 __all__ = [

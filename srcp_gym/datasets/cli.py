@@ -81,6 +81,11 @@ def add_subcommands(subparsers) -> None:
                    help="stop after rendering this many episodes (continue later)")
     r.add_argument("--on-corrupt", choices=("warn", "raise"), default="warn",
                    help="skip corrupt episode files with a warning, or stop")
+    r.add_argument("--ray", action="store_true",
+                   help="render on Ray actors (this machine's cores, or a cluster with "
+                   "--ray-address); needs srcp[sweep]")
+    r.add_argument("--ray-address", default=None,
+                   help="Ray cluster address, e.g. auto (default: $RAY_ADDRESS or local)")
     r.add_argument("--no-progress", action="store_true")
     r.set_defaults(func=run_render)
 
@@ -193,7 +198,8 @@ def run_render(args: argparse.Namespace) -> int:
                             image_size=args.image_size, camera_id=args.camera_id,
                             render_quality=args.render_quality, workers=args.workers,
                             max_episodes=args.max_episodes, on_corrupt=args.on_corrupt,
-                            progress=not args.no_progress, work_dir=args.pixels_dir)
+                            progress=not args.no_progress, work_dir=args.pixels_dir,
+                            ray=args.ray, ray_address=args.ray_address)
     state = "complete" if report.complete else \
         f"incomplete, {report.remaining_episodes} episode(s) left (rerun to continue)"
     print(f"{report.store}: {report.n_frames} frames, rendered {report.rendered_episodes} "

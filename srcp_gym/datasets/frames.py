@@ -313,12 +313,8 @@ class RenderReport:
 _worker: dict[str, Any] = {}
 
 
-def _init_render_worker(settings: dict[str, Any], frames_path: str,
-                        single_thread_gl: bool = False) -> None:
-    if single_thread_gl:
-        # Mesa's llvmpipe rasterises with one thread per core by default; with one process
-        # per core, extra threads only contend (measured: 2 processes, 52 -> 65 frames/s).
-        os.environ.setdefault("LP_NUM_THREADS", "1")
+def _make_renderer(settings: dict[str, Any]):
+    """(domain, renderer) for a store's look, in this process."""
     from .. import rendering
     from ..domains import make_domain
 
@@ -328,6 +324,17 @@ def _init_render_worker(settings: dict[str, Any], frames_path: str,
     size = settings["image_size"]
     renderer = rendering.FrameRenderer(domain.physics, size, size, settings["camera_id"],
                                        settings["render_quality"])
+    return domain, renderer
+
+
+def _init_render_worker(settings: dict[str, Any], frames_path: str,
+                        single_thread_gl: bool = False) -> None:
+    if single_thread_gl:
+        # Mesa's llvmpipe rasterises with one thread per core by default; with one process
+        # per core, extra threads only contend (measured: 2 processes, 52 -> 65 frames/s).
+        os.environ.setdefault("LP_NUM_THREADS", "1")
+    domain, renderer = _make_renderer(settings)
+    size = settings["image_size"]
     with open(frames_path, "rb") as f:
         offset = _read_npy_header(f)[3]
     _close_worker()
@@ -342,11 +349,9 @@ def _close_worker() -> None:
     _worker.clear()
 
 
-def _render_job(job: tuple[str, int, int]) -> tuple[str, int, float]:
-    path, offset, n_steps = job
-    start = time.perf_counter()
-    domain, renderer = _worker["domain"], _worker["renderer"]
-    physics = read_episode(path, ["physics"]).get("physics")
+def _render_physics(domain, renderer, path: str, physics: np.ndarray | None,
+                    n_steps: int) -> np.ndarray:
+    """The (n_steps, 3, H, W) frames of one episode's physics states, checked."""
     if physics is None:
         raise DatasetError(f"{path} has no 'physics' array, so it cannot be rendered.")
     if len(physics) != n_steps:
@@ -356,18 +361,84 @@ def _render_job(job: tuple[str, int, int]) -> tuple[str, int, float]:
         raise DatasetMismatchError(
             f"{path}: physics states have {physics.shape[1]} values but {domain.name!r} has "
             f"{expected[0]}: these episodes are not from this domain (or its model differs).")
-    size = _worker["frame_bytes"]
     out = np.empty((n_steps, *renderer_shape(renderer)), np.uint8)
     for i, state in enumerate(physics):
         domain.set_state(state)
         out[i] = renderer.render(domain.physics).transpose(2, 0, 1)
-    # One positioned write per episode, synced before the episode is reported done.
-    data = memoryview(out).cast("B")
-    pos, written = _worker["data_offset"] + offset * size, 0
+    return out
+
+
+def _write_frames(fd: int, data_offset: int, frame_bytes: int, offset: int,
+                  frames: np.ndarray) -> None:
+    """One positioned write per episode, synced before the episode is reported done."""
+    data = memoryview(np.ascontiguousarray(frames)).cast("B")
+    pos, written = data_offset + offset * frame_bytes, 0
     while written < len(data):
-        written += os.pwrite(_worker["fd"], data[written:], pos + written)
-    os.fdatasync(_worker["fd"])
+        written += os.pwrite(fd, data[written:], pos + written)
+    os.fdatasync(fd)
+
+
+def _render_job(job: tuple[str, int, int]) -> tuple[str, int, float]:
+    path, offset, n_steps = job
+    start = time.perf_counter()
+    physics = read_episode(path, ["physics"]).get("physics")
+    out = _render_physics(_worker["domain"], _worker["renderer"], path, physics, n_steps)
+    _write_frames(_worker["fd"], _worker["data_offset"], _worker["frame_bytes"], offset, out)
     return path, n_steps, time.perf_counter() - start
+
+
+class _RayRenderActor:
+    """A Ray actor holding one renderer; it gets physics and returns frames, so a cluster
+    needs no shared file system (the driver writes the store)."""
+
+    def __init__(self, settings: dict[str, Any]):
+        os.environ.setdefault("LP_NUM_THREADS", "1")
+        self.domain, self.renderer = _make_renderer(settings)
+
+    def render(self, path: str, physics: np.ndarray, n_steps: int):
+        start = time.perf_counter()
+        frames = _render_physics(self.domain, self.renderer, path, physics, n_steps)
+        return frames, time.perf_counter() - start
+
+
+def run_render_jobs_on_ray(jobs, settings: dict[str, Any], frames_path: str, record,
+                           actors: int | None = None, address: str | None = None) -> None:
+    """Render ``jobs`` on Ray actors (``actors``: default one per cluster CPU, at most one
+    per job); each finished episode is written and ``record``-ed here, one at a time."""
+    try:
+        import ray
+    except ImportError as exc:
+        raise ImportError("srcp render --ray needs Ray: pip install 'srcp[sweep]'.") from exc
+    if not jobs:
+        return
+    if not ray.is_initialized():
+        ray.init(address=address, include_dashboard=False, log_to_driver=False)
+    n = actors or max(1, int(ray.cluster_resources().get("CPU", 1)))
+    remote = ray.remote(num_cpus=1)(_RayRenderActor)
+    pool = [remote.remote(settings) for _ in range(min(n, len(jobs)))]
+    size = settings["image_size"]
+    with open(frames_path, "rb") as f:
+        data_offset = _read_npy_header(f)[3]
+    fd = os.open(frames_path, os.O_RDWR)
+    try:
+        queue, running, idle = list(jobs), {}, list(pool)
+        while queue or running:
+            while queue and idle:  # two episodes in flight per actor at most
+                job = queue.pop(0)
+                path, _, n_steps = job
+                physics = read_episode(path, ["physics"]).get("physics")
+                actor = idle.pop(0)
+                running[actor.render.remote(path, physics, n_steps)] = (job, actor)
+            ready, _ = ray.wait(list(running), num_returns=1)
+            job, actor = running.pop(ready[0])
+            frames, seconds = ray.get(ready[0])
+            _write_frames(fd, data_offset, 3 * size * size, job[1], frames)
+            record(job, (job[0], job[2], seconds))
+            idle.append(actor)
+    finally:
+        os.close(fd)
+        for actor in pool:
+            ray.kill(actor)
 
 
 def renderer_shape(renderer) -> tuple[int, int, int]:
@@ -435,8 +506,13 @@ def _check_settings_render(settings: Mapping[str, Any]) -> None:
 def render_frames(buffer_dir: str | os.PathLike, pixels_dir: str | os.PathLike,
                   settings: Mapping[str, Any], workers: int | None = None,
                   max_episodes: int | None = None, on_corrupt: str = "warn",
-                  progress: bool = True) -> RenderReport:
+                  progress: bool = True, ray: bool = False,
+                  ray_address: str | None = None) -> RenderReport:
     """Render every stored physics state of a buffer into a frame store (resumable).
+
+    ``ray=True`` renders on Ray actors instead of local processes (``workers`` of them,
+    default one per CPU of the cluster; ``ray_address`` e.g. ``"auto"``), with the same
+    per-episode durable writes.
 
     ``workers`` processes render in parallel (default: one per core; 0 renders in this
     process). ``max_episodes`` stops after rendering that many episodes in this call, leaving a
@@ -533,12 +609,16 @@ def render_frames(buffer_dir: str | os.PathLike, pixels_dir: str | os.PathLike,
                     bar.update(result[1])
 
             try:
-                run_jobs(jobs, _render_job, workers, record, _init_render_worker,
-                         (settings, str(partial / FRAMES_FILE), workers > 1))
+                if ray:
+                    run_render_jobs_on_ray(jobs, settings, str(partial / FRAMES_FILE), record,
+                                           actors=workers or None, address=ray_address)
+                else:
+                    run_jobs(jobs, _render_job, workers, record, _init_render_worker,
+                             (settings, str(partial / FRAMES_FILE), workers > 1))
             finally:
                 if bar is not None:
                     bar.close()
-                if workers == 0:
+                if workers == 0 and not ray:
                     _close_worker()
         report.seconds = time.perf_counter() - start
         report.remaining_episodes = len(plan) - len(done)

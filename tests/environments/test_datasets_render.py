@@ -240,3 +240,24 @@ def test_bad_render_settings_fail_before_writing(tmp_path, kwargs):
     with pytest.raises(ValueError):
         render_dataset(tmp_path / "d", "walker", workers=0, progress=False, **kwargs)
     assert not (tmp_path / "d" / "pixels").exists()
+
+
+def test_render_on_ray_equals_the_local_render_and_resumes(walker_fast, tmp_path):
+    """`srcp render --ray`: the same frames as local workers, after a partial local render
+    (the store's per-episode progress is shared by both backends)."""
+    ray = pytest.importorskip("ray")
+    from srcp_sb3.cli import main
+
+    data = copy_buffer(walker_fast, tmp_path / "ds")
+    first = render_dataset(data, "walker", render_quality="fast", workers=0, max_episodes=1,
+                           progress=False)
+    assert first.rendered_episodes == 1
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        assert main(["render", "--domain", "walker", "--dataset", str(data),
+                     "--render-quality", "fast", "--ray", "--no-progress"]) == 0
+    finally:
+        ray.shutdown()
+    got = load_dataset(data, "walker", "pixels", render_quality="fast").frames.array
+    ref = load_dataset(walker_fast, "walker", "pixels", render_quality="fast").frames.array
+    np.testing.assert_array_equal(got, ref)
