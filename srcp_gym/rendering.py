@@ -33,6 +33,13 @@ def check_render_quality(quality: str) -> str:
     return quality
 
 
+def settings_diff(reference, other) -> dict:
+    """``{key: (reference's, other's)}`` for the render settings both name and that differ
+    (a model's or dataset's look against an env's)."""
+    return {k: (reference[k], v) for k, v in dict(other).items()
+            if k in reference and reference[k] != v}
+
+
 def configure_model_for_quality(physics, quality: str) -> None:
     """Apply the model-side part of a render look (must happen before the first render)."""
     if check_render_quality(quality) == "fast":

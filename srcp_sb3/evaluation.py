@@ -161,8 +161,9 @@ def check_render_match(dataset, env: gym.Env) -> None:
         return
     if getattr(env.unwrapped, "obs_type", "pixels") != "pixels":
         return
-    diff = {k: (dataset_settings.get(k), v) for k, v in env_settings.items()
-            if k in dataset_settings and dataset_settings[k] != v}
+    from srcp_gym.rendering import settings_diff
+
+    diff = settings_diff(dataset_settings, env_settings)
     if diff:
         raise ValueError(
             "The evaluation env renders differently from the dataset the model was trained on: "

@@ -468,8 +468,9 @@ class SRCP(OffPolicyAlgorithm):
                              f"Use a {mine} {what}, or train a model for {domain}.")
         look = getattr(self, "render_settings", None)
         if render_settings and look:
-            diff = {k: (look[k], v) for k, v in render_settings.items()
-                    if k in look and look[k] != v}
+            from srcp_gym.rendering import settings_diff
+
+            diff = settings_diff(look, render_settings)
             if diff:
                 raise ValueError(
                     f"This model was trained on pixels rendered with {look}; the {what} "
