@@ -62,8 +62,10 @@ def collect_one(domain: str, agent: str, steps: int, out: str, full: bool, seed:
     else:
         collect(domain, agent, -(-steps // episode), out=data, seed=seed, workers=0,
                 progress=False)
+    from srcp_gym.atomic import write_json_atomic
+
     result = {"seconds": time.perf_counter() - t, "agent": agent, "domain": domain}
-    timing.write_text(json.dumps(result))
+    write_json_atomic(timing, result)
     return result
 
 
@@ -128,7 +130,9 @@ def train_cell(ns, data: str, method: str, seed: int, folder: str):
                 if "rewards are equal" not in str(exc):
                     raise
                 missing.append(task)
-        missing_file.write_text(json.dumps(missing))
+        from srcp_gym.atomic import write_json_atomic
+
+        write_json_atomic(missing_file, missing)
     evals = sorted((run / "eval").glob("*.json"))
     return seconds, (str(evals[-1]) if evals else None), missing
 
