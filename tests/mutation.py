@@ -37,6 +37,7 @@ class Mutation(NamedTuple):
 A = "srcp_sb3/srcp/srcp.py"
 CP = "srcp_sb3/common/consistency_policy.py"
 EV = "srcp_sb3/evaluation.py"
+EX = "srcp_sb3/exploration/functional.py"
 MUTATIONS = [
     # --- the four examples the issue found surviving -------------------------------------
     Mutation("saliency_quantile default 0.9 -> 0.5", A, "saliency_quantile: float = 0.9,",
@@ -159,6 +160,35 @@ MUTATIONS = [
     Mutation("atomic writes leave the temporary on failure", "srcp_gym/atomic.py",
              "        tmp.unlink(missing_ok=True)", "        pass",
              "tests/sb3/test_atomic_writes.py"),
+    # --- exploration agents, coverage, aggregates, compile, Ray render ------------------------
+    Mutation("RND reward ignores the running std", EX,
+             "    return scale * error / (error_var.sqrt() + 1e-8)", "    return scale * error",
+             "tests/sb3/test_exploration.py -k rnd"),
+    Mutation("particle reward drops the log", EX,
+             "    return th.log1p(d.mean(1, keepdim=True))", "    return d.mean(1, keepdim=True)",
+             "tests/sb3/test_exploration.py -k particle"),
+    Mutation("Sinkhorn skips the column normalisation", EX,
+             "        q = q * (c / q.sum(0)).unsqueeze(0)\n", "",
+             "tests/sb3/test_exploration.py -k sinkhorn"),
+    Mutation("DIAYN forgets the prior", EX,
+             "    return log_q - math.log(1.0 / skill.shape[1])", "    return log_q",
+             "tests/sb3/test_exploration.py -k diayn"),
+    Mutation("n-step discount not raised to n", "srcp_sb3/exploration/common.py",
+             "            discounts[alive] *= self.gamma", "            discounts[alive] *= 1.0",
+             "tests/sb3/test_exploration.py -k nstep"),
+    Mutation("coverage counts points twice", "srcp_gym/datasets/coverage.py",
+             "    np.add.at(grid, (ix, iy), 1)", "    np.add.at(grid, (ix, iy), 2)",
+             "tests/environments/test_coverage.py"),
+    Mutation("scores not normalised by the maximum return", "srcp_sb3/statistics.py",
+             "per[k][i] / max_returns[k]", "per[k][i]", "tests/sb3/test_statistics_rliable.py"),
+    Mutation("compile skips the encoder", "srcp_sb3/srcp/srcp.py",
+             "            compile_networks(self.policy, options, (self.policy.encoder,))",
+             "            compile_networks(self.policy, options)",
+             "tests/sb3/test_compile.py -k equals_eager"),
+    Mutation("Ray render writes every episode at offset 0", "srcp_gym/datasets/frames.py",
+             "            _write_frames(fd, data_offset, 3 * size * size, job[1], frames)",
+             "            _write_frames(fd, data_offset, 3 * size * size, 0, frames)",
+             "tests/environments/test_datasets_render.py -k ray"),
 ]
 
 
