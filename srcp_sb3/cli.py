@@ -522,6 +522,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, FileNotFoundError, FileExistsError, ImportError, TypeError) as exc:
         print(f"srcp {args.command}: error: {exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:  # every long command keeps its work; say how to go on
+        hint = "add --resume to continue" if args.command == "pretrain" else \
+            "rerun the same command to continue"
+        print(f"srcp {args.command}: interrupted; {hint}.", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

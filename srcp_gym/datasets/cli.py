@@ -254,7 +254,7 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         return args.func(args)
-    except DatasetError as exc:
+    except (DatasetError, ImportError) as exc:  # ImportError: an optional extra is missing
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

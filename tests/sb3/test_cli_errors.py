@@ -217,3 +217,15 @@ def test_render_workers_exit_when_the_parent_is_killed(tmp_path):
     alive = [c for c in children if Path(f"/proc/{c}").exists()
              and Path(f"/proc/{c}/stat").read_text().split()[2] != "Z"]
     assert not alive, f"workers {alive} outlived their killed parent"
+
+
+def test_ctrl_c_says_how_to_continue(monkeypatch, capsys):
+    import srcp_sb3.runs as runs
+    from srcp_sb3.cli import main
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(runs, "pretrain", interrupted)
+    assert main(["pretrain", "--domain", "walker", "--dataset", "d", "--out", "r"]) == 130
+    assert "interrupted; add --resume to continue" in capsys.readouterr().err
