@@ -52,7 +52,7 @@ def collect_one(domain: str, agent: str, steps: int, out: str, full: bool, seed:
     if timing.exists():
         return json.loads(timing.read_text())
     t = time.perf_counter()
-    episode = get_domain_class(domain)(get_domain_class(domain).tasks[0]).episode_steps
+    episode = get_domain_class(domain).steps_per_episode()
     if is_online_agent(agent):
         from srcp_sb3.exploration.collect import collect_online
 

@@ -14,16 +14,8 @@ import numpy as np
 
 from srcp_gym.atomic import atomic_path, write_text_atomic
 
+from .analysis import pyplot
 from .evaluation import ZeroShotResult, aggregate, to_csv, to_markdown
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def _save(fig, path: Path) -> Path:
@@ -33,7 +25,7 @@ def _save(fig, path: Path) -> Path:
 
 
 def bar_chart(table, path: Path) -> Path:
-    plt = _plt()
+    plt = pyplot()
     methods = sorted(table)
     keys = sorted({k for per in table.values() for k in per})
     x = np.arange(len(keys))
@@ -90,7 +82,7 @@ def learning_curves(run_dirs: Sequence[Path], path: Path) -> Path | None:
                    if (k.startswith("train/") and "loss" in k) or k.startswith("eval/")})
     if not keys:
         return None
-    plt = _plt()
+    plt = pyplot()
     ncol = min(3, len(keys))
     nrow = -(-len(keys) // ncol)
     fig, axes = plt.subplots(nrow, ncol, figsize=(3.4 * ncol, 2.4 * nrow), squeeze=False)
@@ -143,7 +135,7 @@ def aggregate_section(table, out: Path) -> list[str]:
     from .statistics import aggregate_table, normalized_scores, plot_performance_profiles
 
     keys = {k for per in table.values() for k in per}
-    max_returns = {(d, t): float(srcp_gym.DOMAINS[d](srcp_gym.DOMAINS[d].tasks[0]).episode_steps)
+    max_returns = {(d, t): float(srcp_gym.DOMAINS[d].steps_per_episode())
                    for d, t in keys}
     try:
         scores = normalized_scores(table, max_returns)

@@ -159,7 +159,7 @@ def collect(domain: str, agent: str = "random", episodes: int = 10, *,
     if max_new is not None:
         todo = todo[:max(0, int(max_new))]
     report = CollectReport(loc.buffer, kept=len(have))
-    steps = cls(cls.tasks[0]).episode_steps if max_episode_steps is None else max_episode_steps
+    steps = cls.steps_per_episode() if max_episode_steps is None else max_episode_steps
     workers = resolve_workers(workers, len(todo) * steps, 5000)
     bar = None
     if progress:

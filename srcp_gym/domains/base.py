@@ -88,9 +88,14 @@ class Domain:
         return None
 
     # -- shared -------------------------------------------------------------------------------
+    @classmethod
+    def steps_per_episode(cls) -> int:
+        """Control steps of one episode, from the class (no physics is built)."""
+        return round(cls.time_limit / cls.control_timestep)
+
     @property
     def episode_steps(self) -> int:
-        return round(self.time_limit / self.control_timestep)
+        return self.steps_per_episode()
 
     @property
     def action_bounds(self) -> tuple[np.ndarray, np.ndarray]:
