@@ -8,6 +8,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
+from srcp_sb3.common.precision import at_least_fp32
 from srcp_sb3.common.skills import fb_infer_skill, normalize_skill
 from srcp_sb3.common.torch_utils import feature_mlp, mean_offdiag
 
@@ -46,8 +47,8 @@ def fb_loss(
     ``discount`` (B,), e.g. the dataset discount, scales γ per row.
     """
     with torch.autocast(device_type=f1.device.type, enabled=False):  # fp32 (mixed precision)
-        return _fb_loss(f1.float(), f2.float(), b_next.float(), target_f1.float(),
-                        target_f2.float(), target_b.float(), gamma, discount)
+        return _fb_loss(*map(at_least_fp32, (f1, f2, b_next, target_f1, target_f2, target_b)),
+                        gamma, discount)
 
 
 def _fb_loss(f1, f2, b_next, target_f1, target_f2, target_b, gamma, discount) -> Tensor:
@@ -65,6 +66,6 @@ def _fb_loss(f1, f2, b_next, target_f1, target_f2, target_b, gamma, discount) ->
 def orthonormality_loss(b: Tensor) -> Tensor:
     """``mean_offdiag(C²) − 2·mean(diag C)`` with ``C = B·Bᵀ`` (batch rows), in fp32."""
     with torch.autocast(device_type=b.device.type, enabled=False):
-        b = b.float()
+        b = at_least_fp32(b)
         c = b @ b.T
         return mean_offdiag(c.pow(2)) - 2.0 * c.diagonal().mean()

@@ -12,6 +12,7 @@ from typing import NamedTuple
 import torch
 from torch import Tensor, nn
 
+from srcp_sb3.common.precision import at_least_fp32
 from srcp_sb3.common.successor_features import soft_update
 from srcp_sb3.common.torch_utils import feature_mlp
 
@@ -29,7 +30,7 @@ def hilbert_value(phi_s: Tensor, phi_g: Tensor) -> Tensor:
 
 def states_equal(s: Tensor, g: Tensor, atol: float = 1e-6) -> Tensor:
     """Per-sample ``s == g`` (L2 distance of the flattened inputs below ``atol``)."""
-    d = (s.flatten(1).float() - g.flatten(1).float()).pow(2).sum(dim=-1).sqrt()
+    d = (at_least_fp32(s.flatten(1)) - at_least_fp32(g.flatten(1))).pow(2).sum(dim=-1).sqrt()
     return d < atol
 
 

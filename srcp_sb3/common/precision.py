@@ -37,22 +37,26 @@ def autocast(precision: str, device: torch.device) -> contextlib.AbstractContext
     return torch.autocast(device_type=device.type, dtype=_DTYPES[precision])
 
 
+def at_least_fp32(x: Tensor) -> Tensor:
+    """``x`` in fp32, or left as it is when already fp32 or float64 (a float64 model, as in
+    the CPU-independent regression test, must not be rounded to fp32 on the way)."""
+    return x if x.dtype in (torch.float32, torch.float64) else x.float()
+
+
 def full_precision(x: Tensor) -> tuple[contextlib.AbstractContextManager, Tensor]:
     """``(context, x in fp32 or better)``: linear algebra on ``x`` at full precision, even
     inside autocast (float64 stays float64)."""
-    if x.dtype not in (torch.float32, torch.float64):
-        x = x.float()
-    return torch.autocast(device_type=x.device.type, enabled=False), x
+    return torch.autocast(device_type=x.device.type, enabled=False), at_least_fp32(x)
 
 
 def _to_float(module: nn.Module, inputs, output):
     if isinstance(output, Tensor):
-        return output.float()
+        return at_least_fp32(output)
     return output
 
 
 def _inputs_to_float(module: nn.Module, inputs):
-    return tuple(x.float() if isinstance(x, Tensor) else x for x in inputs)
+    return tuple(at_least_fp32(x) if isinstance(x, Tensor) else x for x in inputs)
 
 
 def keep_fp32_boundaries(model: nn.Module, encoder: nn.Module | None = None) -> list:

@@ -36,6 +36,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from srcp_sb3.common.precision import at_least_fp32
 from srcp_sb3.common.torch_utils import weight_init
 
 TACO_HORIZON = 3
@@ -59,7 +60,7 @@ def info_nce(query: Tensor, keys: Tensor, *, weight: Tensor | None = None,
     if query.shape != keys.shape or query.ndim != 2:
         raise ValueError(f"query and keys must both be (B, d), got {tuple(query.shape)} and "
                          f"{tuple(keys.shape)}.")
-    logits = (_project(query, weight) @ keys.T).float() / temperature
+    logits = at_least_fp32(_project(query, weight) @ keys.T) / temperature
     labels = torch.arange(len(query), device=query.device)
     return F.cross_entropy(logits, labels)
 
@@ -90,8 +91,8 @@ def premier_taco_loss(query: Tensor, positive_key: Tensor, negative_keys: Tensor
                          f"(B, n, d); got {tuple(query.shape)}, {tuple(positive_key.shape)}, "
                          f"{tuple(negative_keys.shape)}.")
     q = _project(query, weight)
-    s_pos = (q * positive_key).sum(-1).float()
-    s_neg = (q[:, None] * negative_keys).sum(-1).float()
+    s_pos = at_least_fp32((q * positive_key).sum(-1))
+    s_neg = at_least_fp32((q[:, None] * negative_keys).sum(-1))
     if form == "logistic":
         return 0.5 * (F.softplus(-s_pos).mean() + F.softplus(s_neg).mean())
     if form == "softmax":

@@ -43,6 +43,7 @@ from srcp_sb3.common.callbacks import OfflineProgressBarCallback
 from srcp_sb3.common.compilation import compile_networks, compile_options
 from srcp_sb3.common.precision import autocast, check_precision, keep_fp32_boundaries
 from srcp_sb3.common.prefetch import BatchPrefetcher
+from srcp_sb3.common.torch_utils import param_dtype
 from srcp_sb3.srcp.components.actors import ACTORS
 from srcp_sb3.srcp.components.base import Loss, TrainStep
 from srcp_sb3.srcp.components.basic_features import BASIC_FEATURES
@@ -785,7 +786,10 @@ class SRCP(OffPolicyAlgorithm):
                                               **self.policy.objective.sample_options)
 
     def _batch_to_tensors(self, data: dict[str, np.ndarray]) -> dict[str, Tensor]:
+        """The batch as tensors on the device; floats in the policy's dtype (fp32, or float64
+        for a ``policy.double()`` model), integer frames as they are."""
         shape = tuple(self.observation_space.shape)
+        dtype = param_dtype(self.policy)
         out: dict[str, Tensor] = {}
         extra = tuple(self.policy.objective.batch_views.values())
         for key in ("obs", "next_obs", "goal", *extra):
@@ -799,24 +803,24 @@ class SRCP(OffPolicyAlgorithm):
                     f"dataset batch {key!r} has shape {arr.shape}; expected (B, *{shape})"
                 )
             t = torch.as_tensor(arr).to(self.device)
-            out[key] = t if not t.is_floating_point() else t.float()
+            out[key] = t if not t.is_floating_point() else t.to(dtype)
         action = np.asarray(data["action"], dtype=np.float32)
         low, high = self.action_space.low, self.action_space.high
         if not (np.all(low == -1.0) and np.all(high == 1.0)):
             action = self.policy.scale_action(action).astype(np.float32)
-        out["action"] = torch.as_tensor(action).to(self.device)
+        out["action"] = torch.as_tensor(action).to(self.device, dtype)
         if "action_seq" in data:
             seq = np.asarray(data["action_seq"], dtype=np.float32)
             if not (np.all(low == -1.0) and np.all(high == 1.0)):
                 seq = self.policy.scale_action(seq).astype(np.float32)
-            out["action_seq"] = torch.as_tensor(seq).to(self.device)
+            out["action_seq"] = torch.as_tensor(seq).to(self.device, dtype)
         n = out["obs"].shape[0]
         discount = data.get("discount")
         if discount is None:
-            out["discount"] = torch.ones(n, device=self.device)
+            out["discount"] = torch.ones(n, device=self.device, dtype=dtype)
         else:
             out["discount"] = torch.as_tensor(np.asarray(discount, np.float32)).reshape(n)
-            out["discount"] = out["discount"].to(self.device)
+            out["discount"] = out["discount"].to(self.device, dtype)
         return out
 
     # ----- one gradient step (Algorithm 1) ----------------------------------------------

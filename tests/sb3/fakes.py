@@ -7,6 +7,7 @@ every step, so it can be relabelled for any task of the domain.
 
 from __future__ import annotations
 
+import copy
 import functools
 
 import gymnasium as gym
@@ -177,6 +178,17 @@ PIXEL_KWARGS = {"image_size": 32, "render_quality": "fast"}
 @functools.cache
 def tiny_pixel_dataset() -> FakeDataset:
     return FakeDataset(PIXEL_ID, n_episodes=2, episode_len=30, seed=0, hold=5, **PIXEL_KWARGS)
+
+
+@functools.cache
+def synthetic_pixel_dataset() -> FakeDataset:
+    """``tiny_pixel_dataset`` with frames and actions drawn by numpy's PCG64: the same bytes
+    on every machine, whatever renders the env."""
+    ds = copy.copy(tiny_pixel_dataset())
+    rng = np.random.default_rng(0)
+    ds._obs = rng.integers(0, 256, ds._obs.shape, dtype=np.uint8)
+    ds._actions = rng.uniform(-1, 1, ds._actions.shape).astype(np.float32)
+    return ds
 
 
 @functools.cache
