@@ -12,6 +12,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from .common.precision import PRECISION_CHOICES
 from .evaluation import DEFAULT_EPISODES, DEFAULT_INFERENCE_TRANSITIONS, DEFAULT_ROUNDS
 from .methods import DOMAIN_PRESETS, METHODS
 
@@ -302,9 +303,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--eval-inference", type=int, default=DEFAULT_INFERENCE_TRANSITIONS,
                    help="labelled transitions for skill inference (--eval-every)")
     p.add_argument("--device", default="auto")
-    p.add_argument("--precision", default="fp32", choices=["fp32", "bf16", "fp16"],
-                   help="mixed precision: bf16 (CPUs with AVX512-BF16/AMX, GPUs) or fp16 "
-                   "(CUDA, gradient scaler); losses, norms and linear algebra stay fp32")
+    p.add_argument("--precision", default="fp32", choices=list(PRECISION_CHOICES),
+                   help="mixed precision: bf16 (CPUs with AVX512-BF16/AMX, GPUs; emulated "
+                   "and many times slower elsewhere), fp16 (CUDA, gradient scaler), or auto "
+                   "(bf16 where native, else fp32); losses, norms and linear algebra stay fp32")
     p.add_argument("--compile", action="store_true",
                    help="torch.compile the networks (for CUDA; on CPU it did not pay)")
     p.add_argument("--policy-kwargs", type=_json_object, default=None,

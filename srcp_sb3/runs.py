@@ -53,7 +53,7 @@ class RunConfig:
     eval_inference: int = DEFAULT_INFERENCE_TRANSITIONS
     render_quality: str = "default"
     domain_preset: str | None = None  # e.g. "hilp_authors" (methods.DOMAIN_PRESETS)
-    precision: str = "fp32"  # "bf16" / "fp16": mixed precision (SRCP(precision=...))
+    precision: str = "fp32"  # "bf16" / "fp16" / "auto": mixed precision (SRCP(precision=...))
     compile: bool = False  # torch.compile the networks (SRCP(compile=True)); for CUDA
     dataset_root: str | None = None
     pixels_dir: str | None = None  # frames and caches outside a read-only dataset
@@ -208,6 +208,12 @@ def pretrain(cfg: RunConfig, out: str | os.PathLike, resume: bool = False,
     from stable_baselines3.common.logger import configure
 
     cfg.validate()
+    if cfg.precision == "auto":  # the run records what "auto" resolved to on this device
+        from stable_baselines3.common.utils import get_device
+
+        from srcp_sb3.common.precision import resolve_precision
+
+        cfg.precision = resolve_precision(cfg.precision, get_device(cfg.device))
     run = Path(out)
     existing = (run / "config.json").exists()
     if existing and not resume:

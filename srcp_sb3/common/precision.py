@@ -7,27 +7,74 @@ Under ``bf16``/``fp16`` the matrix products run in the low precision. These stay
   every loss, its reduction and the saliency quantile see fp32 tensors;
 - linear algebra (``pinv``, ``lstsq``; see :func:`full_precision`);
 - the parameters and the optimiser state (autocast never changes them).
-``fp16`` needs CUDA and uses a gradient scaler; ``bf16`` runs on CPU (fast where the CPU has
-AVX512-BF16/AMX) and on CUDA.
+``fp16`` needs CUDA and uses a gradient scaler; ``bf16`` runs on CPU (fast only where the CPU
+has AVX512-BF16/AMX: elsewhere it is emulated, many times slower, and warns) and on CUDA.
+``"auto"`` picks bf16 where the device runs it natively, fp32 elsewhere.
 """
 
 from __future__ import annotations
 
 import contextlib
+import warnings
 
 import torch
 from torch import Tensor, nn
 
 PRECISIONS = ("fp32", "bf16", "fp16")
+#: What ``precision=`` accepts: a precision, or ``"auto"`` (resolved by :func:`resolve_precision`).
+PRECISION_CHOICES = (*PRECISIONS, "auto")
 _DTYPES = {"bf16": torch.bfloat16, "fp16": torch.float16}
+_NATIVE_BF16_FLAGS = ("avx512_bf16", "amx_bf16")
+_warned: set[str] = set()
 
 
-def check_precision(precision: str, device: torch.device) -> None:
+def cpu_flags() -> set[str]:
+    """The CPU's feature flags from ``/proc/cpuinfo`` (empty where there is none)."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("flags"):
+                    return set(line.split(":", 1)[1].split())
+    except OSError:
+        pass
+    return set()
+
+
+def native_bf16(device: torch.device, flags: set[str] | None = None) -> bool:
+    """Whether ``device`` runs bf16 matrix products natively: CUDA with bf16 support, or a
+    CPU with AVX512-BF16 or AMX. Elsewhere bf16 autocast is emulated (13× slower than fp32
+    on an AVX2 AMD EPYC)."""
+    if device.type == "cuda":
+        return torch.cuda.is_available() and torch.cuda.is_bf16_supported()
+    if device.type != "cpu":
+        return False
+    return any(f in (cpu_flags() if flags is None else flags) for f in _NATIVE_BF16_FLAGS)
+
+
+def resolve_precision(precision: str, device: torch.device, flags: set[str] | None = None) -> str:
+    """``"auto"`` → ``"bf16"`` where the device has native bf16, else ``"fp32"``; any other
+    value is returned as it is (checked by :func:`check_precision`)."""
+    if precision == "auto":
+        return "bf16" if native_bf16(device, flags) else "fp32"
+    return precision
+
+
+def check_precision(precision: str, device: torch.device, flags: set[str] | None = None) -> None:
+    """Refuse an unknown precision or fp16 off CUDA; warn (once) for bf16 on a CPU that
+    would emulate it."""
     if precision not in PRECISIONS:
-        raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
+        raise ValueError(f"precision must be one of {PRECISION_CHOICES}, got {precision!r}")
     if precision == "fp16" and device.type != "cuda":
         raise ValueError("precision='fp16' needs a CUDA device (it trains with a gradient "
                          "scaler); use 'bf16' on CPU.")
+    if precision == "bf16" and device.type == "cpu" and not native_bf16(device, flags) \
+            and "bf16-cpu" not in _warned:
+        _warned.add("bf16-cpu")
+        warnings.warn(
+            f"precision='bf16' on a CPU without native bf16 (torch capability "
+            f"{torch.backends.cpu.get_cpu_capability()}, no avx512_bf16/amx_bf16): autocast "
+            "is emulated and many times slower than fp32 (13x on an AVX2 EPYC); use "
+            "precision='fp32' or 'auto'.", UserWarning, stacklevel=3)
 
 
 def autocast(precision: str, device: torch.device) -> contextlib.AbstractContextManager:

@@ -41,7 +41,12 @@ from torch import Tensor
 
 from srcp_sb3.common.callbacks import OfflineProgressBarCallback
 from srcp_sb3.common.compilation import compile_networks, compile_options
-from srcp_sb3.common.precision import autocast, check_precision, keep_fp32_boundaries
+from srcp_sb3.common.precision import (
+    autocast,
+    check_precision,
+    keep_fp32_boundaries,
+    resolve_precision,
+)
 from srcp_sb3.common.prefetch import BatchPrefetcher
 from srcp_sb3.common.torch_utils import param_dtype
 from srcp_sb3.srcp.components.actors import ACTORS
@@ -164,8 +169,10 @@ class SRCP(OffPolicyAlgorithm):
         the encoder only through the observation (the authors' ``srcpc.py``), False.
     :param inference_samples: labelled transitions used by ``infer_skill(task=...)``, 10,000.
     :param check_finite: raise :class:`NonFiniteLossError` when a loss is NaN/inf.
-    :param precision: ``"fp32"``, ``"bf16"`` (CPU with AVX512-BF16/AMX, or CUDA) or ``"fp16"``
-        (CUDA, with a gradient scaler): autocast over the convolutions and linear layers;
+    :param precision: ``"fp32"``, ``"bf16"`` (CPU with AVX512-BF16/AMX, or CUDA; elsewhere
+        emulated, many times slower, with a warning), ``"fp16"`` (CUDA, with a gradient
+        scaler), or ``"auto"`` (bf16 where the device has it natively, else fp32; the model
+        keeps what it resolved to): autocast over the convolutions and linear layers;
         normalisations, network outputs, losses, linear algebra and the optimiser stay fp32
         (:mod:`srcp_sb3.common.precision`). Saved with the model; a resumed run keeps it.
     :param compile: ``torch.compile`` the networks (each MLP and the encoder, in place);
@@ -555,6 +562,7 @@ class SRCP(OffPolicyAlgorithm):
         )
         self.policy = self.policy.to(self.device)
         self.actor = self.policy.actor
+        self.precision = resolve_precision(self.precision, self.device)  # saved resolved
         check_precision(self.precision, self.device)
         if self.precision != "fp32":
             keep_fp32_boundaries(self.policy, self.policy.encoder)

@@ -100,3 +100,56 @@ def test_bf16_keeps_norms_and_network_outputs_in_fp32():
     assert h.dtype == torch.float32 and f[0].dtype == torch.float32  # outputs
     assert seen["ln_in"] == seen["ln_out"] == torch.float32  # the normalisation
     assert seen["linear_in"] == torch.float32 and out_layer.weight.dtype == torch.float32
+
+
+@pytest.mark.parametrize(("flags", "expected"), [({"avx2", "avx512f"}, "fp32"),
+                                                 ({"avx512_bf16"}, "bf16"),
+                                                 ({"amx_bf16", "amx_tile"}, "bf16"), (set(), "fp32")])
+def test_auto_precision_is_bf16_only_where_the_cpu_has_it(flags, expected):
+    from srcp_sb3.common.precision import resolve_precision
+
+    cpu = torch.device("cpu")
+    assert resolve_precision("auto", cpu, flags) == expected
+    assert resolve_precision("fp32", cpu, {"amx_bf16"}) == "fp32"  # explicit values stay
+    assert resolve_precision("bf16", cpu, set()) == "bf16"
+
+
+def test_bf16_on_a_cpu_without_it_warns_once_and_native_bf16_does_not(monkeypatch, recwarn):
+    import srcp_sb3.common.precision as precision
+
+    monkeypatch.setattr(precision, "_warned", set())
+    cpu = torch.device("cpu")
+    precision.check_precision("bf16", cpu, {"amx_bf16"})
+    assert not recwarn.list
+    with pytest.warns(UserWarning, match=r"without native bf16 .*emulated.*'auto'") as seen:
+        precision.check_precision("bf16", cpu, {"avx2"})
+    assert len(seen) == 1 and "\n" not in str(seen[0].message)  # one line
+    precision.check_precision("bf16", cpu, {"avx2"})
+    assert not recwarn.list  # once per process
+
+
+@pytest.mark.parametrize(("flags", "expected"), [({"avx2"}, "fp32"), ({"amx_bf16"}, "bf16")])
+def test_an_auto_model_keeps_what_auto_resolved_to(monkeypatch, tmp_path, flags, expected):
+    import srcp_sb3.common.precision as precision
+
+    monkeypatch.setattr(precision, "cpu_flags", lambda: flags)
+    m = model(kind="states", precision="auto")
+    assert m.precision == expected
+    m.save(tmp_path / "m")
+    assert SRCP.load(tmp_path / "m", env=make_env("states")).precision == expected
+
+
+def test_auto_precision_in_the_run_config_is_recorded_resolved(monkeypatch, tmp_path):
+    import srcp_sb3.common.precision as precision
+    from test_cli import collect_args, pretrain_args
+
+    from srcp_sb3.cli import main
+    from srcp_sb3.runs import RunConfig
+
+    monkeypatch.setattr(precision, "cpu_flags", lambda: {"avx2"})
+    data = tmp_path / "walker"
+    assert main(collect_args("walker", data, episodes=1, steps=20)) == 0
+    run = tmp_path / "run"
+    assert main(pretrain_args(data, run, 2, "--precision", "auto")) == 0
+    assert RunConfig.load(run).precision == "fp32"
+    assert main(pretrain_args(data, run, 3, "--resume")) == 0  # auto was fp32: same run
