@@ -102,9 +102,9 @@ def test_bf16_keeps_norms_and_network_outputs_in_fp32():
     assert seen["linear_in"] == torch.float32 and out_layer.weight.dtype == torch.float32
 
 
-@pytest.mark.parametrize(("flags", "expected"), [({"avx2", "avx512f"}, "fp32"),
-                                                 ({"avx512_bf16"}, "bf16"),
-                                                 ({"amx_bf16", "amx_tile"}, "bf16"), (set(), "fp32")])
+@pytest.mark.parametrize(("flags", "expected"), [
+    ({"avx2", "avx512f"}, "fp32"), ({"avx512_bf16"}, "bf16"), ({"amx_bf16", "amx_tile"}, "bf16"),
+    (set(), "fp32")])
 def test_auto_precision_is_bf16_only_where_the_cpu_has_it(flags, expected):
     from srcp_sb3.common.precision import resolve_precision
 
