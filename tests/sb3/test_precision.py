@@ -140,9 +140,9 @@ def test_an_auto_model_keeps_what_auto_resolved_to(monkeypatch, tmp_path, flags,
 
 
 def test_auto_precision_in_the_run_config_is_recorded_resolved(monkeypatch, tmp_path):
-    import srcp_sb3.common.precision as precision
     from test_cli import collect_args, pretrain_args
 
+    import srcp_sb3.common.precision as precision
     from srcp_sb3.cli import main
     from srcp_sb3.runs import RunConfig
 
