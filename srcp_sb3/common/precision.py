@@ -20,35 +20,13 @@ import warnings
 import torch
 from torch import Tensor, nn
 
+from srcp_sb3.common.hardware import native_bf16
+
 PRECISIONS = ("fp32", "bf16", "fp16")
 #: What ``precision=`` accepts: a precision, or ``"auto"`` (resolved by :func:`resolve_precision`).
 PRECISION_CHOICES = (*PRECISIONS, "auto")
 _DTYPES = {"bf16": torch.bfloat16, "fp16": torch.float16}
-_NATIVE_BF16_FLAGS = ("avx512_bf16", "amx_bf16")
 _warned: set[str] = set()
-
-
-def cpu_flags() -> set[str]:
-    """The CPU's feature flags from ``/proc/cpuinfo`` (empty where there is none)."""
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("flags"):
-                    return set(line.split(":", 1)[1].split())
-    except OSError:
-        pass
-    return set()
-
-
-def native_bf16(device: torch.device, flags: set[str] | None = None) -> bool:
-    """Whether ``device`` runs bf16 matrix products natively: CUDA with bf16 support, or a
-    CPU with AVX512-BF16 or AMX. Elsewhere bf16 autocast is emulated (13× slower than fp32
-    on an AVX2 AMD EPYC)."""
-    if device.type == "cuda":
-        return torch.cuda.is_available() and torch.cuda.is_bf16_supported()
-    if device.type != "cpu":
-        return False
-    return any(f in (cpu_flags() if flags is None else flags) for f in _NATIVE_BF16_FLAGS)
 
 
 def resolve_precision(precision: str, device: torch.device, flags: set[str] | None = None) -> str:

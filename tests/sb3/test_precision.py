@@ -130,9 +130,9 @@ def test_bf16_on_a_cpu_without_it_warns_once_and_native_bf16_does_not(monkeypatc
 
 @pytest.mark.parametrize(("flags", "expected"), [({"avx2"}, "fp32"), ({"amx_bf16"}, "bf16")])
 def test_an_auto_model_keeps_what_auto_resolved_to(monkeypatch, tmp_path, flags, expected):
-    import srcp_sb3.common.precision as precision
+    import srcp_sb3.common.hardware as hardware
 
-    monkeypatch.setattr(precision, "cpu_flags", lambda: flags)
+    monkeypatch.setattr(hardware, "cpu_flags", lambda: flags)
     m = model(kind="states", precision="auto")
     assert m.precision == expected
     m.save(tmp_path / "m")
@@ -142,14 +142,27 @@ def test_an_auto_model_keeps_what_auto_resolved_to(monkeypatch, tmp_path, flags,
 def test_auto_precision_in_the_run_config_is_recorded_resolved(monkeypatch, tmp_path):
     from test_cli import collect_args, pretrain_args
 
-    import srcp_sb3.common.precision as precision
+    import srcp_sb3.common.hardware as hardware
     from srcp_sb3.cli import main
     from srcp_sb3.runs import RunConfig
 
-    monkeypatch.setattr(precision, "cpu_flags", lambda: {"avx2"})
+    monkeypatch.setattr(hardware, "cpu_flags", lambda: {"avx2"})
     data = tmp_path / "walker"
     assert main(collect_args("walker", data, episodes=1, steps=20)) == 0
     run = tmp_path / "run"
     assert main(pretrain_args(data, run, 2, "--precision", "auto")) == 0
     assert RunConfig.load(run).precision == "fp32"
     assert main(pretrain_args(data, run, 3, "--resume")) == 0  # auto was fp32: same run
+
+
+def test_the_machine_record_names_cpu_capability_threads_and_date():
+    import json
+
+    from srcp_sb3.common.hardware import machine, machine_line
+
+    m = machine()
+    assert m["torch_cpu_capability"] == torch.backends.cpu.get_cpu_capability()
+    assert m["threads"] == torch.get_num_threads() and m["cores"] >= 1
+    assert m["cpu"] and m["date"][:4].isdigit() and m["gpu"] is None or "name" in m["gpu"]
+    json.dumps(m)  # goes into every benchmark's JSON as it is
+    assert m["torch_cpu_capability"] in machine_line(m)
