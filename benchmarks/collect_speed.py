@@ -18,6 +18,8 @@ import time
 
 from stable_baselines3.common.callbacks import BaseCallback
 
+from srcp_sb3.common.hardware import machine, machine_line
+
 
 class _Clock(BaseCallback):
     def __init__(self, start: int, stop: int):
@@ -60,9 +62,10 @@ def main() -> None:
     name = torch.cuda.get_device_name() if args.device.startswith("cuda") else "cpu"
     result = {"agent": args.agent, "domain": args.domain, "device": name, "ms_per_step": ms,
               "hours_1M": ms * 1e6 / 3.6e6, "hours_5M": ms * 5e6 / 3.6e6,
-              "threads": torch.get_num_threads()}
+              "threads": torch.get_num_threads(), "machine": machine()}
     print(f"{args.agent} on {args.domain}, {name}: {ms:.1f} ms per env step at URLB's sizes; "
           f"1M steps ≈ {result['hours_1M']:.1f} h, 5M (ExORL) ≈ {result['hours_5M']:.1f} h")
+    print(f"machine: {machine_line(result['machine'])}")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(result, f, indent=1)

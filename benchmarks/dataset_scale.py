@@ -35,6 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import srcp_gym  # noqa: E402,F401  (picks the headless GL backend)
 from srcp_gym.datasets import OfflineDataset, collect, render_dataset  # noqa: E402
 from srcp_gym.datasets.frames import build_store, default_settings  # noqa: E402
+from srcp_sb3.common.hardware import machine_line  # noqa: E402
 
 
 def rss_now_gib() -> float:
@@ -190,6 +191,7 @@ def main() -> None:
 
     per_batch = 1.0 / s["batches_per_s"]
     print()
+    print(f"machine: {machine_line()}")
     print(f"Sampling, {s['n_frames']:,} frames on disk, batch {args.batch_size} "
           f"(obs + next_obs + future_obs + goal, each (B, 9, 64, 64) uint8):")
     print("| metric | value |")

@@ -14,6 +14,7 @@ import numpy as np
 
 import srcp_gym
 from srcp_gym.rendering import configure_model_for_quality
+from srcp_sb3.common.hardware import machine_line
 
 FAST_FLAGS = {"shadow": False, "reflection": False}
 
@@ -57,6 +58,7 @@ def main() -> None:
             worst = min(worst, o / r)
             print(f"{domain:<10} {look:<8} {r:9.1f} {o:9.1f} {o / r:9.3f}")
     print(f"worst ratio ours/raw: {worst:.3f} (target >= 0.95)")
+    print(f"machine: {machine_line()}")
 
 
 if __name__ == "__main__":

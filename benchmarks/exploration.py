@@ -64,8 +64,10 @@ def collect_one(domain: str, agent: str, steps: int, out: str, full: bool, seed:
         collect(domain, agent, -(-steps // episode), out=data, seed=seed, workers=0,
                 progress=False)
     from srcp_gym.atomic import write_json_atomic
+    from srcp_sb3.common.hardware import machine
 
-    result = {"seconds": time.perf_counter() - t, "agent": agent, "domain": domain}
+    result = {"seconds": time.perf_counter() - t, "agent": agent, "domain": domain,
+              "machine": machine()}
     write_json_atomic(timing, result)
     return result
 

@@ -16,6 +16,8 @@ import json
 import time
 from pathlib import Path
 
+from srcp_sb3.common.hardware import machine, machine_line
+
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -63,10 +65,11 @@ def main() -> None:
     result = {"device": name, "method": args.method, "precision": args.precision,
               "batch": args.batch_size, "steps": args.steps, "seconds": round(seconds, 1),
               "steps_per_s": round(rate, 2), "hours_per_500k": round(500_000 / rate / 3600, 2),
-              "render_s": round(render_s, 1), "peak_gpu_gib": peak}
+              "render_s": round(render_s, 1), "peak_gpu_gib": peak, "machine": machine()}
     print("RESULT " + json.dumps(result))
     print(f"{name}: {rate:.2f} steps/s at batch {args.batch_size} ({args.precision}); 500k steps "
           f"would take {result['hours_per_500k']:.2f} h (paper: ~2.4 h per 500k on an A800)")
+    print(f"machine: {machine_line(result['machine'])}")
 
 
 if __name__ == "__main__":

@@ -321,14 +321,17 @@ def main(argv: list[str] | None = None) -> int:
                     a, b = med(ref, "median_ms"), med(rows, "ms_median")
                     print(f"batch {batch} {method} {precision}: authors' {a:.0f} ms / ours "
                           f"{b:.0f} ms = {a / b:.2f}x faster (same run, {len(rows)} round(s))")
+    from srcp_sb3.common.hardware import machine, machine_line
+
     if results:
         r = results[0]
+        print(f"machine: {machine_line()}")
         print(f"device {r['device']}, torch threads {r['threads']}, channels-last "
               f"{r['channels_last']}, malloc tuned {r['malloc_tuned']}, "
               f"{args.steps} timed steps after {args.warmup} warm-up")
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"ours": results, "authors": authors}, f, indent=2)
+            json.dump({"machine": machine(), "ours": results, "authors": authors}, f, indent=2)
     return 0
 
 

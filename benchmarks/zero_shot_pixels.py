@@ -97,9 +97,12 @@ def run_cell(ns: Namespace, data: str, method: str, seed: int, folder: str) -> d
         pretrain(cfg, run, resume=(run / "config.json").exists(), progress_bar=False,
                  verbose=0)
         from srcp_gym.atomic import write_json_atomic
+        from srcp_sb3.common.hardware import machine
 
-        write_json_atomic(timing, {"seconds": before + time.perf_counter() - t})
-    out = {"seconds": json.loads(timing.read_text())["seconds"], "run": str(run)}
+        write_json_atomic(timing, {"seconds": before + time.perf_counter() - t,
+                                   "machine": machine()})
+    timed = json.loads(timing.read_text())
+    out = {"seconds": timed["seconds"], "run": str(run), "machine": timed.get("machine")}
     for key, distraction in (("clean", None), ("color_hard", "color_hard")):
         found = sorted((run / "eval").glob("*color_hard*.json" if distraction else "*.json"))
         found = [p for p in found if distraction or "color_hard" not in p.name]
@@ -266,6 +269,13 @@ def train_everything(args, ns: Namespace, agents: list[str], out: Path, done: di
                     print(f"{cell}: {done[cell]['seconds']:.0f} s training", flush=True)
 
 
+def machines_trained_on(results) -> list[str]:
+    """Summary lines naming each machine that trained the runs (and its load then)."""
+    from srcp_sb3.common.hardware import machines_summary
+
+    return ["\nTrained on:", *machines_summary([r.get("machine") for r in results])]
+
+
 def report_all(args, out: Path, done: dict) -> None:
     import srcp_gym
 
@@ -291,6 +301,7 @@ def report_all(args, out: Path, done: dict) -> None:
         only = "" if len(seeds) == len(args.seeds) else f" (seeds {seeds} only)"
         lines.append(f"| {data} | {method}{only} | {np.mean(secs):.0f} | {np.mean(mse):.3f} ± "
                      f"{np.std(mse):.3f} |")
+    lines += machines_trained_on(done.values())
     print("\n".join(lines))
     from srcp_gym.atomic import write_text_atomic
 

@@ -101,7 +101,9 @@ def train_run(args, data: str, method: str, seed: int, out: str) -> tuple[float,
         pretrain(cfg, run, resume=(run / "config.json").exists(), progress_bar=False,
                  verbose=0)
         seconds = done_before + time.perf_counter() - t
-        timing.write_text(json.dumps({"seconds": seconds}))
+        from srcp_sb3.common.hardware import machine
+
+        timing.write_text(json.dumps({"seconds": seconds, "machine": machine()}))
     return json.loads(timing.read_text())["seconds"], run
 
 
@@ -198,6 +200,10 @@ def main() -> None:
     print("| method | training time per run (s) |\n| --- | --- |")
     for method, secs in train_s.items():
         print(f"| {method} | {sum(secs) / len(secs):.0f} |")
+    from srcp_sb3.common.hardware import machines_summary
+
+    timed = [json.loads(p.read_text()) for p in (out / "runs").glob("*/train_time.json")]
+    print("\nTrained on:\n" + "\n".join(machines_summary([t.get("machine") for t in timed])))
 
     from srcp_sb3.report import write_report
 

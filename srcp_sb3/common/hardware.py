@@ -63,16 +63,33 @@ def machine() -> dict[str, Any]:
         "cores": os.cpu_count(),
         "threads": torch.get_num_threads(),
         "gpu": gpu,
+        # Above the threads this process uses: other jobs shared the cores.
+        "load_avg_1m": round(os.getloadavg()[0], 2) if hasattr(os, "getloadavg") else None,
         "torch": torch.__version__,
         "python": platform.python_version(),
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
     }
 
 
-def machine_line(record: dict[str, Any] | None = None) -> str:
+def machine_line(record: dict[str, Any] | None = None, with_load: bool = True) -> str:
     """One line naming the machine, for benchmark printouts and summaries."""
     m = record or machine()
     gpu = f"{m['gpu']['name']} ({m['gpu']['memory_gib']} GiB)" if m["gpu"] else "no GPU"
     return (f"{m['cpu']}, torch CPU capability {m['torch_cpu_capability']}"
             f"{' + native bf16' if m['native_bf16_cpu'] else ''}, {m['cores']} cores, "
-            f"{m['threads']} threads, {gpu}, torch {m['torch']}, {m['date'][:10]}")
+            f"{m['threads']} threads, {gpu}, torch {m['torch']}, {m['date'][:10]}"
+            + (f", load {m['load_avg_1m']}" if with_load and m.get("load_avg_1m") is not None
+               else ""))
+
+
+def machines_summary(records: list[dict[str, Any] | None]) -> list[str]:
+    """Markdown bullets, one per machine that produced ``records`` (``None``: an older result
+    without a record), with the range of the 1-minute load average when they were written."""
+    groups: dict[str, list[float]] = {}
+    for r in records:
+        key = machine_line(r, with_load=False) if r else "not recorded"
+        groups.setdefault(key, [])
+        if r and r.get("load_avg_1m") is not None:
+            groups[key].append(r["load_avg_1m"])
+    return [f"- {k}" + (f"; load average {min(v):.1f}–{max(v):.1f} as runs finished" if v else "")
+            for k, v in sorted(groups.items())]

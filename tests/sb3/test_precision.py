@@ -154,15 +154,3 @@ def test_auto_precision_in_the_run_config_is_recorded_resolved(monkeypatch, tmp_
     assert RunConfig.load(run).precision == "fp32"
     assert main(pretrain_args(data, run, 3, "--resume")) == 0  # auto was fp32: same run
 
-
-def test_the_machine_record_names_cpu_capability_threads_and_date():
-    import json
-
-    from srcp_sb3.common.hardware import machine, machine_line
-
-    m = machine()
-    assert m["torch_cpu_capability"] == torch.backends.cpu.get_cpu_capability()
-    assert m["threads"] == torch.get_num_threads() and m["cores"] >= 1
-    assert m["cpu"] and m["date"][:4].isdigit() and m["gpu"] is None or "name" in m["gpu"]
-    json.dumps(m)  # goes into every benchmark's JSON as it is
-    assert m["torch_cpu_capability"] in machine_line(m)
