@@ -1,6 +1,8 @@
 """Runs the SRCP authors' own agents (``bofusun/SRCP``, ``srcp_zsrl/``) for the twin harness.
 
-Run with the authors' python, never ours: ``$SRCP_AUTHORS_PYTHON authors_worker.py JOB OUT``.
+Run with the authors' python, never ours: ``$SRCP_AUTHORS_PYTHON authors_worker.py JOB OUT``
+(the step test) or ``authors_worker.py --serve SOCKET`` (a persistent agent for training
+runs: :class:`Trainer`, driven by ``twin_client.py``).
 ``JOB`` (``torch.save``) names the agent, its sizes, the batches and the tape of random
 draws; the worker builds the agent from its dataclass config as their ``train_offline.py``
 does (hydra ``instantiate``), runs ``agent.update`` once per batch with every random draw
@@ -295,14 +297,228 @@ def run(job: dict[str, Any]) -> dict[str, Any]:
                          "captum": captum.__version__, "hydra": hydra.__version__}}
 
 
-def main() -> None:
-    job_path, out_path = sys.argv[1], sys.argv[2]
+# ----- serve mode: a persistent agent for training runs ----------------------------------
+class Trainer:
+    """One authors' agent kept alive across updates, driven by :func:`serve`'s messages.
+
+    Every array crosses the socket as numpy (the two venvs share no objects). Random draws
+    are the agent's own (torch, numpy and ``random`` seeded with the job's seed): a training
+    run, not the step test.
+    """
+
+    def __init__(self, job: dict[str, Any]) -> None:
+        import numpy as np
+        import torch
+
+        torch.set_num_threads(int(job.get("threads", 1)))
+        torch.set_default_dtype(torch.float32)
+        seed = int(job["seed"])
+        torch.manual_seed(seed)
+        np.random.seed(seed)
+        random.seed(seed)
+        self.job = job
+        self.agent, self.module = build_agent(job)
+        if job["agent"] == "srcp" and job["obs_type"] == "states":
+            self.module.compute_attribution_mask = states_attribution_mask
+        from url_benchmark.in_memory_replay_buffer import EpisodeBatch
+
+        self.batch_class = EpisodeBatch
+        self.extra: dict[str, list[float]] = {"bc_losses": [], "q": []}
+        self._instrument()
+
+    def _instrument(self) -> None:
+        """Record what their metrics lack: the unconditional consistency loss (the second
+        ``consistency_losses`` call) and the actor's Q (min over the two heads of F·z)."""
+        import torch
+
+        agent, extra = self.agent, self.extra
+        if self.job["agent"] == "srcp":
+            losses = agent.actor.cm.consistency_losses
+
+            def consistency_losses(*args: Any, **kwargs: Any) -> Any:
+                out = losses(*args, **kwargs)
+                extra["bc_losses"].append(float(out.detach()))
+                return out
+
+            agent.actor.cm.consistency_losses = consistency_losses
+        net = agent.successor_net if hasattr(agent, "successor_net") else agent.forward_net
+        update_actor, forward = agent.update_actor, net.forward
+        in_actor = [False]
+
+        def actor_update(*args: Any, **kwargs: Any) -> Any:
+            in_actor[0] = True
+            try:
+                return update_actor(*args, **kwargs)
+            finally:
+                in_actor[0] = False
+
+        def net_forward(obs: Any, z: Any, action: Any) -> Any:
+            f1, f2 = forward(obs, z, action)
+            if in_actor[0]:
+                with torch.no_grad():
+                    q = torch.minimum((f1 * z).sum(-1), (f2 * z).sum(-1)).mean()
+                extra["q"].append(float(q))
+            return f1, f2
+
+        agent.update_actor, net.forward = actor_update, net_forward
+
+    def optimizers(self) -> dict[str, Any]:
+        import torch
+
+        return {k: v for k, v in vars(self.agent).items() if isinstance(v, torch.optim.Optimizer)}
+
+    def init(self) -> dict[str, Any]:
+        return {k: v.numpy() for k, v in state_of(self.agent).items()}
+
+    def update(self, batch: dict[str, Any], step: int) -> dict[str, float]:
+        import numpy as np
+
+        arrays, n = dict(batch), len(batch["obs"])
+        arrays.setdefault("reward", np.zeros((n, 1), np.float32))
+        batch_class = self.batch_class
+
+        class Loader:
+            def sample(self, batch_size: int, **kwargs: Any) -> Any:
+                if batch_size != n:
+                    raise RuntimeError(f"the agent asked for {batch_size} samples, the batch "
+                                       f"holds {n}")
+                return batch_class(meta={}, **arrays)
+
+        for v in self.extra.values():
+            v.clear()
+        metrics = {k: float(v) for k, v in self.agent.update(Loader(), step).items()}
+        if len(self.extra["bc_losses"]) == 2:
+            metrics["bc_uncond_loss"] = self.extra["bc_losses"][1]
+        if self.extra["q"]:
+            metrics["q"] = self.extra["q"][-1]
+        return metrics
+
+    def save(self, path: str) -> None:
+        import numpy as np
+        import torch
+
+        nets = {n: getattr(self.agent, n).state_dict() for n in NETWORKS
+                if isinstance(getattr(self.agent, n, None), torch.nn.Module)}
+        state = {"networks": nets,
+                 "optimizers": {k: o.state_dict() for k, o in self.optimizers().items()},
+                 "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(),
+                         "random": random.getstate()}}
+        tmp = path + ".tmp"
+        torch.save(state, tmp)
+        os.replace(tmp, path)  # a checkpoint is whole or absent
+
+    def load(self, path: str) -> None:
+        import numpy as np
+        import torch
+
+        state = torch.load(path, weights_only=False)
+        for n, sd in state["networks"].items():
+            getattr(self.agent, n).load_state_dict(sd)
+        for k, sd in state["optimizers"].items():
+            getattr(self.agent, k).load_state_dict(sd)
+        torch.set_rng_state(state["rng"]["torch"])
+        np.random.set_state(state["rng"]["numpy"])
+        random.setstate(state["rng"]["random"])
+
+    def act(self, obs: Any, z: Any, step: int = 0) -> Any:
+        """Their ``act`` in eval mode for each observation (their act takes one)."""
+        import numpy as np
+        import torch
+
+        with torch.no_grad():
+            return np.stack([self.agent.act(o, {"z": z}, step, eval_mode=True) for o in obs])
+
+    def infer(self, obs: Any, reward: Any, next_obs: Any) -> Any:
+        """Their reward-based skill inference (``infer_meta_from_obs_and_rewards``)."""
+        import torch
+
+        agent = self.agent
+        with torch.no_grad():
+            meta = agent.infer_meta_from_obs_and_rewards(
+                torch.as_tensor(obs).to(agent.cfg.device, _obs_dtype(obs)),
+                torch.as_tensor(reward, dtype=torch.float32).reshape(-1, 1),
+                torch.as_tensor(next_obs).to(agent.cfg.device, _obs_dtype(next_obs)))
+        return meta["z"]
+
+
+def _obs_dtype(x: Any) -> Any:
+    import torch
+
+    # Their replay buffer hands the encoder float tensors (pixels 0..255 unscaled).
+    return torch.float32 if x.dtype.kind in "uif" else None
+
+
+def serve(address: str) -> None:
+    """Answer the driver's messages on ``address`` (a unix socket; key in
+    ``SRCP_TWIN_AUTHKEY``) until ``close``. Each message is a dict with a ``cmd``:
+    ``init`` (job) -> the initial state dict, ``load`` / ``save`` (path), ``update``
+    (batch, step) -> metrics, ``act`` (obs, z) -> actions, ``infer`` (obs, reward,
+    next_obs) -> z, ``close``. An error is sent back as ``{"error": traceback}``."""
+    import traceback
+    from multiprocessing.connection import Client
+
+    conn = Client(address, family="AF_UNIX",
+                  authkey=bytes.fromhex(os.environ["SRCP_TWIN_AUTHKEY"]))
+    trainer: Trainer | None = None
+    with tempfile.TemporaryDirectory() as scratch:
+        os.chdir(scratch)  # their SRCPAgent makes "<domain>_<obs>_pretrain/..." folders here
+        while True:
+            msg = conn.recv()
+            cmd = msg["cmd"]
+            try:
+                if cmd == "close":
+                    conn.send({"ok": True})
+                    break
+                if cmd == "init":
+                    trainer = Trainer(msg["job"])
+                    reply: dict[str, Any] = {"init": trainer.init(), "versions": _versions()}
+                elif trainer is None:
+                    raise RuntimeError(f"{cmd} before init")
+                elif cmd == "update":
+                    reply = {"metrics": trainer.update(msg["batch"], int(msg["step"]))}
+                elif cmd == "save":
+                    trainer.save(msg["path"])
+                    reply = {"ok": True}
+                elif cmd == "load":
+                    trainer.load(msg["path"])
+                    reply = {"ok": True}
+                elif cmd == "act":
+                    reply = {"action": trainer.act(msg["obs"], msg["z"])}
+                elif cmd == "infer":
+                    reply = {"z": trainer.infer(msg["obs"], msg["reward"], msg["next_obs"])}
+                else:
+                    raise RuntimeError(f"unknown command {cmd!r}")
+            except Exception:  # the driver raises it with the worker's traceback
+                reply = {"error": traceback.format_exc()}
+            conn.send(reply)
+    conn.close()
+
+
+def _versions() -> dict[str, str]:
+    import captum
+    import hydra
+    import numpy as np
+    import torch
+
+    return {"torch": torch.__version__, "numpy": np.__version__,
+            "captum": captum.__version__, "hydra": hydra.__version__}
+
+
+def _authors_path() -> None:
     src = os.environ.get("SRCP_AUTHORS_SRC")
     if not src or not os.path.isdir(os.path.join(src, "url_benchmark")):
         raise SystemExit("SRCP_AUTHORS_SRC must name the exported srcp_zsrl/ folder")
     # train_offline.py puts both the source root and url_benchmark/ on the path.
     for path in (STUBS, os.path.join(src, "url_benchmark"), src):
         sys.path.insert(0, path)
+
+
+def main() -> None:
+    _authors_path()
+    if sys.argv[1] == "--serve":
+        serve(sys.argv[2])
+        return
+    job_path, out_path = sys.argv[1], sys.argv[2]
     import torch
 
     job = torch.load(job_path, weights_only=False)
