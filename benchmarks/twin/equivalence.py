@@ -363,32 +363,11 @@ def authors_behaviour(model: Any, agent: str) -> Iterator[list[str]]:
         restore.append(lambda: (vars(features).pop("loss"), vars(features).pop("update_targets")))
         switched.append("HILP φ targets move before the step (fidelity.md: when the feature "
                         "learners' targets move)")
-    if agent == "srcp" and model.policy.is_pixel:
-        # Not a documented deviation: a bug of ours, reported in README.md (issue 24). Our
-        # apply_saliency_mask rounds the fill value of uint8 frames; srcp.py fills its float
-        # view with random.uniform(min, max), unrounded. Until it is fixed, use the fix.
-        import srcp_sb3.srcp.policies as policies
-
-        rounded = policies.apply_saliency_mask
-        policies.apply_saliency_mask = unrounded_fill
-        restore.append(lambda: setattr(policies, "apply_saliency_mask", rounded))
-        switched.append("BUG (pending fix): saliency fill value not rounded for uint8 frames")
     try:
         yield switched
     finally:
         for r in restore:
             r()
-
-
-def unrounded_fill(obs: torch.Tensor, mask: torch.Tensor,
-                   generator: torch.Generator | None = None) -> torch.Tensor:
-    """``apply_saliency_mask`` with the authors' float fill: o_α is float for uint8 frames."""
-    from srcp_sb3.common import saliency  # its ``rand``, which the tape replaces
-
-    x = obs if obs.is_floating_point() else obs.float()
-    lo, hi = x.min(), x.max()
-    u = saliency.rand((), device=obs.device, generator=generator)
-    return torch.where(mask, x, (lo + u * (hi - lo)).to(x.dtype))
 
 
 def our_batch(batch: dict[str, np.ndarray], dtype: str) -> dict[str, torch.Tensor]:

@@ -14,7 +14,7 @@ import torch
 from torch import Tensor, nn
 
 from srcp_sb3.common.successor_features import ForwardMap
-from srcp_sb3.common.torch_utils import rand
+from srcp_sb3.common.torch_utils import param_dtype, rand
 
 
 class _GuidedReLUFunction(torch.autograd.Function):
@@ -125,20 +125,19 @@ def saliency_mask(attribution: Tensor, n_frames: int = 3, quantile: float = 0.9)
 
 
 def apply_saliency_mask(
-    obs: Tensor, mask: Tensor, generator: torch.Generator | None = None
+    obs: Tensor, mask: Tensor, generator: torch.Generator | None = None,
+    dtype: torch.dtype = torch.float32,
 ) -> Tensor:
     """Fill the masked-out pixels with one value ~ U(min(obs), max(obs)) of the batch.
 
-    A single fill value is drawn for the whole batch. Output keeps ``obs``'s
-    dtype (integer observations get the value rounded).
+    A single fill value is drawn for the whole batch, unrounded as in the authors'
+    ``aug_and_encode_salient`` (their float view gets ``random.uniform(min, max)``): integer
+    frames come back as ``dtype``, float observations keep theirs.
     """
-    lo = obs.min().float()
-    hi = obs.max().float()
-    u = rand((), device=obs.device, generator=generator)
-    fill = lo + u * (hi - lo)
-    if not obs.is_floating_point():
-        fill = fill.round()
-    return torch.where(mask, obs, fill.to(obs.dtype))
+    x = obs if obs.is_floating_point() else obs.to(dtype)
+    lo, hi = x.min(), x.max()
+    u = rand((), device=obs.device, dtype=x.dtype, generator=generator)
+    return torch.where(mask, x, lo + u * (hi - lo))
 
 
 def sf_q_value(
@@ -170,4 +169,5 @@ def saliency_masked_obs(
 
     attr = guided_attribution(obs, q_fn, (encoder, forward_map))
     mask = saliency_mask(attr, n_frames=n_frames, quantile=quantile)
-    return apply_saliency_mask(obs.detach(), mask, generator=generator)
+    return apply_saliency_mask(obs.detach(), mask, generator=generator,
+                               dtype=param_dtype(encoder))

@@ -33,6 +33,7 @@ from srcp_sb3.common.saliency import (
     sf_q_value,
 )
 from srcp_sb3.common.successor_features import ForwardMap
+from srcp_sb3.common.torch_utils import param_dtype
 from srcp_sb3.srcp.components.actors import ACTORS, Actor
 from srcp_sb3.srcp.components.basic_features import BASIC_FEATURES
 from srcp_sb3.srcp.components.encoder_objectives import ENCODER_OBJECTIVES, EncoderObjective
@@ -374,7 +375,8 @@ class SRCPPolicy(BasePolicy):
         else:
             flat = attr.reshape(attr.shape[0], 1, 1, -1)
             mask = saliency_mask(flat, n_frames=1, quantile=quantile).reshape(attr.shape)
-        return apply_saliency_mask(obs.detach(), mask, generator=generator)
+        return apply_saliency_mask(obs.detach(), mask, generator=generator,
+                                   dtype=param_dtype(self.encoder))
 
     def act(
         self,

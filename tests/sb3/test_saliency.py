@@ -66,8 +66,8 @@ def test_fill_is_one_value_between_batch_min_and_max(dtype):
     obs = torch.randint(10, 200, (3, 9, 6, 6)).to(dtype)
     mask = torch.rand(3, 9, 6, 6, generator=torch.Generator().manual_seed(0)) < 0.3
     out = apply_saliency_mask(obs, mask, torch.Generator().manual_seed(1))
-    assert out.dtype == dtype
-    assert torch.equal(out[mask], obs[mask])
+    assert out.dtype == torch.float32  # uint8 frames come back float: the fill is unrounded
+    assert torch.equal(out[mask], obs[mask].float())
     fill = out[~mask].unique()
     assert fill.numel() == 1
     assert obs.min() <= fill.item() <= obs.max()
@@ -149,10 +149,10 @@ def test_saliency_masked_obs_keeps_top_pixels_of_the_attribution():
     obs, action, z = _inputs()
     qnet = _QNet(enc, fm)
     out = saliency_masked_obs(enc, fm, obs, action, z, generator=torch.Generator())
-    assert out.dtype == obs.dtype and out.shape == obs.shape
+    assert out.dtype == torch.float32 and out.shape == obs.shape  # the encoder's dtype
     attr = guided_attribution(obs, lambda x: qnet(x, action, z), (enc, fm))
     mask = saliency_mask(attr)
-    assert torch.equal(out[mask], obs[mask])
+    assert torch.equal(out[mask], obs[mask].float())
     assert out[~mask].unique().numel() == 1
     # 256 pixels per frame: the top 26 are kept (0.9 quantile lies between ranks).
     kept = mask.reshape(4, 3, 3, 256)[:, :, 0].sum(-1)
