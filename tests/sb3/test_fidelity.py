@@ -93,8 +93,10 @@ def test_hilp_infers_skills_from_every_labelled_transition():
     phi = model.basic_features(data["next_obs"]).cpu()
     every = infer_skill_from_rewards(phi, torch.as_tensor(r), None).numpy()
     top = infer_skill_from_rewards(phi, torch.as_tensor(r), 0.9).numpy()
-    np.testing.assert_allclose(z, every, atol=1e-5)
-    assert not np.allclose(z, top, atol=1e-3)  # the filter would have changed the answer
+    # lstsq on φ with condition number ~300: float32 rounding that depends on the thread
+    # count (another test may have set it) moves z by up to 6e-6; the filter moves it by ~1.6.
+    np.testing.assert_allclose(z, every, atol=1e-3)
+    assert not np.allclose(z, top, atol=0.1)  # the filter would have changed the answer
 
 
 def _backward_inputs(model):
