@@ -181,7 +181,8 @@ def run_seed(args: argparse.Namespace, dataset: Any, seed: int, out: Path) -> di
         ours_rows = read_rows(folder / "ours.csv", start)
         their_rows = read_rows(folder / "theirs.csv", start)
         sample_kwargs = dict(p_randomgoal=model.p_randomgoal,
-                             future_discount=model.future_discount)
+                             future_discount=model.future_discount,
+                             **model.policy.objective.sample_options)
         t0 = time.perf_counter()
         for step in range(start + 1, args.steps + 1):
             batch = dataset.sample(args.batch_size, rng, **sample_kwargs)
