@@ -11,15 +11,18 @@ itself plus a cheap index gather.
     python benchmarks/train_step.py --tune-malloc    # glibc keeps freed memory (see below)
     python benchmarks/train_step.py --precision fp32 bf16   # mixed precision side by side
     python benchmarks/train_step.py --compile --device cuda  # each precision also compiled
-    python benchmarks/train_step.py --threads 2 --rounds 2 \
-        --authors-python ~/.cache/authors_bench/venv/bin/python \
-        --authors-src ~/.cache/authors_bench/src          # the authors' agents beside ours
+    python benchmarks/train_step.py --threads 2 --rounds 2 --roofline \
+        --authors-python ~/.cache/srcp_twin/venv/bin/python \
+        --authors-src ~/.cache/srcp_twin/src              # the authors' agents beside ours
 
 Speed-ups against the authors' code are only printed from the same run: with
-``--authors-python`` and ``--authors-src`` (set up as ``../shared/authors_bench/README.md``
-says) the authors' own agent runs through ``../shared/authors_bench/bench.py`` at the same
-batch and thread count, alternating with ours for ``--rounds`` rounds, and the ratio of the
-medians of that run is printed.
+``--authors-python`` and ``--authors-src`` (or ``$SRCP_AUTHORS_PYTHON`` and
+``$SRCP_AUTHORS_SRC``; set up as ``twin/README.md`` says) the authors' own agent runs through
+``twin/authors_speed.py`` at the same batch and thread count, alternating with ours for
+``--rounds`` rounds, and the ratio of the medians of that run is printed, with the target
+(≥ 2×) stated as met or not met. ``--roofline`` adds FLOPs per step on both sides (one
+counting rule, ``flops.py``), this machine's measured peak and the share of it each step
+reaches; ``--profile`` prints the top 15 ops of one SRCP step.
 
 On CPU the convolutions run channels-last (SRCP's CPU default; ``--channels-first`` turns
 it off). ``--tune-malloc`` runs the workers with ``MALLOC_MMAP_THRESHOLD_`` and
@@ -44,8 +47,8 @@ import sys
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-DEFAULT_AUTHORS_BENCH = os.path.join(HERE, "..", "..", "shared", "authors_bench", "bench.py")
-#: Our methods that the authors' bench.py has an agent for.
+AUTHORS_SPEED = os.path.join(HERE, "twin", "authors_speed.py")
+#: Our methods that twin/authors_speed.py has an agent for.
 AUTHORS_AGENT = {"srcp": "srcp", "hilp": "hilp", "fb": "fb"}
 
 
@@ -128,9 +131,64 @@ def peak_memory_mb(device) -> float:
 MALLOC_ENV = {"MALLOC_MMAP_THRESHOLD_": str(2**30), "MALLOC_TRIM_THRESHOLD_": str(2**36)}
 
 
+def step_flops(model, batch: int) -> float:
+    """FLOPs of one gradient step: forward, backward and the saliency pass (``flops.py``)."""
+    from flops import CountFlops
+
+    with CountFlops() as counter:
+        model.train(gradient_steps=1, batch_size=batch)
+    return float(counter.total)
+
+
+def peak_gflops(device: str = "cpu", repeats: int = 5) -> dict[str, float]:
+    """This machine's attainable fp32 rate: a large matmul, and the encoder's first two
+    convolutions (9→32, 3×3, stride 2 on 64×64; 32→32, 3×3 on 31×31) at batch 256."""
+    import torch
+    import torch.nn.functional as F
+
+    dev = torch.device(device)
+
+    def rate(fn, flops: float) -> float:
+        fn()
+        best = float("inf")
+        for _ in range(repeats):
+            if dev.type == "cuda":
+                torch.cuda.synchronize(dev)
+            t = time.perf_counter()
+            fn()
+            if dev.type == "cuda":
+                torch.cuda.synchronize(dev)
+            best = min(best, time.perf_counter() - t)
+        return flops / best / 1e9
+
+    n = 2048
+    a, b = torch.randn(n, n, device=dev), torch.randn(n, n, device=dev)
+    x1 = torch.randn(256, 9, 64, 64, device=dev).contiguous(memory_format=torch.channels_last)
+    w1 = torch.randn(32, 9, 3, 3, device=dev)
+    x2 = torch.randn(256, 32, 31, 31, device=dev).contiguous(memory_format=torch.channels_last)
+    w2 = torch.randn(32, 32, 3, 3, device=dev)
+    conv_flops = 2 * 256 * (32 * 31 * 31 * 9 * 9 + 32 * 29 * 29 * 32 * 9)
+    return {"matmul": rate(lambda: a @ b, 2.0 * n**3),
+            "conv": rate(lambda: (F.conv2d(x1, w1, stride=2), F.conv2d(x2, w2)), conv_flops)}
+
+
+def profile_step(model, batch: int, rows: int = 15) -> str:
+    """The top ``rows`` ops of one gradient step by self time (``torch.profiler``)."""
+    from torch.profiler import ProfilerActivity, profile
+
+    activities = [ProfilerActivity.CPU]
+    if model.device.type == "cuda":
+        activities.append(ProfilerActivity.CUDA)
+    with profile(activities=activities) as prof:
+        model.train(gradient_steps=1, batch_size=batch)
+    key = "self_cuda_time_total" if model.device.type == "cuda" else "self_cpu_time_total"
+    return prof.key_averages().table(sort_by=key, row_limit=rows)
+
+
 def run_single(method: str, batch: int, steps: int, warmup: int, device: str,
                channels_last: bool | None, threads: int | None, precision: str = "fp32",
-               obs_type: str = "pixels", compile: bool = False) -> dict:
+               obs_type: str = "pixels", compile: bool = False, roofline: bool = False,
+               profile: bool = False) -> dict:
     import numpy as np
     import torch
     from stable_baselines3.common.logger import configure
@@ -181,7 +239,11 @@ def run_single(method: str, batch: int, steps: int, warmup: int, device: str,
             if i >= warmup:
                 sal.append(1000 * (time.perf_counter() - t))
         saliency_ms = statistics.median(sal)
+    flops = step_flops(model, batch) if roofline else None
+    table = profile_step(model, batch) if profile else None
     return {
+        "gflop_per_step": None if flops is None else flops / 1e9,
+        "profile": table,
         "method": method,
         "batch": batch,
         "ms_median": statistics.median(times),
@@ -215,6 +277,10 @@ def ours(args, method: str, batch: int, precision: str, compile: bool = False) -
            "--precision", precision, "--obs-type", args.obs_type]
     if compile:
         cmd.append("--compile")
+    if args.roofline:
+        cmd.append("--roofline")
+    if args.profile and method == "srcp":
+        cmd.append("--profile")
     if args.threads:
         cmd += ["--threads", str(args.threads)]
     if args.channels_first:
@@ -223,15 +289,52 @@ def ours(args, method: str, batch: int, precision: str, compile: bool = False) -
 
 
 def theirs(args, method: str, batch: int) -> dict:
-    """The authors' agent through ../shared/authors_bench/bench.py (same batch, threads)."""
-    cmd = [args.authors_python, args.authors_bench, "--worker", "--agent",
+    """The authors' agent through twin/authors_speed.py in their venv (same batch, threads)."""
+    cmd = [os.path.expanduser(args.authors_python), AUTHORS_SPEED, "--agent",
            AUTHORS_AGENT[method], "--batch", str(batch), "--steps", str(args.steps),
            "--warmup", str(args.warmup), "--threads", str(args.threads or 2)]
-    res = _result(cmd, {**os.environ, "AUTHORS_SRC": os.path.expanduser(args.authors_src)})
-    if res.get("skipped") or "median_ms" not in res:
-        print(f"theirs {method} batch {batch}: not timed ({res.get('skipped')})", flush=True)
-        return None
-    return res
+    if args.roofline:
+        cmd.append("--flops")
+    return _result(cmd, {**os.environ, "SRCP_AUTHORS_SRC": os.path.expanduser(args.authors_src)})
+
+
+def print_roofline(args, results: list[dict], authors: list[dict]) -> None:
+    """FLOPs per step, achieved GFLOP/s, and their share of this machine's peak (measured
+    here, in this process, at the same thread count)."""
+    import torch
+
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    peak = peak_gflops(args.device)
+    print(f"\nRoofline: peak fp32 {peak['matmul']:.0f} GFLOP/s (2048² matmul), "
+          f"{peak['conv']:.0f} GFLOP/s (the encoder's convolutions, batch 256)")
+    print("| method | batch | variant | GFLOP / step (ours / theirs) | ms / step (ours / theirs) "
+          "| GFLOP/s (ours / theirs) | share of the matmul peak (ours / theirs) |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+
+    def cells(flops: float | None, ms: float) -> tuple[str, str, str, str]:
+        if flops is None:
+            return "-", f"{ms:.0f}", "-", "-"
+        rate = flops / (ms / 1000)
+        return f"{flops:.1f}", f"{ms:.0f}", f"{rate:.1f}", f"{100 * rate / peak['matmul']:.0f} %"
+
+    seen = set()
+    for r in results:
+        key = (r["method"], r["batch"], r["variant"])
+        if key in seen or r.get("gflop_per_step") is None:
+            continue
+        seen.add(key)
+        ms = statistics.median(x["ms_median"] for x in results
+                               if (x["method"], x["batch"], x["variant"]) == key)
+        ours_cells = cells(r["gflop_per_step"], ms)
+        ref = [a for a in authors if a["method"] == r["method"] and a["batch"] == r["batch"]]
+        theirs_cells = (cells(ref[0].get("gflop_per_step"),
+                              statistics.median(a["median_ms"] for a in ref))
+                        if ref else ("-",) * 4)
+        print(f"| {r['method']} | {r['batch']} | {r['variant']} | "
+              + " | ".join(f"{o} / {t}" for o, t in zip(ours_cells, theirs_cells)) + " |")
+    for r in results:
+        r["peak_gflops"] = peak
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -256,19 +359,25 @@ def main(argv: list[str] | None = None) -> int:
                     help="NCHW convolutions (default: channels-last on CPU)")
     ap.add_argument("--tune-malloc", action="store_true",
                     help="run the workers with glibc's mmap/trim thresholds raised")
-    ap.add_argument("--authors-python", default=None,
-                    help="python of the authors' benchmark venv (../shared/authors_bench)")
-    ap.add_argument("--authors-src", default=None, help="the authors' srcp_zsrl/ copy")
-    ap.add_argument("--authors-bench", default=DEFAULT_AUTHORS_BENCH,
-                    help="path of shared/authors_bench/bench.py")
+    ap.add_argument("--authors-python", default=os.environ.get("SRCP_AUTHORS_PYTHON"),
+                    help="python of the authors' venv (benchmarks/twin/README.md; default "
+                    "$SRCP_AUTHORS_PYTHON)")
+    ap.add_argument("--authors-src", default=os.environ.get("SRCP_AUTHORS_SRC"),
+                    help="the authors' exported srcp_zsrl/ (default $SRCP_AUTHORS_SRC)")
     ap.add_argument("--json", help="also write the results to this file")
+    ap.add_argument("--roofline", action="store_true",
+                    help="count each step's FLOPs, measure this machine's matmul and conv "
+                    "peak, and print achieved GFLOP/s as a share of it")
+    ap.add_argument("--profile", action="store_true",
+                    help="print the top 15 ops of one SRCP step by self time")
     ap.add_argument("--single", nargs=2, metavar=("METHOD", "BATCH"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
 
     if args.single:
         res = run_single(args.single[0], int(args.single[1]), args.steps, args.warmup,
                          args.device, False if args.channels_first else None, args.threads,
-                         args.precision[0], args.obs_type, args.compile)
+                         args.precision[0], args.obs_type, args.compile, args.roofline,
+                         args.profile)
         print("RESULT " + json.dumps(res))
         return 0
     side_by_side = bool(args.authors_python and args.authors_src)
@@ -295,8 +404,6 @@ def main(argv: list[str] | None = None) -> int:
                           f"{res['params_m']:.1f}M", flush=True)
                 if side_by_side and method in AUTHORS_AGENT and args.obs_type == "pixels":
                     ref = theirs(args, method, batch)
-                    if ref is None:
-                        continue
                     ref.update(method=method, round=rnd)
                     authors.append(ref)
                     print(f"theirs {method:>11} fp32 batch {batch:>4} round {rnd}: "
@@ -320,7 +427,14 @@ def main(argv: list[str] | None = None) -> int:
                 if rows and ref:
                     a, b = med(ref, "median_ms"), med(rows, "ms_median")
                     print(f"batch {batch} {method} {precision}: authors' {a:.0f} ms / ours "
-                          f"{b:.0f} ms = {a / b:.2f}x faster (same run, {len(rows)} round(s))")
+                          f"{b:.0f} ms = {a / b:.2f}x faster (same run, {len(rows)} round(s)); "
+                          f"target >= 2x: {'met' if a / b >= 2 else 'NOT met'}")
+    if args.roofline and results:
+        print_roofline(args, results, authors)
+    for r in results:
+        if r.get("profile") and r["round"] == 0:
+            print(f"\nOne {r['method']} step, batch {r['batch']}, {r['variant']}: top ops by "
+                  f"self time\n{r['profile']}")
     from srcp_sb3.common.hardware import machine, machine_line
 
     if results:
