@@ -33,6 +33,11 @@ def _preload_in_forkserver() -> None:
 
 _preload_in_forkserver()
 
-__version__ = "0.1.0"
+try:  # the one version is pyproject.toml's, read from the installed distribution "srcp"
+    from importlib.metadata import PackageNotFoundError, version
+
+    __version__ = version("srcp")
+except PackageNotFoundError:  # a source tree that is not installed
+    __version__ = "unknown"
 __all__ = ["DISTRACTIONS", "DOMAINS", "SRCPEnv", "all_env_ids", "distraction_env_id", "env_id",
-           "make_domain", "register_envs"]
+           "make_domain", "register_envs", "__version__"]

@@ -2,7 +2,7 @@
 
 from importlib.metadata import PackageNotFoundError, version
 
-try:
+try:  # the one version is pyproject.toml's, read from the installed distribution "srcp"
     __version__ = version("srcp")
 except PackageNotFoundError:  # a source tree that is not installed
     __version__ = "unknown"
