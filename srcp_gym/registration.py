@@ -76,6 +76,9 @@ def dataset_env_ids() -> list[str]:
 
 def register_envs() -> None:
     for domain, cls in DOMAINS.items():
+        # On the spec, as Gymnasium's own envs do, so wrappers and SB3's evaluate_policy see
+        # it (the env also truncates there itself, for direct construction).
+        limit = {"max_episode_steps": cls.steps_per_episode()}
         for obs_type in ("pixels", "states"):
             base = {"domain": domain, "obs_type": obs_type, "render_quality": "default"}
             for task in (None, *cls.tasks):
@@ -83,13 +86,13 @@ def register_envs() -> None:
                 if eid not in gym.registry:
                     gym.register(id=eid, entry_point=ENTRY_POINT,
                                  kwargs={**base, "task": task or cls.tasks[0]},
-                                 disable_env_checker=True)
+                                 disable_env_checker=True, **limit)
             for name in DATASET_NAMES:
                 eid = dataset_env_id(domain, name, obs_type)
                 if eid not in gym.registry:
                     gym.register(id=eid, entry_point=ENTRY_POINT,
                                  kwargs={**base, "task": cls.tasks[0], "dataset": name},
-                                 disable_env_checker=True)
+                                 disable_env_checker=True, **limit)
         for name in DISTRACTIONS:
             eid = distraction_env_id(domain, name)
             if eid not in gym.registry:
@@ -97,4 +100,4 @@ def register_envs() -> None:
                              kwargs={"domain": domain, "obs_type": "pixels",
                                      "render_quality": "default", "task": cls.tasks[0],
                                      "distraction": name},
-                             disable_env_checker=True)
+                             disable_env_checker=True, **limit)

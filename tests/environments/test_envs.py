@@ -346,3 +346,17 @@ def test_step_before_reset_is_an_error():
         env.step(env.action_space.sample())
     env.reset(seed=0)
     env.step(env.action_space.sample())
+
+
+@pytest.mark.parametrize(("env_id", "steps"), [("SRCP/WalkerPixels-v0", 1000),
+                                               ("SRCP/JacoReachTopLeftStates-v0", 250),
+                                               ("SRCP/CheetahPixels-ColorHard-v0", 1000)])
+def test_the_spec_carries_the_episode_length(env_id, steps):
+    """Wrappers and SB3's evaluate_policy read the limit from the spec, as for Gymnasium's
+    own envs; a shorter ``max_episode_steps`` given to make still wins."""
+    assert gym.spec(env_id).max_episode_steps == steps
+    env = gym.make(env_id, max_episode_steps=3)
+    env.reset(seed=0)
+    truncated = [env.step(env.action_space.sample())[3] for _ in range(3)]
+    assert truncated == [False, False, True]
+    env.close()
