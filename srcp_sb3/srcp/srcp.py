@@ -1043,6 +1043,11 @@ class SRCP(OffPolicyAlgorithm):
             dataset = self._require_dataset()
             if n_samples is None:  # the default never asks for more than the dataset holds
                 n_samples = min(self.inference_samples, dataset.n_transitions)
+                if n_samples < self.inference_samples:
+                    warnings.warn(
+                        f"infer_skill: the dataset holds {dataset.n_transitions} transitions, "
+                        f"fewer than inference_samples={self.inference_samples}; z is inferred "
+                        f"from all {n_samples}.", UserWarning, stacklevel=2)
             data = dataset.sample_labelled(n_samples, task, rng)
             obs, rewards = data["next_obs"], data["reward"]
         elif rewards is None or obs is None:

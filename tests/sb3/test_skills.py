@@ -1,5 +1,6 @@
 import math
 
+import pytest
 import torch
 
 from srcp_sb3.common.skills import (
@@ -101,3 +102,16 @@ def test_inferred_skill_does_not_depend_on_the_reward_scale():
         torch.testing.assert_close(tiny, big, rtol=1e-4, atol=1e-4)
         assert abs(tiny.norm().item() - math.sqrt(5)) < 1e-4
     torch.testing.assert_close(fb_infer_skill(phi, r * 1e-30), fb_infer_skill(phi, r))
+
+
+def test_a_dataset_smaller_than_the_inference_budget_says_so():
+    from fakes import TINY_ALGO, TINY_POLICY, make_env
+
+    from srcp_sb3 import SRCP
+
+    model = SRCP("MlpPolicy", make_env(), seed=0, policy_kwargs=dict(TINY_POLICY),
+                 **{**TINY_ALGO, "inference_samples": 10_000})
+    with pytest.warns(UserWarning, match=r"holds 200 transitions, fewer than "
+                      r"inference_samples=10000; z is inferred from all 200"):
+        z = model.infer_skill(task="reach_top_left")
+    assert z.shape == (model.z_dim,)
