@@ -227,31 +227,52 @@ MUTATIONS = [
 
 
 def copy_tree(dst: Path) -> None:
-    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT,
-                           capture_output=True, text=True, check=True).stdout.split()
-    for name in files:
+    listing = subprocess.run(["git", "ls-files", "-z", "-co", "--exclude-standard"], cwd=ROOT,
+                             capture_output=True, text=True, check=True).stdout
+    for name in filter(None, listing.split("\0")):  # NUL-separated: names may hold spaces
         src = ROOT / name
         if src.is_file():
             (dst / name).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(src, dst / name)
 
 
-def run_one(m: Mutation, work: Path, python: str, timeout: int) -> tuple[str, float]:
+def run_tests(tests: list[str], work: Path, python: str, timeout: int) -> int | None:
+    """pytest's exit code for ``tests`` in ``work`` (None: timed out)."""
+    try:
+        return subprocess.run([python, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider",
+                               *tests], cwd=work, capture_output=True, text=True,
+                              timeout=timeout,
+                              env={**os.environ, "PYTHONDONTWRITEBYTECODE": "1"}).returncode
+    except subprocess.TimeoutExpired:
+        return None
+
+
+def verdict(code: int | None) -> str:
+    """Only a failing test catches a mutation: pytest's exit 1. An interrupted run, an
+    internal, usage or collection error (2-4), no tests collected (5) or a timeout says
+    nothing about the mutation."""
+    if code == 0:
+        return "SURVIVED"
+    if code == 1:
+        return "caught"
+    return "invalid (timeout)" if code is None else f"invalid (pytest exit {code})"
+
+
+def run_one(m: Mutation, work: Path, python: str, timeout: int, tests: list[str],
+            baseline: dict[tuple[str, ...], int | None]) -> tuple[str, float]:
     path = work / m.path
     original = path.read_text()
     if original.count(m.old) != 1:
         return "stale", 0.0
+    key = tuple(tests)
+    if key not in baseline:  # each selection once on the clean tree: it must pass
+        baseline[key] = run_tests(tests, work, python, timeout)
+    if baseline[key] != 0:
+        return f"invalid (fails clean: {verdict(baseline[key])})", 0.0
     path.write_text(original.replace(m.old, m.new))
     t = time.perf_counter()
     try:
-        import shlex
-
-        out = subprocess.run([python, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider",
-                              *shlex.split(m.tests)], cwd=work, capture_output=True, text=True,
-                             timeout=timeout, env={**os.environ, "PYTHONDONTWRITEBYTECODE": "1"})
-        status = "caught" if out.returncode != 0 else "SURVIVED"
-    except subprocess.TimeoutExpired:
-        status = "caught (timeout)"
+        status = verdict(run_tests(tests, work, python, timeout))
     finally:
         path.write_text(original)
     return status, time.perf_counter() - t
@@ -261,6 +282,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("-k", default="", help="only mutations whose name contains this")
     ap.add_argument("--list", action="store_true")
+    ap.add_argument("--full", action="store_true",
+                    help="run the whole fast suite for each row, not the row's own tests")
     ap.add_argument("--timeout", type=int, default=600)
     args = ap.parse_args()
     chosen = [m for m in MUTATIONS if args.k.lower() in m.name.lower()]
@@ -268,19 +291,26 @@ def main() -> int:
         for m in chosen:
             print(f"{m.name:55} {m.path}  [{m.tests}]")
         return 0
+    import shlex
+
+    results: list[str] = []
     with tempfile.TemporaryDirectory(prefix="srcp_mutation_") as tmp:
         work = Path(tmp)
         copy_tree(work)
-        caught = stale = 0
+        baseline: dict[tuple[str, ...], int | None] = {}
         for i, m in enumerate(chosen, 1):
-            status, secs = run_one(m, work, sys.executable, args.timeout)
-            caught += status.startswith("caught")
-            stale += status == "stale"
+            tests = [] if args.full else shlex.split(m.tests)
+            status, secs = run_one(m, work, sys.executable, args.timeout, tests, baseline)
+            results.append(status)
             print(f"[{i:2}/{len(chosen)}] {status:16} {secs:5.0f} s  {m.name}", flush=True)
-    live = len(chosen) - stale
-    print(f"\nmutation score: {caught}/{live} caught ({100 * caught / max(1, live):.0f}%)"
-          + (f"; {stale} stale (their text is gone: update the list)" if stale else ""))
-    return 0 if caught == live else 1
+    caught = results.count("caught")
+    stale = results.count("stale")
+    invalid = sum(r.startswith("invalid") for r in results)
+    print(f"\nmutation score: {caught}/{len(chosen)} caught "
+          f"({100 * caught / max(1, len(chosen)):.0f}%)"
+          + (f"; {stale} stale (their text is gone: update the list)" if stale else "")
+          + (f"; {invalid} invalid (see above)" if invalid else ""))
+    return 0 if caught == len(chosen) else 1
 
 
 if __name__ == "__main__":

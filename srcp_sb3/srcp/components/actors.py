@@ -99,9 +99,8 @@ class DiffusionActor(_GuidedActor, DiffusionPolicy):
 
 
 class DDPG(Actor, DDPGActor):
-    """The baselines' deterministic actor μ(s, z), trained with truncated-normal noise."""
-
-    eval_deterministic: ClassVar[bool] = True
+    """The baselines' deterministic actor μ(s, z), trained with truncated-normal noise
+    (evaluated with its mean: ``DDPGActor.eval_deterministic``)."""
 
     def __init__(self, repr_dim: int, action_dim: int, z_dim: int, net: dict[str, Any],
                  noise_std: float = 0.2, noise_clip: float = 0.3) -> None:
