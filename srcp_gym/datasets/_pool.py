@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Collection, Iterable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
@@ -54,7 +54,7 @@ class WorkerDied(RuntimeError):
     """A worker process ended abnormally (killed, out of memory)."""
 
 
-def run_jobs(jobs: Sequence[Any], fn: Callable[[Any], Any], workers: int,
+def run_jobs(jobs: Collection[Any], fn: Callable[[Any], Any], workers: int,
              on_result: Callable[[Any, Any], None],
              initializer: Callable[..., None] | None = None, initargs: Iterable[Any] = ()
              ) -> None:

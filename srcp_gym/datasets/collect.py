@@ -125,6 +125,31 @@ def existing_indices(buffer: Path) -> set[int]:
     return out
 
 
+class MissingIndices:
+    """The episode indices of ``range(n)`` not in ``have``, at most ``limit`` of them, in
+    order and never materialised: ``--episodes 10000000000`` must not allocate up front."""
+
+    def __init__(self, n: int, have: set[int], limit: int | None = None) -> None:
+        self.n, self.have = n, have
+        self.limit = None if limit is None else max(0, limit)
+
+    def __len__(self) -> int:
+        missing = self.n - sum(1 for i in self.have if 0 <= i < self.n)
+        return missing if self.limit is None else min(missing, self.limit)
+
+    def __contains__(self, i: object) -> bool:
+        return isinstance(i, int) and 0 <= i < self.n and i not in self.have
+
+    def __iter__(self):
+        left = len(self)
+        i = 0
+        while left > 0:
+            if i not in self.have:
+                yield i
+                left -= 1
+            i += 1
+
+
 def collect(domain: str, agent: str = "random", episodes: int = 10, *,
             out: str | os.PathLike | None = None, name: str | None = None,
             root: str | os.PathLike | None = None, workers: int | None = None, seed: int = 0,
@@ -155,9 +180,7 @@ def collect(domain: str, agent: str = "random", episodes: int = 10, *,
     loc.buffer.mkdir(parents=True, exist_ok=True)
     remove_stale_temporaries(loc.buffer)
     have = existing_indices(loc.buffer)
-    todo = [i for i in range(int(episodes)) if i not in have]
-    if max_new is not None:
-        todo = todo[:max(0, int(max_new))]
+    todo = MissingIndices(int(episodes), have, None if max_new is None else int(max_new))
     report = CollectReport(loc.buffer, kept=len(have))
     steps = cls.steps_per_episode() if max_episode_steps is None else max_episode_steps
     workers = resolve_workers(workers, len(todo) * steps, 5000)
@@ -165,7 +188,7 @@ def collect(domain: str, agent: str = "random", episodes: int = 10, *,
     if progress:
         from tqdm.auto import tqdm
 
-        in_range = len(have & set(range(int(episodes))))
+        in_range = sum(1 for i in have if i < episodes)
         bar = tqdm(total=in_range + len(todo), initial=in_range, unit="episode",
                    desc="collecting")
 

@@ -580,3 +580,22 @@ def test_cli_subcommands_parse():
     r = parser.parse_args(["render", "--domain", "jaco", "--dataset", "rnd", "--camera-id",
                            "front_close", "--render-quality", "fast", "--workers", "2"])
     assert r.func.__name__ == "run_render" and r.camera_id == "front_close" and r.workers == 2
+
+
+def test_a_huge_episode_count_allocates_nothing_up_front(tmp_path):
+    """``--episodes 10000000000`` used to build the list of missing indices first (7 GB in
+    24 s, no episode written); episodes now stream whatever the count."""
+    import tracemalloc
+
+    from srcp_gym.datasets.collect import MissingIndices, collect
+
+    tracemalloc.start()
+    report = collect("point_mass_maze", episodes=10**8, out=tmp_path / "d", workers=0,
+                     max_episode_steps=3, max_new=2, progress=False)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert len(report.written) == 2
+    assert peak < 50 * 2**20, peak  # a list of 10^8 indices alone is > 800 MB
+    missing = MissingIndices(10**10, {0, 2}, limit=3)
+    assert len(missing) == 3 and list(missing) == [1, 3, 4] and 2 not in missing
+    assert len(MissingIndices(10**10, {0, 2})) == 10**10 - 2
