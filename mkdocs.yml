@@ -11,6 +11,7 @@ theme:
   name: material
   features:
     - navigation.sections
+    - toc.integrate  # the table of contents in the left column: code blocks get its width
     - navigation.top
     - navigation.indexes
     - content.code.copy
@@ -55,6 +56,8 @@ plugins:
             show_root_heading: true
             show_signature_annotations: true
             separate_signature: true
+            merge_init_into_class: true
+            signature_crossrefs: true
             members_order: source
             filters: ["!^_"]
             heading_level: 2
