@@ -5,7 +5,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -55,3 +55,33 @@ def save_figure(fig: Any, path: str | os.PathLike, dpi: int = 110) -> Path:
         fig.savefig(tmp, dpi=dpi)
     plt.close(fig)
     return Path(path)
+
+
+@contextlib.contextmanager
+def holder_lock(path: str | os.PathLike, busy: Callable[[str], Exception]) -> Iterator[None]:
+    """An exclusive ``flock`` on the file ``path``, which names its holder (pid, host, since
+    when). A second taker gets ``busy(holder)`` raised at once. The kernel drops the lock
+    when its holder dies, so a crashed holder's lock is taken over. (No locks on Windows.)"""
+    try:
+        import fcntl
+    except ImportError:
+        yield
+        return
+    import socket
+    import time
+
+    f = open(path, "a+")
+    try:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            f.seek(0)
+            raise busy(f.read().strip() or "another process") from None
+        f.seek(0)
+        f.truncate()
+        f.write(f"pid {os.getpid()} on {socket.gethostname()} since "
+                f"{time.strftime('%Y-%m-%d %H:%M:%S')}")
+        f.flush()
+        yield
+    finally:
+        f.close()

@@ -15,6 +15,7 @@ from pathlib import Path
 from .common.precision import PRECISION_CHOICES
 from .evaluation import DEFAULT_EPISODES, DEFAULT_INFERENCE_TRANSITIONS, DEFAULT_ROUNDS
 from .methods import DOMAIN_PRESETS, METHODS
+from .runs import RunInUseError
 
 # = srcp_gym.DISTRACTIONS, written out: importing srcp_gym loads MuJoCo and GL.
 DISTRACTIONS = ("color_easy", "color_hard", "video_easy", "video_hard")
@@ -482,7 +483,8 @@ def main(argv: Sequence[str] | None = None) -> int:
               "Choose a folder you can write to: --out, or for render --pixels-dir DIR.",
               file=sys.stderr)
         return 1
-    except (ValueError, FileNotFoundError, FileExistsError, ImportError, TypeError) as exc:
+    except (ValueError, FileNotFoundError, FileExistsError, ImportError, TypeError,
+            FloatingPointError, RunInUseError) as exc:  # FloatingPointError: a NaN loss
         print(f"srcp {args.command}: error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:  # every long command keeps its work; say how to go on

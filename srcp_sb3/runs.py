@@ -196,15 +196,54 @@ def model_steps(path: Path) -> int | None:
         return None
 
 
+LOCK = ".srcp.lock"
+
+
+class RunInUseError(RuntimeError):
+    """Another process is training into the same run folder."""
+
+
+#: What a fresh run writes before its first checkpoint (removed if it fails before one).
+_FRESH_RUN_FILES = ("config.json", "progress.csv", "evaluations.npz")
+
+
 def pretrain(cfg: RunConfig, out: str | os.PathLike, resume: bool = False,
              progress_bar: bool = True, verbose: int = 1, callback=None):
     """Train ``cfg.method`` on ``cfg.dataset``; resumable from the last checkpoint.
 
-    ``config.json`` is written only once the dataset is loaded and the model built, so a run
-    that fails to start leaves nothing to refuse the corrected command. A resume asking for
-    fewer steps than are done, or on other episode files, is refused; a finished model is
-    never replaced by an older one.
+    One process per run folder: a second ``pretrain`` into the same ``out`` is refused while
+    the first runs (a lock naming its holder; a crashed holder's lock is taken over).
+    ``config.json`` is written only once the dataset is loaded and the model built, and a
+    fresh run that fails before its first checkpoint (a NaN loss at step 1, say) removes what
+    it wrote, so nothing is left to refuse the corrected command. A resume asking for fewer
+    steps than are done, or on other episode files, is refused; a finished model is never
+    replaced by an older one.
     """
+    from srcp_gym.atomic import holder_lock
+
+    run = Path(out)
+    created = not run.exists()
+    run.mkdir(parents=True, exist_ok=True)
+    fresh = not (run / "config.json").exists()
+    try:
+        with holder_lock(run / LOCK, lambda holder: RunInUseError(
+                f"{run} is being trained by {holder}: one run per folder. Wait for it, or "
+                "stop it and pass --resume to continue it.")):
+            try:
+                return _pretrain(cfg, run, resume, progress_bar, verbose, callback)
+            except Exception:  # not Ctrl-C: an interrupted run stays resumable
+                if fresh and not checkpoints(run) and not (run / "model.zip").exists():
+                    for name in _FRESH_RUN_FILES:
+                        (run / name).unlink(missing_ok=True)
+                raise
+    finally:
+        if created and {p.name for p in run.iterdir()} <= {LOCK}:
+            (run / LOCK).unlink(missing_ok=True)
+            run.rmdir()
+
+
+def _pretrain(cfg: RunConfig, run: Path, resume: bool, progress_bar: bool, verbose: int,
+              callback):
     from stable_baselines3.common.logger import configure
 
     cfg.validate()
@@ -214,7 +253,6 @@ def pretrain(cfg: RunConfig, out: str | os.PathLike, resume: bool = False,
         from srcp_sb3.common.precision import resolve_precision
 
         cfg.precision = resolve_precision(cfg.precision, get_device(cfg.device))
-    run = Path(out)
     existing = (run / "config.json").exists()
     if existing and not resume:
         raise FileExistsError(

@@ -17,12 +17,10 @@ rename, so a half-written store is never taken for a complete one.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
 import re
 import shutil
-import socket
 import threading
 import time
 from collections.abc import Mapping, Sequence
@@ -32,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from ..atomic import write_json_atomic
+from ..atomic import holder_lock, write_json_atomic
 from ._pool import resolve_workers, run_jobs
 from .errors import DatasetError, DatasetMismatchError, FramesNotRenderedError
 from .exorl import EpisodeFile, load_buffer, read_episode, require_key
@@ -469,31 +467,12 @@ def _finalize_if_complete(target: Path) -> bool:
     return True
 
 
-@contextlib.contextmanager
 def store_lock(path: Path):
-    """One renderer per store: an exclusive ``flock`` on ``path`` (the kernel releases it when
-    the holder dies, so a crashed holder's lock is taken over), holding who and since when."""
-    import fcntl
-
-    f = open(path, "a+")
-    try:
-        try:
-            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            f.seek(0)
-            holder = f.read().strip() or "another process"
-            raise DatasetError(
-                f"The frame store {path.with_suffix('')} is being rendered by {holder}. Wait "
-                "for it to finish (then this command finds the frames), or stop it and rerun "
-                "to continue its work.") from None
-        f.seek(0)
-        f.truncate()
-        f.write(f"pid {os.getpid()} on {socket.gethostname()} since "
-                f"{time.strftime('%Y-%m-%d %H:%M:%S')}")
-        f.flush()
-        yield
-    finally:
-        f.close()
+    """One renderer per store (:func:`~srcp_gym.atomic.holder_lock` on ``path``)."""
+    return holder_lock(path, lambda holder: DatasetError(
+        f"The frame store {path.with_suffix('')} is being rendered by {holder}. Wait "
+        "for it to finish (then this command finds the frames), or stop it and rerun "
+        "to continue its work."))
 
 
 def _check_settings_render(settings: Mapping[str, Any]) -> None:

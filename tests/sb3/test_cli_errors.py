@@ -244,3 +244,33 @@ def test_ctrl_c_says_how_to_continue(monkeypatch, capsys):
     monkeypatch.setattr(runs, "pretrain", interrupted)
     assert main(["pretrain", "--domain", "walker", "--dataset", "d", "--out", "r"]) == 130
     assert "interrupted; add --resume to continue" in capsys.readouterr().err
+
+
+def test_a_second_pretrain_into_a_busy_run_folder_is_refused_in_one_line(
+        tmp_path, capsys, walker_data):
+    """Two runs into one --out used to both exit 0 and leave one's config beside the
+    other's model; the holder of the folder's lock is named."""
+    from srcp_gym.atomic import holder_lock
+    from srcp_sb3.runs import LOCK, RunInUseError
+
+    run = tmp_path / "run"
+    run.mkdir()
+    with holder_lock(run / LOCK, RunInUseError):  # as a running `srcp pretrain` holds it
+        assert main(pretrain_args(walker_data, run, 3)) == 1
+    err = capsys.readouterr().err.strip()
+    assert "is being trained by pid" in err and "--resume" in err and "\n" not in err
+    assert not (run / "config.json").exists()
+    assert main(pretrain_args(walker_data, run, 3)) == 0  # the lock went with its holder
+
+
+def test_a_run_that_fails_at_step_one_leaves_its_folder_usable(tmp_path, capsys, walker_data):
+    """An infinite learning rate: one line (no traceback), and neither the corrected command
+    nor --resume is blocked by a config.json of a run that never trained."""
+    run = tmp_path / "run"
+    bad = pretrain_args(walker_data, run, 3)
+    bad[bad.index("--hyperparameters") + 1] = json.dumps({"z_dim": 4, "learning_rate": 1e308})
+    assert main(bad) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("srcp pretrain: error: SRCP:") and "\n" not in err
+    assert not (run / "config.json").exists()
+    assert main(pretrain_args(walker_data, run, 3)) == 0
