@@ -97,12 +97,13 @@ def load_data(data_root: str, transitions: int) -> Any:
                                       dataset=str(Path(data_root) / "data" / DOMAIN / "rnd")))
 
 
-def build_ours(dataset: Any, args: argparse.Namespace, seed: int) -> Any:
+def build_ours(dataset: Any, args: argparse.Namespace, seed: int, precision: str = "fp32"
+               ) -> Any:
     from srcp_sb3 import SRCP
     from srcp_sb3.methods import method_kwargs
 
     return SRCP("CnnPolicy", None, dataset=dataset, batch_size=args.batch_size, seed=seed,
-                device="cpu", precision="fp32", prefetch=False,
+                device="cpu", precision=precision, prefetch=False,
                 policy_kwargs=our_policy_kwargs(args.width), **method_kwargs("srcp"))
 
 
@@ -223,6 +224,61 @@ def run_seed(args: argparse.Namespace, dataset: Any, seed: int, out: Path) -> di
     return result
 
 
+def run_ours_only(args: argparse.Namespace, dataset: Any, seed: int, out: Path) -> None:
+    """Ours alone at ``--precision`` (e.g. bf16, as zero_shot_pixels.py trains) on the twin
+    run's batches (the same sampler seed) from the same initial weights (their init, built
+    by the worker, then closed): ``ours_<precision>.csv``. Resumable like the twins."""
+    import torch
+    from twin_client import AuthorsAgent
+
+    from srcp_gym.atomic import write_json_atomic
+    from srcp_sb3 import SRCP
+
+    torch.set_num_threads(1)
+    tag = args.precision
+    folder = out / f"s{seed}"
+    ckpt = folder / "checkpoints"
+    ckpt.mkdir(parents=True, exist_ok=True)
+    state_file = folder / f"progress_{tag}.json"
+    start = json.loads(state_file.read_text())["step"] if state_file.exists() else 0
+    if start >= args.steps:
+        return
+    sz = sizes(args.width, args.batch_size)
+    rng = np.random.default_rng(seed)
+    if start:
+        model = SRCP.load(ckpt / f"ours-{tag}_{start}.zip", dataset=dataset, device="cpu")
+        rng.bit_generator.state = json.loads(state_file.read_text())["sampler"]
+    else:
+        with AuthorsAgent(threads=1) as theirs:
+            init = theirs.init("srcp", "pixels", dataset.observation_shape,
+                               {k: v for k, v in vars(sz).items() if k != "batch_size"},
+                               args.batch_size, seed)
+        model = build_ours(dataset, args, seed, precision=tag)
+        load_their_init(model, init, sz)
+    model.policy.set_training_mode(True)
+    csv_path = folder / f"ours_{tag}.csv"
+    rows = read_rows(csv_path, start)
+    kwargs = dict(p_randomgoal=model.p_randomgoal, future_discount=model.future_discount,
+                  **model.policy.objective.sample_options)
+    t0 = time.perf_counter()
+    for step in range(start + 1, args.steps + 1):
+        batch = dataset.sample(args.batch_size, rng, **kwargs)
+        t = time.perf_counter()
+        logs = model.train_step(model._batch_to_tensors(batch))
+        rows.append(_row(step, logs, OUR_NAMES, time.perf_counter() - t))
+        if step % args.checkpoint_every == 0 or step == args.steps:
+            model._n_updates = model.num_timesteps = step
+            model.save(ckpt / f"ours-{tag}_{step}.zip")
+            write_rows(csv_path, rows)
+            write_json_atomic(state_file, {"step": step, "sampler": rng.bit_generator.state})
+            for old in ckpt.glob(f"ours-{tag}_*.zip"):
+                if int(old.stem.split("_")[1]) < step:
+                    old.unlink()
+            print(f"seed {seed} ours {tag} step {step}: φ {rows[-1]['phi_loss']:.3g} ψ "
+                  f"{rows[-1]['sf_loss']:.3g} | {(time.perf_counter() - t0) / (step - start):.2f}"
+                  " s/step", flush=True)
+
+
 def checkpoints_of(steps: int) -> list[int]:
     return sorted({1, *[s for s in (250, 500, 1000) if s <= steps], steps})
 
@@ -254,6 +310,8 @@ def plot(out: Path, seeds: list[int], title: str) -> Path | None:
     runs = {s: (read_rows(out / f"s{s}" / "ours.csv"), read_rows(out / f"s{s}" / "theirs.csv"))
             for s in seeds}
     runs = {s: r for s, r in runs.items() if r[0] and r[1]}
+    extra = {s: read_rows(out / f"s{s}" / "ours_bf16.csv") for s in seeds}
+    extra = {s: r for s, r in extra.items() if r}
     if not runs:
         return None
     fig, axes = plt.subplots(2, 3, figsize=(14, 7.5))
@@ -269,6 +327,13 @@ def plot(out: Path, seeds: list[int], title: str) -> Path | None:
                     ax.plot(x, y, color=color, alpha=0.12, lw=0.6, ls=style)
                     label = f"{who}" if s == min(runs) and style == "-" else None
                     ax.plot(x, smooth(y, 25), color=color, lw=1.6, ls=style, label=label)
+        for s, rows in extra.items():  # ours in bf16 on the same batches (run_ours_only)
+            x = np.array([r["step"] for r in rows])
+            for col, style in zip(cols, ("-", "--")):
+                y = np.array([r[col] for r in rows])
+                values.append(y[np.isfinite(y)])
+                ax.plot(x, smooth(y, 25), color="tab:green", lw=1.2, ls=style,
+                        label="ours, bf16" if s == min(extra) and style == "-" else None)
         v = np.concatenate(values) if values else np.array([])
         if len(v) and v.min() > 0 and v.max() / v.min() > 30:
             ax.set_yscale("log")
@@ -313,6 +378,10 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--data", default="bench_runs/twin", help="data root (data/walker/rnd)")
     p.add_argument("--out", default="bench_runs/twin/loss_curves")
     p.add_argument("--plot-only", action="store_true")
+    p.add_argument("--ours-only", action="store_true",
+                   help="train only ours, at --precision, on the twin run's batches")
+    p.add_argument("--precision", default="bf16", choices=["fp32", "bf16"],
+                   help="with --ours-only: our precision (zero_shot_pixels.py trains in bf16)")
     p.add_argument("--smoke", action="store_true", help="tiny sizes: checks the pipeline")
     args = p.parse_args(argv)
     if args.smoke:
@@ -323,7 +392,7 @@ def main(argv: list[str] | None = None) -> None:
     if not args.plot_only:
         dataset = load_data(args.data, args.transitions)
         for seed in args.seeds:
-            run_seed(args, dataset, seed, out)
+            (run_ours_only if args.ours_only else run_seed)(args, dataset, seed, out)
     from srcp_sb3.common.hardware import machine_line
 
     title = (f"SRCP, walker pixels, RND data ({args.transitions} transitions): ours vs the "
