@@ -421,6 +421,10 @@ def evaluate_run(run: str | os.PathLike, tasks: list[str] | None = None,
             result.meta["distraction_videos"] = env_kwargs["distraction_videos"]
     if checkpoint:  # another model than the run's final one
         result.settings["step"] = int(model.num_timesteps)
+    full = srcp_gym.DOMAINS[cfg.domain].steps_per_episode()
+    result.meta["episode_steps"] = min(max_episode_steps or full, full)
+    if result.meta["episode_steps"] != full:  # shorter episodes give other returns
+        result.settings["len"] = result.meta["episode_steps"]
     path = inside(run / "eval", result.filename)
     if path.exists():
         try:

@@ -326,10 +326,21 @@ def test_evaluations_with_other_settings_or_tasks_keep_earlier_results(walker_da
     assert json.loads(files[0].read_text())["returns"].keys() == {"walk", "stand"}
     modes = {json.loads(f.read_text())["deterministic"] for f in files}
     assert modes == {True, False}
+    # Another episode length gives other returns: its own file, the 5-step stand kept.
+    first = files[0]
+    stand = json.loads(first.read_text())["returns"]["stand"]
+    shorter = [a if a != "5" else "3" for a in base]
+    assert main([*shorter, "--tasks", "stand", "--episodes", "1"]) == 0
+    files = sorted((run / "eval").glob("*.json"))
+    assert len(files) == 4
+    assert json.loads(first.read_text())["returns"]["stand"] == stand
+    short = [json.loads(f.read_text()) for f in files if "len-3" in f.name]
+    assert len(short) == 1 and short[0]["meta"]["episode_steps"] == 3
+    assert "len-5" in first.name and short[0]["returns"].keys() == {"stand"}
     assert main(["report", str(run), "--out", str(tmp_path / "rep")]) == 0
     text = (tmp_path / "rep" / "report.md").read_text()
     assert "## Evaluation settings" in text and "| hilp | reward | stochastic | 1 × 2 |" in text
-    assert "hilp [inf40_deterministic]" in text  # settings are not averaged together
+    assert "hilp [inf40_len-5_deterministic]" in text  # settings are not averaged together
 
     bad = tmp_path / "corrupt.json"
     bad.write_text("{not json")
