@@ -12,6 +12,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from srcp_gym.datasets.cli import SEED_HELP, non_negative_int
+
 from .common.precision import PRECISION_CHOICES
 from .evaluation import DEFAULT_EPISODES, DEFAULT_INFERENCE_TRANSITIONS, DEFAULT_ROUNDS
 from .methods import DOMAIN_PRESETS, METHODS
@@ -291,9 +293,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", default="srcp", choices=sorted(METHODS))
     p.add_argument("--steps", type=int, default=500_000, help="gradient steps (paper: 500k)")
     p.add_argument("--batch-size", type=int, default=512)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=non_negative_int, default=0, help=SEED_HELP)
     p.add_argument("--obs-type", default="pixels", choices=["pixels", "states"])
-    p.add_argument("--render-quality", default="default", choices=["default", "fast"])
+    p.add_argument("--render-quality", default="default", choices=["default", "fast"],
+                   help="render look of the dataset's frames (default: %(default)s)")
     p.add_argument("--domain-preset", default=None, choices=sorted(DOMAIN_PRESETS),
                    help="per-domain settings: hilp_authors = the HILP authors' γ_h 0.98 on "
                    "cheetah/quadruped/jaco and Q-only ψ on quadruped/jaco (docs/fidelity.md)")
@@ -347,7 +350,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--skill-update", default="per_step", choices=["per_step", "per_episode"],
                    help="goal protocol: recompute the goal skill every step or once per episode")
     p.add_argument("--envs", type=int, default=1, help="parallel environments")
-    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--seed", type=non_negative_int, default=None,
+                   help="random seed, a non-negative integer (default: the run's)")
     p.add_argument("--checkpoint", default=None, help="a checkpoint file instead of model.zip")
     p.add_argument("--max-episode-steps", type=int, default=None)
     p.add_argument("--no-progress", action="store_true")
@@ -370,14 +374,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="pics")
     p.add_argument("--frames", type=int, default=4)
     p.add_argument("--task", default=None, help="skill of this task (default: a random skill)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=non_negative_int, default=0, help=SEED_HELP)
     p.set_defaults(func=_cmd_saliency)
 
     p = sub.add_parser("video", help="a gif/mp4 of one zero-shot episode")
     p.add_argument("--run", required=True)
     p.add_argument("--task", required=True)
     p.add_argument("--out", default=None, help="output .gif or .mp4 (default <run>/<task>.gif)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=non_negative_int, default=0, help=SEED_HELP)
     p.add_argument("--max-steps", type=int, default=None)
     p.set_defaults(func=_cmd_video)
 
@@ -395,7 +399,7 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--frames-per-episode", type=int, default=50)
     a.add_argument("--val-fraction", type=float, default=0.2,
                    help="share of episodes held out for validation")
-    a.add_argument("--seed", type=int, default=0)
+    a.add_argument("--seed", type=non_negative_int, default=0, help=SEED_HELP)
     a.set_defaults(func=_cmd_analyze_probe)
     a = asub.add_parser("value", help="Spearman of return with predicted reward and value")
     a.add_argument("--run", required=True)
@@ -408,7 +412,7 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--inference-transitions", type=int, default=None,
                    help="labelled transitions for the skill (default: the model's)")
     a.add_argument("--max-episode-steps", type=int, default=None)
-    a.add_argument("--seed", type=int, default=0)
+    a.add_argument("--seed", type=non_negative_int, default=0, help=SEED_HELP)
     a.add_argument("--out", default=None, help="figure (default <run>/analysis/value_TASK.png)")
     a.set_defaults(func=_cmd_analyze_value)
     a = asub.add_parser("budget", help="zero-shot return against the inference budget")
@@ -417,7 +421,8 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--tasks", nargs="+", default=["all"])
     a.add_argument("--episodes", type=int, default=DEFAULT_EPISODES)
     a.add_argument("--rounds", type=int, default=DEFAULT_ROUNDS)
-    a.add_argument("--seed", type=int, default=None)
+    a.add_argument("--seed", type=non_negative_int, default=None,
+                   help="random seed, a non-negative integer (default: the run's)")
     a.add_argument("--max-episode-steps", type=int, default=None)
     a.add_argument("--no-progress", action="store_true")
     a.add_argument("--out", default=None, help="figure (default <run>/analysis/budget.png)")

@@ -20,6 +20,7 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from srcp_gym.atomic import atomic_path
+from srcp_gym.datasets.paths import safe_name
 
 from .evaluation import (
     DEFAULT_EPISODES,
@@ -101,6 +102,8 @@ class RunConfig:
                 raise ValueError(f"{where}{name} must be a positive integer"
                                  f"{' of at least 2' if name == 'batch_size' else ''}, got "
                                  f"{value!r}.")
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
+            raise ValueError(f"{where}seed must be a non-negative integer, got {self.seed!r}.")
         for name in ("checkpoint_every", "eval_every"):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 0:
                 raise ValueError(f"{where}{name} must be 0 or a positive integer.")
@@ -432,18 +435,6 @@ def evaluate_run(run: str | os.PathLike, tasks: list[str] | None = None,
         except ValueError:
             pass  # an unreadable earlier file is replaced (atomically) by this one
     return result.save(path)
-
-
-#: Names taken from files (method, dataset, task, domain) become parts of paths.
-SAFE_NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
-
-
-def safe_name(name: str, what: str) -> str:
-    """``name`` if it can be one path component, else a ValueError naming ``what``."""
-    if not isinstance(name, str) or not SAFE_NAME_RE.match(name) or ".." in name:
-        raise ValueError(f"The {what} name {name!r} cannot be part of a file name: use "
-                         "letters, digits and _ . + - only.")
-    return name
 
 
 def inside(folder: Path, name: str) -> Path:

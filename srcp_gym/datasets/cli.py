@@ -13,6 +13,21 @@ def _camera(value: str):
     return int(value) if value.lstrip("-").isdigit() else value
 
 
+def non_negative_int(value: str) -> int:
+    """argparse type for seeds and counts: a clear message that argparse prefixes with the
+    flag's name (``argument --seed: ...``)."""
+    try:
+        number = int(value)
+    except ValueError:
+        number = -1
+    if number < 0 or str(number) != value.strip().lstrip("+"):
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {value!r}")
+    return number
+
+
+SEED_HELP = "random seed, a non-negative integer (default: %(default)s)"
+
+
 def _workers_help() -> str:
     return "worker processes (default: one per core; 0 = in this process)"
 
@@ -52,7 +67,7 @@ def add_subcommands(subparsers) -> None:
     c.add_argument("--name", default=None, help="dataset name (default: the agent's name)")
     c.add_argument("--root", default=None, help="dataset root instead of $SRCP_DATA")
     c.add_argument("--workers", type=int, default=None, help=_workers_help())
-    c.add_argument("--seed", type=int, default=0)
+    c.add_argument("--seed", type=non_negative_int, default=0, help=SEED_HELP)
     c.add_argument("--max-episode-steps", type=int, default=None,
                    help="shorter episodes than the domain's time limit")
     c.add_argument("--task", default=None, help="task whose reward fills the 'reward' key")
@@ -68,11 +83,12 @@ def add_subcommands(subparsers) -> None:
     r.add_argument("--domain", required=True, choices=sorted(DOMAINS))
     r.add_argument("--dataset", required=True, help="dataset name under the root, or a path")
     r.add_argument("--root", default=None, help="dataset root instead of $SRCP_DATA")
-    r.add_argument("--image-size", type=int, default=64)
+    r.add_argument("--image-size", type=int, default=64,
+                   help="rendered frame size in pixels (default: %(default)s)")
     r.add_argument("--camera-id", type=_camera, default=None,
                    help="camera id or name (default: the domain's)")
     r.add_argument("--render-quality", choices=("default", "fast"), default="default",
-                   help="render look; must match the environment's")
+                   help="render look; must match the environment's (default: %(default)s)")
     r.add_argument("--workers", type=int, default=None, help=_workers_help())
     r.add_argument("--pixels-dir", "--pixels-out", dest="pixels_dir", default=None,
                    help="write the frames (and reward cache) under DIR instead of beside the "

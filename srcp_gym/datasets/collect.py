@@ -24,7 +24,7 @@ from ._pool import resolve_workers, run_jobs
 from .agents import make_agent
 from .errors import DatasetError
 from .exorl import TASK_REWARD_PREFIX, parse_episode_file_name, scan_buffer, write_episode
-from .paths import BUFFER_DIR, DatasetLocation, default_root
+from .paths import BUFFER_DIR, DatasetLocation, collection_directory
 
 MANIFEST = "collect.json"
 
@@ -170,8 +170,7 @@ def collect(domain: str, agent: str = "random", episodes: int = 10, *,
     if int(episodes) != episodes or episodes < 0:
         raise ValueError(f"episodes must be a non-negative integer, got {episodes!r}.")
     name = name or agent.replace(":", "_").replace(".", "_")
-    directory = Path(out).expanduser() if out is not None else \
-        (Path(root).expanduser() if root is not None else default_root()) / domain / name
+    directory = collection_directory(domain, name, out, root)
     loc = DatasetLocation(directory, directory / BUFFER_DIR, name)
     config = {"domain": domain, "agent": agent, "agent_options": dict(agent_options or {}),
               "seed": int(seed), "max_episode_steps": max_episode_steps,

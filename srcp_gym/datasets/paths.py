@@ -4,18 +4,40 @@
 from __future__ import annotations
 
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
 ENV_VAR = "SRCP_DATA"
+#: Names taken from files (method, dataset, task, domain) become parts of paths; one rule
+#: for every command, so a dataset that ``collect`` accepts is one that ``pretrain`` takes.
+SAFE_NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
 DEFAULT_ROOT = Path("~/.srcp/datasets")
 BUFFER_DIR = "buffer"
+
+
+def safe_name(name: str, what: str) -> str:
+    """``name`` if it can be one path component, else a ValueError naming ``what``."""
+    if not isinstance(name, str) or not SAFE_NAME_RE.match(name) or ".." in name:
+        raise ValueError(f"The {what} name {name!r} cannot be part of a file name: use "
+                         "letters, digits and _ . + - only.")
+    return name
 
 
 def default_root() -> Path:
     """The dataset root: ``$SRCP_DATA`` when set, else ``~/.srcp/datasets``."""
     value = os.environ.get(ENV_VAR)
     return Path(value).expanduser() if value else DEFAULT_ROOT.expanduser()
+
+
+def collection_directory(domain: str, name: str, out: str | os.PathLike | None = None,
+                         root: str | os.PathLike | None = None) -> Path:
+    """Where a collection writes: ``out``, else ``<root or default_root()>/<domain>/<name>``;
+    its folder name must pass :func:`safe_name`, as ``pretrain`` will require."""
+    directory = Path(out).expanduser() if out is not None else \
+        (Path(root).expanduser() if root is not None else default_root()) / domain / name
+    safe_name(directory.name, "dataset")
+    return directory
 
 
 @dataclass(frozen=True)

@@ -41,7 +41,7 @@ from srcp_gym.datasets.collect import (
 from srcp_gym.datasets.errors import DatasetError
 from srcp_gym.datasets.exorl import parse_episode_file_name, scan_buffer
 from srcp_gym.datasets.online import EpisodeRecorder
-from srcp_gym.datasets.paths import BUFFER_DIR, default_root
+from srcp_gym.datasets.paths import BUFFER_DIR, collection_directory
 
 from . import AGENT_NAMES, get_agent
 
@@ -211,8 +211,7 @@ def collect_online(domain: str, agent: str = "rnd", steps: int = 1_000_000, *,
     cls = resolve_online_agent(agent)
     options = dict(agent_options or {})
     name = name or agent.replace(":", "_").replace(".", "_")
-    directory = Path(out).expanduser() if out is not None else \
-        (Path(root).expanduser() if root is not None else default_root()) / domain / name
+    directory = collection_directory(domain, name, out, root)
     buffer, ckpt_dir = directory / BUFFER_DIR, directory / CHECKPOINT_DIR
     task = task or cls_domain.tasks[0]
 

@@ -274,3 +274,28 @@ def test_a_run_that_fails_at_step_one_leaves_its_folder_usable(tmp_path, capsys,
     assert err.startswith("srcp pretrain: error: SRCP:") and "\n" not in err
     assert not (run / "config.json").exists()
     assert main(pretrain_args(walker_data, run, 3)) == 0
+
+
+@pytest.mark.parametrize("command", [["collect", "--domain", "walker", "--episodes", "1"],
+                                     ["eval", "--run", "somewhere"]])
+def test_a_negative_seed_names_the_flag(command, capsys):
+    with pytest.raises(SystemExit):
+        main([*command, "--seed", "-1"])
+    assert "argument --seed: must be a non-negative integer, got '-1'" in capsys.readouterr().err
+
+
+def test_a_string_seed_in_config_json_names_the_file(walker_data, tmp_path, capsys):
+    run = tmp_path / "run"
+    assert main(pretrain_args(walker_data, run, 1)) == 0
+    cfg = json.loads((run / "config.json").read_text())
+    (run / "config.json").write_text(json.dumps({**cfg, "seed": "zero"}))
+    assert main(pretrain_args(walker_data, run, 2, "--resume")) == 1
+    err = capsys.readouterr().err.strip()
+    assert "config.json: seed must be a non-negative integer, got 'zero'" in err
+    assert "\n" not in err
+
+
+def test_collect_refuses_a_dataset_name_that_pretrain_would_refuse(tmp_path, capsys):
+    assert main(collect_args("walker", tmp_path / "my data é", episodes=1, steps=5)) == 1
+    assert "dataset name 'my data é' cannot be part of a file name" in capsys.readouterr().err
+    assert not (tmp_path / "my data é").exists()
