@@ -87,6 +87,13 @@ def _check_model_file(path: Any) -> Any:
 def check_observation(obs: Any, space: spaces.Box) -> None:
     """Raise ValueError unless ``obs`` (one observation or a batch) fits ``space``."""
     arr = np.asarray(obs)
+    shape = tuple(space.shape)
+    if arr.shape != shape and (arr.ndim != len(shape) + 1 or arr.shape[1:] != shape):
+        hint = ""
+        if len(shape) == 3 and arr.shape[-3:] == (shape[1], shape[2], shape[0]):
+            hint = " (these look channels-last: the env's frames are channels-first)"
+        raise ValueError(f"Observations must have shape {shape} or (N, *{shape}), got "
+                         f"{arr.shape}{hint}.")
     expected = f"{space.dtype} in [{np.min(space.low)}, {np.max(space.high)}]"
     if np.issubdtype(space.dtype, np.integer):
         if not np.issubdtype(arr.dtype, np.integer):

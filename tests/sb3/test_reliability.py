@@ -57,6 +57,19 @@ def test_predict_checks_observations_against_the_space(walker_pixel_model):
         states.predict(bad)
 
 
+@pytest.mark.parametrize(("shape", "match"), [
+    ((1, 9, 16, 16), r"must have shape \(9, 32, 32\) or \(N, \*\(9, 32, 32\)\), got "
+                     r"\(1, 9, 16, 16\)"),
+    ((1, 32, 32, 9), r"look channels-last"),
+    ((1, 1, 9, 32, 32), r"got \(1, 1, 9, 32, 32\)"),
+])
+def test_predict_names_the_expected_shape(walker_pixel_model, shape, match):
+    model, _ = walker_pixel_model
+    model.set_skill(np.ones(TINY_ALGO["z_dim"]))
+    with pytest.raises(ValueError, match=match):
+        model.predict(np.zeros(shape, np.uint8))
+
+
 def test_missing_or_truncated_model_files_say_so(walker_pixel_model, tmp_path):
     _, path = walker_pixel_model
     with pytest.raises(FileNotFoundError, match=r"x or .*x\.zip\.$"):
