@@ -49,15 +49,23 @@ def test_page_examples_run(page, tmp_path):
     run = [(line, code) for line, code, skip in blocks if skip is None]
     assert run, f"{page} has no runnable python block"
     assert len(blocks) - len(run) <= MAX_SKIPS, f"{page} skips too many blocks"
-    # Each block is marked with its page line, so a failure names the line to fix.
-    script = "\n".join(f"# --- {page}:{line}\n{code}\n" for line, code in run)
-    path = tmp_path / "page_examples.py"
-    path.write_text(script)
+    # Each block is marked with its page line, so a failure names the line to fix. A block
+    # with a __main__ guard runs as a script of its own: forkserver workers import the main
+    # script again, and would rerun every earlier block.
+    scripts: list[list[tuple[int, str]]] = [[]]
+    for line, code in run:
+        if "__name__ == \"__main__\"" in code:
+            scripts += [[(line, code)], []]
+        else:
+            scripts[-1].append((line, code))
     env = dict(os.environ, SRCP_DATA=str(tmp_path / "data"), MUJOCO_GL="egl",
                OMP_NUM_THREADS="1", PYTHONPATH=str(ROOT))
-    proc = subprocess.run([sys.executable, str(path)], cwd=tmp_path, env=env,
-                          capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, f"{page}:\n{proc.stdout[-3000:]}\n{proc.stderr[-5000:]}"
+    for i, part in enumerate(s for s in scripts if s):
+        path = tmp_path / f"page_examples_{i}.py"
+        path.write_text("\n".join(f"# --- {page}:{line}\n{code}\n" for line, code in part))
+        proc = subprocess.run([sys.executable, str(path)], cwd=tmp_path, env=env,
+                              capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, f"{page}:\n{proc.stdout[-3000:]}\n{proc.stderr[-5000:]}"
 
 
 def test_cli_reference_covers_every_subcommand():
