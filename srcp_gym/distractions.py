@@ -173,18 +173,46 @@ def _images(folder: Path) -> list[Path]:
     return sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
 
 
+def _read_frames(path: Path, first_only: bool = False) -> list[np.ndarray]:
+    """The frames of one video source; an unreadable one is a one-line ValueError."""
+    from PIL import Image
+
+    try:
+        if path.is_dir():
+            images = _images(path)[:1] if first_only else _images(path)
+            return [np.asarray(Image.open(p).convert("RGB")) for p in images]
+        if path.suffix.lower() == ".npy":
+            arr = np.load(path, allow_pickle=False, mmap_mode="r" if first_only else None)
+            return list(arr[:1] if first_only else arr)
+        import imageio.v3 as iio
+
+        frames = []
+        for frame in iio.imiter(path):
+            frames.append(frame)
+            if first_only:
+                break
+        return frames
+    except Exception as exc:  # ffmpeg, PIL and numpy each raise their own
+        first = str(exc).strip().splitlines()[0][:120] if str(exc).strip() else ""
+        raise ValueError(f"{path} cannot be read as a video ({type(exc).__name__}"
+                         f"{': ' + first if first else ''}): remove or replace it.") from None
+
+
+def check_videos(folder: Path) -> list[Path]:
+    """The video sources of ``folder``, each checked by reading its first frame, so a bad
+    file stops an evaluation before any work instead of in the middle of it."""
+    sources = find_videos(folder)
+    for path in sources:
+        if not _read_frames(path, first_only=True):
+            raise ValueError(f"{path}: the video has no frames.")
+    return sources
+
+
 def load_video(path: Path, size: int) -> np.ndarray:
     """Frames (T, size, size, 3) uint8 of one video source, resized bilinearly (as DMC-GB)."""
     from PIL import Image
 
-    if path.is_dir():
-        frames = [np.asarray(Image.open(p).convert("RGB")) for p in _images(path)]
-    elif path.suffix.lower() == ".npy":
-        frames = list(np.load(path, allow_pickle=False))
-    else:
-        import imageio.v3 as iio
-
-        frames = list(iio.imiter(path))
+    frames = _read_frames(path)
     out = []
     for f in frames:
         f = np.asarray(f)
@@ -205,7 +233,7 @@ class VideoDistraction:
     def __init__(self, physics, mode: str, videos: str | os.PathLike | None, size: int):
         import mujoco
 
-        self.sources = find_videos(resolve_video_dir(mode, videos))
+        self.sources = check_videos(resolve_video_dir(mode, videos))
         self.size = size
         model = physics.model
         floor_mats = {int(model.geom_matid[g]) for g in range(model.ngeom)

@@ -379,7 +379,7 @@ def evaluate_run(run: str | os.PathLike, tasks: list[str] | None = None,
     settings keeps the tasks this evaluation did not redo.
     """
     import srcp_gym
-    from srcp_gym.distractions import check_distraction, resolve_video_dir
+    from srcp_gym.distractions import check_distraction, check_videos, resolve_video_dir
 
     if protocol not in PROTOCOLS:
         raise ValueError(f"Unknown protocol {protocol!r}; valid: {list(PROTOCOLS)}.")
@@ -393,6 +393,7 @@ def evaluate_run(run: str | os.PathLike, tasks: list[str] | None = None,
         if distraction.startswith("video"):  # resolved here: workers need not see the env var
             env_kwargs["distraction_videos"] = str(resolve_video_dir(distraction,
                                                                      distraction_videos))
+            check_videos(Path(env_kwargs["distraction_videos"]))  # before any work
     all_tasks = list(srcp_gym.DOMAINS[cfg.domain].tasks)
     tasks = all_tasks if not tasks or tasks == ["all"] else tasks
     unknown = set(tasks) - set(all_tasks)

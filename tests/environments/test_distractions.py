@@ -151,3 +151,19 @@ def test_eval_under_distraction_gets_its_own_file_and_table(tmp_path):
     assert cli.main(["report", str(run), "--out", str(tmp_path / "rep")]) == 0
     text = (tmp_path / "rep" / "report.md").read_text()
     assert "## Returns under distraction color_hard" in text
+
+
+def test_an_unreadable_video_is_named_before_any_work(videos, tmp_path):
+    """A text file named clip.mp4 used to give a 73-line ffmpeg traceback after skill
+    inference; now it is one line naming the file, before anything runs."""
+    from srcp_gym.distractions import check_videos
+
+    assert [p.name for p in check_videos(videos)] == ["gradient.npy"]
+    (videos / "clip.mp4").write_text("not a video")
+    with pytest.raises(ValueError, match=r"clip\.mp4 cannot be read as a video .*remove or "
+                       r"replace it") as err:
+        check_videos(videos)
+    assert "\n" not in str(err.value)
+    with pytest.raises(ValueError, match="clip.mp4 cannot be read"):  # at construction
+        gym.make("SRCP/WalkerPixels-VideoEasy-v0", distraction_videos=str(videos),
+                 image_size=32)
