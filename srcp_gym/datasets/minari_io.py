@@ -19,6 +19,7 @@ Minari keeps datasets under ``$MINARI_DATASETS_PATH`` (default ``~/.minari/datas
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import shutil
@@ -294,6 +295,7 @@ def import_minari(dataset_id: str, *, out: str | os.PathLike | None = None,
     domain_obj = None
     tmp = directory / f".{BUFFER_DIR}.import-{os.getpid()}"
     shutil.rmtree(tmp, ignore_errors=True)
+    created = [p for p in (directory, *directory.parents) if not p.exists()]
     steps = 0
     try:
         for k, episode in enumerate(ds.iterate_episodes()):
@@ -309,6 +311,9 @@ def import_minari(dataset_id: str, *, out: str | os.PathLike | None = None,
             if physics.shape[:1] != (n,):
                 raise CorruptEpisodeError(f"{where}: {len(physics)} physics rows for {n - 1} "
                                           f"steps (expected {n}, the reset included).")
+            if not np.isfinite(physics).all():  # pretrain would refuse it later
+                raise CorruptEpisodeError(f"{where}: its physics states hold NaN or inf, so "
+                                          "they cannot be rendered or relabelled.")
             action = np.asarray(episode.actions, np.float32)
             action = np.concatenate([np.zeros((1, *action.shape[1:]), np.float32), action])
             if pixels or "state" in infos:
@@ -332,6 +337,11 @@ def import_minari(dataset_id: str, *, out: str | os.PathLike | None = None,
                 rewards = _episode_rewards(domain_obj, physics, action)
             for t in cls.tasks:
                 row[TASK_REWARD_PREFIX + t] = np.asarray(rewards[t], np.float32)
+                if row[TASK_REWARD_PREFIX + t].shape != (n,):
+                    raise CorruptEpisodeError(
+                        f"{where}: task_rewards[{t!r}] holds "
+                        f"{row[TASK_REWARD_PREFIX + t].size} values for {n} rows (the reset "
+                        "included).")
             check_episode(Path(where), {key: v.shape for key, v in row.items()}, domain, True)
             try:
                 write_episode(tmp, k, row)
@@ -345,6 +355,12 @@ def import_minari(dataset_id: str, *, out: str | os.PathLike | None = None,
             buffer.rename(old)  # only reached with --overwrite or an empty buffer
         tmp.rename(buffer)
         shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        for folder in created:  # a failed import leaves no empty dataset folder either
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+        raise
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     record_domain(directory, domain)

@@ -134,6 +134,42 @@ def test_minari_dataset_without_physics_is_refused(tmp_path):
     assert not (tmp_path / "x" / "buffer").exists()  # nothing half-written is left
 
 
+def _walker_minari(dataset_id, walker_data, *, physics_nan=False, short_task=None):
+    """A Minari dataset of walker_data's first episode, optionally damaged."""
+    import gymnasium as gym
+    from minari.data_collector import EpisodeBuffer
+
+    ep = _episodes(walker_data / "buffer")[0]
+    n = len(ep["action"])
+    physics = ep["physics"].copy()
+    if physics_nan:
+        physics[3, 2] = np.nan
+    rewards = {t: np.ravel(ep[f"task_reward_{t}"]) for t in TASKS}
+    if short_task:
+        rewards[short_task] = rewards[short_task][:-2]
+    buf = EpisodeBuffer(id=0, observations=ep["observation"], actions=ep["action"][1:],
+                        rewards=np.ravel(ep["reward"])[1:], terminations=np.zeros(n - 1, bool),
+                        truncations=np.eye(n - 1, dtype=bool)[-1],
+                        infos={"physics": physics, "task_rewards": rewards})
+    with pytest.warns(UserWarning):
+        minari.create_dataset_from_buffers(dataset_id, [buf], env=gym.make("Pendulum-v1"),
+                                           algorithm_name="none")
+
+
+@pytest.mark.parametrize(("damage", "match"), [
+    ({"physics_nan": True}, "physics states hold NaN or inf"),
+    ({"short_task": "walk"}, r"task_rewards\['walk'\] holds 11 values for 13 rows"),
+])
+def test_a_damaged_import_is_refused_and_leaves_no_folder(walker_data, tmp_path, damage, match):
+    from srcp_gym.datasets.errors import CorruptEpisodeError
+
+    _walker_minari("plain/walker-damaged-v0", walker_data, **damage)
+    out = tmp_path / "new" / "walker"
+    with pytest.raises(CorruptEpisodeError, match=match):
+        import_minari("plain/walker-damaged-v0", out=out, domain="walker")
+    assert not (tmp_path / "new").exists()  # no empty dataset folder blocks the next try
+
+
 def test_cli(walker_data, tmp_path, capsys):
     from srcp_sb3.cli import main
 
