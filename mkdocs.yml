@@ -30,6 +30,7 @@ theme:
 
 hooks:
   - docs/gen_cli.py  # fills docs/cli.md from srcp_sb3.cli.build_parser
+  - docs/md_hooks.py  # <!-- include: FILE -->, and GitHub-style lists
 
 markdown_extensions:
   - admonition
@@ -40,8 +41,6 @@ markdown_extensions:
   - pymdownx.highlight
   - pymdownx.superfences
   - pymdownx.details
-  - pymdownx.snippets:
-      check_paths: true
 
 plugins:
   - search

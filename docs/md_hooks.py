@@ -1,0 +1,44 @@
+"""mkdocs hook: GitHub-flavoured Markdown habits that Python-Markdown reads otherwise.
+
+- ``<!-- include: PATH -->`` (or ``<!-- include: PATH:N: -->``, from line N) is replaced by
+  that file of the repository, so a page can show a README that lives beside its code;
+- a list that starts right under a paragraph line gets the blank line Python-Markdown needs
+  (GitHub renders such lists; Python-Markdown would run them into the paragraph).
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+INCLUDE = re.compile(r"^<!-- include: (?P<path>[^\s:]+)(?::(?P<start>\d+):)? -->$", re.M)
+LIST_ITEM = re.compile(r"^(?:[-*+]|\d+\.) ")
+
+
+def include(markdown: str, root: Path) -> str:
+    def replace(match: re.Match) -> str:
+        lines = (root / match["path"]).read_text().splitlines()
+        return "\n".join(lines[int(match["start"] or 1) - 1:])
+
+    return INCLUDE.sub(replace, markdown)
+
+
+def loosen_lists(markdown: str) -> str:
+    """A blank line before a list item that follows a paragraph line (not inside a fence)."""
+    out: list[str] = []
+    fence = False
+    for line in markdown.split("\n"):
+        if line.lstrip().startswith(("```", "~~~")):
+            fence = not fence
+        if not fence and LIST_ITEM.match(line) and out:
+            prev = out[-1]
+            if prev.strip() and not LIST_ITEM.match(prev) and not prev.startswith(
+                    (" ", "\t", "|", "#", "<!--", ">")):
+                out.append("")
+        out.append(line)
+    return "\n".join(out)
+
+
+def on_page_markdown(markdown: str, page, config, files) -> str:
+    root = Path(config["config_file_path"]).parent
+    return loosen_lists(include(markdown, root))
