@@ -425,6 +425,9 @@ def evaluate_run(run: str | os.PathLike, tasks: list[str] | None = None,
             result.meta["distraction_videos"] = env_kwargs["distraction_videos"]
     if checkpoint:  # another model than the run's final one
         result.settings["step"] = int(model.num_timesteps)
+    if result.seed != cfg.seed:  # an evaluation seed is a setting, not another trained run
+        result.settings["eval_seed"] = result.seed
+        result.seed = cfg.seed
     full = srcp_gym.DOMAINS[cfg.domain].steps_per_episode()
     result.meta["episode_steps"] = min(max_episode_steps or full, full)
     if result.meta["episode_steps"] != full:  # shorter episodes give other returns

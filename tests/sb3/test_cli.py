@@ -346,3 +346,20 @@ def test_evaluations_with_other_settings_or_tasks_keep_earlier_results(walker_da
     bad.write_text("{not json")
     assert main(["report", str(files[0]), str(bad), "--out", str(tmp_path / "rep2")]) == 1
     assert "corrupt.json" in capsys.readouterr().err
+
+
+def test_an_evaluation_seed_is_a_setting_not_another_run(walker_data, tmp_path, capsys):
+    """`eval --seed 7` of a seed-0 run: the result keeps training seed 0 and records the
+    evaluation seed among its settings, so the report neither lists a run "seed7" nor pools
+    it with the run's own evaluation."""
+    run = tmp_path / "run"
+    assert main(pretrain_args(walker_data, run, 1, "--method", "hilp")) == 0
+    base = ["eval", "--run", str(run), "--tasks", "stand", "--episodes", "1",
+            "--inference-transitions", "40", "--max-episode-steps", "5", "--no-progress"]
+    assert main(base) == 0 and main([*base, "--seed", "7"]) == 0
+    results = [json.loads(f.read_text()) for f in sorted((run / "eval").glob("*.json"))]
+    assert len(results) == 2 and {r["seed"] for r in results} == {0}
+    assert [r["settings"].get("eval_seed") for r in results].count(7) == 1
+    assert main(["report", str(run), "--out", str(tmp_path / "rep")]) == 0
+    text = (tmp_path / "rep" / "report.md").read_text()
+    assert "seed7" not in text and "eval_seed-7" in text
