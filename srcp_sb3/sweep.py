@@ -26,6 +26,7 @@ but no such marker (killed, or failed) resumes from its last checkpoint.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import itertools
 import json
@@ -33,7 +34,7 @@ import os
 import re
 import time
 import traceback
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -326,6 +327,27 @@ def _hms(seconds: float) -> str:
     return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}"
 
 
+@contextlib.contextmanager
+def sigterm_as_exit() -> Iterator[None]:
+    """SIGTERM raises SystemExit here (in the main thread), so the ``finally`` that shuts a
+    local Ray down runs: a terminated driver must not leave ``ray::`` workers behind."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def stop(signum, frame):
+        raise SystemExit(128 + signum)
+
+    before = signal.signal(signal.SIGTERM, stop)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, before)
+
+
 def run_sweep(spec: SweepSpec, out: str | Path, *, address: str | None = None,
               cpus_per_run: float = 1.0, gpus_per_run: float = 0.0, retries: int = 2,
               progress: bool = True, report: bool = True,
@@ -352,7 +374,9 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, address: str | None = None,
             s.status = "skipped"
     todo = [s for s in states if s.status == "pending"]
     started_here = False
+    stack = contextlib.ExitStack()
     if todo and not ray.is_initialized():
+        stack.enter_context(sigterm_as_exit())
         ray.init(address=address, ignore_reinit_error=True)
         started_here = True
     bar = _Progress(states, live=progress)
@@ -408,6 +432,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, address: str | None = None,
         bar.close()
         if started_here:
             ray.shutdown()
+        stack.close()
     report_path = None
     finished = [s.folder for s in states if s.status in ("done", "skipped")]
     target = out / "report" / "report.md"

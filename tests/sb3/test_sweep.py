@@ -199,3 +199,25 @@ def test_more_gpus_than_the_cluster_has_is_refused(local_ray, walker_data, tmp_p
     spec = parse_spec(tiny_spec(walker_data, seed=[0]))
     with pytest.raises(ValueError, match="1 gpu per run, the cluster has 0"):
         run_sweep(spec, tmp_path / "sweep", gpus_per_run=1, progress=False)
+
+
+def test_sigterm_reaches_the_drivers_cleanup():
+    """A terminated sweep driver runs its finally (which shuts its local Ray down) instead of
+    dying at once and leaving ray:: workers behind."""
+    import os
+    import signal
+    import time
+
+    from srcp_sb3.sweep import sigterm_as_exit
+
+    before = signal.getsignal(signal.SIGTERM)
+    cleaned = []
+    with pytest.raises(SystemExit) as stop:
+        with sigterm_as_exit():
+            try:
+                os.kill(os.getpid(), signal.SIGTERM)
+                time.sleep(5)  # the handler raises long before this ends
+            finally:
+                cleaned.append(True)
+    assert cleaned == [True] and stop.value.code == 128 + signal.SIGTERM
+    assert signal.getsignal(signal.SIGTERM) is before  # restored
