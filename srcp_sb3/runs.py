@@ -85,30 +85,31 @@ class RunConfig:
         """Names that become parts of paths, and the values a run cannot work with."""
         import srcp_gym
 
+        from .common.precision import PRECISION_CHOICES
         from .methods import METHODS
 
-        if self.method not in METHODS:
-            raise ValueError(f"{where}unknown method {self.method!r}; valid: {list(METHODS)}.")
-        if self.domain not in srcp_gym.DOMAINS:
-            raise ValueError(f"{where}unknown domain {self.domain!r}; valid: "
-                             f"{list(srcp_gym.DOMAINS)}.")
-        if self.obs_type not in ("pixels", "states"):
-            raise ValueError(f"{where}obs_type must be 'pixels' or 'states', got "
-                             f"{self.obs_type!r}.")
-        safe_name(Path(str(self.dataset)).name, "dataset")
-        for name in ("steps", "batch_size"):
+        def positive_int(value: Any, least: int) -> bool:
+            return isinstance(value, int) and not isinstance(value, bool) and value >= least
+
+        for name, valid in (("method", list(METHODS)), ("domain", list(srcp_gym.DOMAINS)),
+                            ("obs_type", ["pixels", "states"]),
+                            ("precision", list(PRECISION_CHOICES))):
             value = getattr(self, name)
-            if not isinstance(value, int) or value < (2 if name == "batch_size" else 1):
-                raise ValueError(f"{where}{name} must be a positive integer"
-                                 f"{' of at least 2' if name == 'batch_size' else ''}, got "
-                                 f"{value!r}.")
-        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
-            raise ValueError(f"{where}seed must be a non-negative integer, got {self.seed!r}.")
-        for name in ("checkpoint_every", "eval_every"):
-            if not isinstance(getattr(self, name), int) or getattr(self, name) < 0:
-                raise ValueError(f"{where}{name} must be 0 or a positive integer.")
-        if self.eval_episodes < 1:
-            raise ValueError(f"{where}eval_episodes must be at least 1.")
+            if not isinstance(value, str) or value not in valid:
+                raise ValueError(f"{where}{name} must be one of {valid}, got {value!r}.")
+        if not isinstance(self.dataset, str | os.PathLike):
+            raise ValueError(f"{where}dataset must be a name or a path, got {self.dataset!r}.")
+        try:
+            safe_name(Path(self.dataset).name, "dataset")
+        except ValueError as exc:
+            raise ValueError(f"{where}{exc}") from None
+        for name, least in (("steps", 1), ("batch_size", 2), ("eval_episodes", 1),
+                            ("seed", 0), ("checkpoint_every", 0), ("eval_every", 0)):
+            value = getattr(self, name)
+            if not positive_int(value, least):
+                kind = {0: "a non-negative integer", 1: "a positive integer",
+                        2: "an integer of at least 2"}[least]
+                raise ValueError(f"{where}{name} must be {kind}, got {value!r}.")
         for name in ("policy_kwargs", "hyperparameters"):
             if not isinstance(getattr(self, name), dict):
                 raise ValueError(f"{where}{name} must be a JSON object (a dict), got "

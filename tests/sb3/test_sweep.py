@@ -70,7 +70,7 @@ def test_spec_errors(tmp_path, capsys):
         parse_spec({"seed": []})
     with pytest.raises(ValueError, match=r"unknown \[eval\] key.*episodez"):
         parse_spec({"eval": {"episodez": 1}})
-    with pytest.raises(ValueError, match="unknown method 'nope'"):
+    with pytest.raises(ValueError, match="method must be one of .*, got 'nope'"):
         expand_grid(parse_spec({"method": ["srcp", "nope"]}))
     bad = tmp_path / "bad.toml"
     bad.write_text("method = [srcp\n")
