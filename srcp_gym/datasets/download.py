@@ -429,7 +429,10 @@ def unpack(archive: str | os.PathLike, buffer: str | os.PathLike, episodes: int 
     try:
         zf = zipfile.ZipFile(archive)
     except (zipfile.BadZipFile, EOFError, ValueError) as exc:
-        raise CorruptArchiveError(f"{archive} is not a valid zip archive ({exc}).") from None
+        raise CorruptArchiveError(
+            f"{archive} is not a valid zip archive ({exc}): the download is incomplete or "
+            "damaged (a cut connection, or a server that sent fewer bytes than the file "
+            "has).") from None
     with zf:
         members = archive_episodes(zf)
         if not members:

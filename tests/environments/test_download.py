@@ -253,15 +253,17 @@ def corrupted(archive: bytes, stored: bool = False) -> bytes:
     return bytes(data)
 
 
-@pytest.mark.parametrize("damage", ["deflate", "crc", "not_a_zip"])
+@pytest.mark.parametrize("damage", ["deflate", "crc", "not_a_zip", "truncated"])
 def test_corrupt_archive_is_clear_and_keeps_the_buffer(server, tmp_path, archive, damage):
-    server.files["/walker/rnd.zip"] = b"x" * 5000 if damage == "not_a_zip" else \
-        corrupted(archive, stored=damage == "crc")
+    server.files["/walker/rnd.zip"] = {"not_a_zip": b"x" * 5000,
+                                       "truncated": archive[:len(archive) // 2]}.get(damage) \
+        or corrupted(archive, stored=damage == "crc")
     buffer = tmp_path / "walker" / "rnd" / "buffer"
     buffer.mkdir(parents=True)
     (buffer / names([0])[0]).write_bytes(b"an older copy")
     (buffer / "mine_99_5.npz").write_bytes(b"the user's")
-    match = {"crc": "Bad CRC-32", "deflate": "decompressing", "not_a_zip": "not a valid zip"}
+    match = {"crc": "Bad CRC-32", "deflate": "decompressing", "not_a_zip": "not a valid zip",
+             "truncated": "not a valid zip archive .*the download is incomplete"}
     with pytest.raises(CorruptArchiveError, match=match[damage]) as err:
         download("walker", "rnd", root=tmp_path, base=server.url, progress=False)
     assert "rerun" in str(err.value) and "nothing in" in str(err.value)
