@@ -68,3 +68,22 @@ def test_inferred_skill_beats_random_skills():
     inferred, random_mean = returns[0], returns[1:].mean()
     print(f"inferred skill {inferred:.1f}, random skills {np.round(returns[1:], 1)}")
     assert inferred > 1.15 * random_mean, (inferred, returns[1:])
+
+
+def test_the_progress_bar_shows_the_mean_loss_of_its_window():
+    """One step's loss jumps around; the bar shows the window's mean, as the log table
+    averages over its interval, and says so in its label."""
+    from types import SimpleNamespace
+
+    from srcp_sb3.common.callbacks import OfflineProgressBarCallback
+
+    cb = OfflineProgressBarCallback(postfix_every=4)
+    cb.model = SimpleNamespace(num_timesteps=0, last_losses={})
+    cb.locals = {"total_timesteps": 9}
+    cb._on_training_start()
+    for value in range(1, 10):  # shown: step 1 alone, then the means of 2..5 and 6..9
+        cb.model.last_losses = {"rep_loss": float(value), "q": -value}
+        cb.on_step()
+    assert cb.pbar.postfix == "rep_loss=7.5"  # q is not a loss
+    assert "mean of 4 steps" in cb.pbar.desc
+    cb._on_training_end()
