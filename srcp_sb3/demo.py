@@ -99,6 +99,15 @@ def run_demo(out: Path, quick: bool = False) -> Path:
     print(f"probe validation MSE {probe['final_val_mse']:.3f} (1 = the mean's)")
 
     _stage("7/7 report", t0)
-    report = write_report([run], out / "report")
+    preamble = (f"**A smoke run, not a result:** SRCP pretrained for {sizes.train_steps} gradient "
+                f"steps at batch {sizes.batch_size} on {sizes.episodes} random-skill walker "
+                f"episodes of {sizes.episode_steps} steps, evaluated on {sizes.eval_episodes} "
+                "episode(s) per task and seed (the paper: 500k steps at batch 512 on ExORL's "
+                "data, 50 episodes × 7 rounds). It checks that every stage runs; the numbers "
+                "say nothing about the method.")
+    report = write_report([run], out / "report", preamble=preamble,
+                          pictures=[(out / "walk.gif", "A zero-shot 'walk' episode"),
+                                    (out / "domains.png", "The five domains (render look "
+                                     f"{LOOK!r})")])
     _stage(f"done: {report}", t0)
     return report

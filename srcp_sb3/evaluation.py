@@ -560,7 +560,9 @@ def _rows(table) -> tuple[list[str], list[list[str]]]:
             cells = []
             for m in methods:
                 vals = table[m].get(key)
-                cells.append(f"{np.mean(vals):.1f} ± {np.std(vals):.1f}" if vals else "—")
+                # A spread only where there is one: a single seed has no ± (not "± 0.0").
+                cells.append("—" if not vals else f"{np.mean(vals):.1f}" if len(vals) == 1
+                             else f"{np.mean(vals):.1f} ± {np.std(vals):.1f}")
             rows.append([domain, key[1], *cells])
         avg = []
         for m in methods:
@@ -568,6 +570,11 @@ def _rows(table) -> tuple[list[str], list[list[str]]]:
             avg.append(f"**{np.mean(per_task):.1f}**" if per_task else "—")
         rows.append([domain, f"**average{GOAL_MARK if goal else ''}**", *avg])
     return header, rows
+
+
+def seeds_per_method(table) -> dict[str, int]:
+    """The largest number of seeds (values per cell) of each method in ``table``."""
+    return {m: max((len(v) for v in per.values()), default=0) for m, per in table.items()}
 
 
 def to_markdown(table) -> str:

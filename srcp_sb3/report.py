@@ -15,7 +15,18 @@ import numpy as np
 from srcp_gym.atomic import atomic_path, write_text_atomic
 
 from .analysis import pyplot
-from .evaluation import ZeroShotResult, aggregate, to_csv, to_markdown
+from .evaluation import ZeroShotResult, aggregate, seeds_per_method, to_csv, to_markdown
+
+#: What the logged losses are, for the learning-curves caption.
+LOSS_MEANINGS = {
+    "rep_loss": "the saliency-dynamics (ICM) loss that trains the encoder",
+    "phi_loss": "HILP's φ value loss", "sf_loss": "the successor-feature (ψ) TD loss",
+    "fb_loss": "FB's forward-backward TD loss", "ortho_loss": "FB's orthonormality loss",
+    "actor_loss": "the actor's loss (−Q, plus the consistency terms for SRCP)",
+    "q_loss": "the actor's −Q/|Q| term", "bc_loss": "the conditional consistency loss",
+    "bc_uncond_loss":
+    "the unconditional consistency loss", "taco_loss": "TACO's temporal contrastive loss",
+}
 
 
 def _save(fig, path: Path) -> Path:
@@ -26,6 +37,7 @@ def _save(fig, path: Path) -> Path:
 
 def bar_chart(table, path: Path) -> Path:
     plt = pyplot()
+    spread = max(seeds_per_method(table).values(), default=0) > 1
     methods = sorted(table)
     keys = sorted({k for per in table.values() for k in per})
     x = np.arange(len(keys))
@@ -37,12 +49,13 @@ def bar_chart(table, path: Path) -> Path:
                                     3.2))
     for i, m in enumerate(methods):
         means = [np.mean(table[m].get(k, [np.nan])) for k in keys]
-        stds = [np.std(table[m].get(k, [np.nan])) for k in keys]
+        stds = [np.std(table[m].get(k, [np.nan])) for k in keys] if spread else None
         ax.bar(x + i * width, means, width, yerr=stds, capsize=2, label=m, color=colors[m])
     ax.set_xticks(x + width * (len(methods) - 1) / 2)
     ax.set_xticklabels([f"{d}\n{t}" for d, t in keys], fontsize=7)
     ax.set_ylabel("episode return")
-    ax.set_title("Zero-shot return per task (mean ± std over seeds)", fontsize=9)
+    ax.set_title("Zero-shot return per task " + ("(mean ± std over seeds)" if spread else
+                                                 "(one seed: no spread to show)"), fontsize=9)
     ax.legend(fontsize=7, ncol=2 if len(methods) > 6 else 1)
     result = _save(fig, path)
     plt.close(fig)
@@ -104,6 +117,8 @@ def learning_curves(run_dirs: Sequence[Path], path: Path) -> Path | None:
                 ax.plot(steps[ok], log[key][ok], color=colors[group[name]], lw=1, alpha=0.8,
                         marker=marker)
         ax.set_title(key, fontsize=8)
+        ax.set_xlabel("gradient step", fontsize=7)
+        ax.set_ylabel(key.split("/", 1)[-1], fontsize=7)
         ax.tick_params(labelsize=6)
     for ax in list(axes.flat)[len(keys):]:
         ax.axis("off")
@@ -149,6 +164,10 @@ def aggregate_section(table, out: Path) -> list[str]:
         return ["## Aggregate metrics", "", f"Not computed: {exc}", ""]
     note = ("Scores: return ÷ the task's maximum return (episode length × 1: "
             + ", ".join(sorted({f"{d} {int(v)}" for (d, _), v in max_returns.items()})) + ").")
+    if max(seeds_per_method(table).values(), default=0) < 2:
+        return ["## Aggregate metrics", "",
+                "Not computed: the intervals need more than one seed per method (each method "
+                "here has one).", ""]
     reference = "srcp" if "srcp" in scores else None
     plot_performance_profiles(scores, out / "performance_profiles.png", note)
     return ["## Aggregate metrics", "",
@@ -156,11 +175,34 @@ def aggregate_section(table, out: Path) -> list[str]:
             "(rliable); optimality gap: lower is better."
             + (" P(srcp > method): rliable's probability of improvement." if reference
                else ""), "", aggregate_table(scores, reference), note, "",
-            "![performance profiles](performance_profiles.png)", "", note, ""]
+            "![performance profiles](performance_profiles.png)", ""]
 
 
-def write_report(paths: Sequence[str | os.PathLike], out: str | os.PathLike) -> Path:
-    """Build `out/report.md` from result JSON files and/or run folders holding them."""
+def _spread_note(table) -> str:
+    seeds = seeds_per_method(table)
+    if max(seeds.values(), default=0) > 1:
+        return ("Mean ± std over seeds (" + ", ".join(f"{m}: n = {n}" for m, n in
+                                                      sorted(seeds.items())) + ").")
+    return "One seed per method: each cell is that seed's mean return, with no spread to show."
+
+
+def _difference_from_clean(clean, other) -> str:
+    """Per-task differences of the method means (3 decimals): tables that agree at one
+    decimal still show how far the distraction moved the returns."""
+    parts = []
+    for m in sorted(set(clean) & set(other)):
+        for key in sorted(set(clean[m]) & set(other[m])):
+            parts.append(f"{m} {key[1]} {np.mean(other[m][key]) - np.mean(clean[m][key]):+.3f}")
+    return ("Distracted − clean, per method and task: " + ", ".join(parts) + ".") if parts else ""
+
+
+def write_report(paths: Sequence[str | os.PathLike], out: str | os.PathLike,
+                 preamble: str | None = None,
+                 pictures: Sequence[tuple[str | os.PathLike, str]] = ()) -> Path:
+    """Build `out/report.md` from result JSON files and/or run folders holding them.
+
+    ``preamble`` is said first (e.g. that this is a smoke run, and its budget); ``pictures``
+    are ``(file, caption)`` pairs copied next to the report and embedded at its end."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     named: list[Path] = []  # files the user named: each must be a result
@@ -196,14 +238,18 @@ def write_report(paths: Sequence[str | os.PathLike], out: str | os.PathLike) -> 
     clean = by_distraction.pop(None, [])
     table = aggregate(clean or results)
     (out / "results.csv").write_text(to_csv(table))
-    lines = ["# SRCP zero-shot report", "",
-             f"{len(results)} evaluation run(s): "
-             + ", ".join(sorted({f"{r.method}/{r.domain}/{r.dataset}/seed{r.seed}"
-                                 for r in results})), "",
-             "## Returns", "", to_markdown(table), ""]
+    runs = sorted({f"{r.method}/{r.domain}/{r.dataset}/seed{r.seed}" for r in results})
+    lines = ["# SRCP zero-shot report", "", *([preamble, ""] if preamble else []),
+             f"{len(results)} result file(s) of {len(runs)} trained run(s): "
+             + ", ".join(runs) + ".", "",
+             "## Returns", "", _spread_note(table), "", to_markdown(table), ""]
     for name, group in sorted(by_distraction.items()):
-        (out / f"results_{name}.csv").write_text(to_csv(aggregate(group)))
-        lines += [f"## Returns under distraction {name}", "", to_markdown(aggregate(group)), ""]
+        distracted = aggregate(group)
+        (out / f"results_{name}.csv").write_text(to_csv(distracted))
+        lines += [f"## Returns under distraction {name}", "",
+                  "The same models, evaluated with the distraction; z is inferred from the "
+                  "clean dataset.", "", to_markdown(distracted), "",
+                  _difference_from_clean(table, distracted), ""]
     lines += aggregate_section(table, out)
     lines += ["## Evaluation settings", "", settings_table(results), ""]
     bar_chart(table, out / "returns.png")
@@ -216,7 +262,13 @@ def write_report(paths: Sequence[str | os.PathLike], out: str | os.PathLike) -> 
                   "", to_markdown(success), ""]
     curves = learning_curves(run_dirs, out / "learning_curves.png")
     if curves:
-        lines += ["## Training", "", "![learning curves](learning_curves.png)", ""]
+        logged = sorted({k.split("/", 1)[1] for d in run_dirs for k in read_progress(d)
+                         if k.startswith("train/") and k.split("/", 1)[1] in LOSS_MEANINGS})
+        lines += ["## Training", "",
+                  "Each panel is one logged value against gradient steps (SB3's log: the mean "
+                  "over each log interval), one colour per method"
+                  + (": " + "; ".join(f"{k} is {LOSS_MEANINGS[k]}" for k in logged)
+                     if logged else "") + ".", "", "![learning curves](learning_curves.png)", ""]
     for d in run_dirs:
         pic = d / "saliency.png"
         if pic.exists():
@@ -229,4 +281,9 @@ def write_report(paths: Sequence[str | os.PathLike], out: str | os.PathLike) -> 
     from .analysis import report_sections
 
     lines += report_sections(run_dirs, out)
+    for picture, caption in pictures:
+        picture = Path(picture)
+        if picture.exists():
+            shutil.copyfile(picture, out / picture.name)
+            lines += [f"## {caption}", "", f"![{caption}]({picture.name})", ""]
     return write_text_atomic(out / "report.md", "\n".join(lines))

@@ -57,7 +57,7 @@ def saliency_grid(policy, obs: np.ndarray, action: np.ndarray, z: np.ndarray,
         axes[i, 0].imshow(frame)
         axes[i, 1].imshow(masked.astype(np.uint8))
         axes[i, 2].imshow(frame)
-        axes[i, 2].imshow(h, cmap="jet", alpha=0.5)
+        shown = axes[i, 2].imshow(h, cmap="jet", alpha=0.5, vmin=0, vmax=1)
         for ax in axes[i]:
             ax.set_xticks([])
             ax.set_yticks([])
@@ -66,9 +66,19 @@ def saliency_grid(policy, obs: np.ndarray, action: np.ndarray, z: np.ndarray,
     if title:
         fig.suptitle(title, fontsize=9)
     fig.tight_layout()
+    _attention_colorbar(fig, shown, axes[:, -1])
     from srcp_gym.atomic import save_figure
 
     return save_figure(fig, path)
+
+
+def _attention_colorbar(fig, image, axes) -> None:
+    """One bar, right of the figure, for the attention maps (each scaled to its own
+    maximum); the plots make room for it."""
+    fig.subplots_adjust(right=0.84)
+    bar = fig.colorbar(image, cax=fig.add_axes((0.87, 0.3, 0.025, 0.4)), ticks=[0, 0.5, 1])
+    bar.set_label("attention: |guided backprop|\n÷ the frame's maximum", fontsize=7)
+    bar.ax.tick_params(labelsize=7)
 
 
 def attention_comparison(policies: dict[str, object], obs: np.ndarray, action: np.ndarray,
@@ -98,7 +108,7 @@ def attention_comparison(policies: dict[str, object], obs: np.ndarray, action: n
         for j, heat in enumerate(heats.values(), start=1):
             h = heat[i] / (heat[i].max() + 1e-12)
             axes[i, j].imshow(frame)
-            axes[i, j].imshow(h, cmap="jet", alpha=0.5)
+            shown = axes[i, j].imshow(h, cmap="jet", alpha=0.5, vmin=0, vmax=1)
         for ax in axes[i]:
             ax.set_xticks([])
             ax.set_yticks([])
@@ -107,6 +117,7 @@ def attention_comparison(policies: dict[str, object], obs: np.ndarray, action: n
     if title:
         fig.suptitle(title, fontsize=9)
     fig.tight_layout()
+    _attention_colorbar(fig, shown, axes[:, 1:].ravel())
     return save_figure(fig, path)
 
 

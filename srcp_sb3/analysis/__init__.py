@@ -11,6 +11,8 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
+
 from srcp_gym.atomic import save_figure  # noqa: F401  (re-exported for the analyses)
 
 ANALYSIS_DIR = "analysis"
@@ -50,10 +52,19 @@ def report_sections(run_dirs: Sequence[Path], out: Path) -> list[str]:
         lines += ["## Linear probe of the encoder", "",
                   "Validation MSE of a linear map f(o) → physics state (standardised; 1 = no "
                   "better than the mean), on held-out episodes.", "",
-                  "| run | method | steps | validation MSE | train / validation frames |",
-                  "| --- | --- | --- | --- | --- |"]
-        lines += [f"| {Path(r['run']).name} | {r['method']} | {r['steps']} | "
-                  f"{r['final_val_mse']:.4f} | {r['n_train']} / {r['n_val']} |" for r in probes]
+                  "| run | method | steps | validation MSE (final) | best (at iteration) "
+                  "| train / validation frames |", "| --- | --- | --- | --- | --- | --- |"]
+        for r in probes:
+            best = int(np.argmin(r["val_mse"]))
+            lines.append(f"| {Path(r['run']).name} | {r['method']} | {r['steps']} | "
+                         f"{r['final_val_mse']:.4f} | {r['val_mse'][best]:.4f} "
+                         f"({r['iterations'][best]}) | {r['n_train']} / {r['n_val']} |")
+        if any(r["final_val_mse"] > 1 for r in probes):
+            lines += ["", "A final MSE above 1 is worse than predicting the mean on the held-out "
+                      "episodes: the probe fits its training frames but not new ones (too few "
+                      "frames for the feature size, or an encoder that has learned little). "
+                      "Where the best value comes early and the curve then rises, the probe "
+                      "overfits."]
         lines += ["", "![probe](probe.png)", ""]
     values = [(Path(d), p) for d in run_dirs for p in sorted((Path(d) / "analysis")
                                                             .glob("value_*.json"))]

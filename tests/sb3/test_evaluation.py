@@ -114,9 +114,9 @@ def test_table_mean_std_over_seeds_and_domain_average(tmp_path):
     assert table["srcp"][("walker", "walk")] == [200, 400]
     md = to_markdown(table)
     assert "| domain | task | hilp | srcp |" in md
-    assert "| walker | walk | 50.0 ± 0.0 | 300.0 ± 100.0 |" in md
+    assert "| walker | walk | 50.0 | 300.0 ± 100.0 |" in md  # one seed: no ±
     assert "| walker | **average** | **55.0** | **450.0** |" in md
-    assert "walker,walk,50.0 ± 0.0,300.0 ± 100.0" in to_csv(table)
+    assert "walker,walk,50.0,300.0 ± 100.0" in to_csv(table)
 
 
 def test_result_round_trip_and_report(tmp_path):
@@ -129,7 +129,7 @@ def test_result_round_trip_and_report(tmp_path):
         "time/total_timesteps,train/sf_loss,train/actor_loss\n1,3.0,1.0\n2,2.0,0.5\n")
     report = write_report([run], tmp_path / "report")
     text = report.read_text()
-    assert "| walker | walk | 15.0 ± 0.0 |" in text
+    assert "| walker | walk | 15.0 |" in text
     for png in ("returns.png", "learning_curves.png"):
         assert f"]({png})" in text
         assert (tmp_path / "report" / png).read_bytes()[:4] == b"\x89PNG"
@@ -207,8 +207,8 @@ def test_goal_rows_and_success_table_are_kept_apart():
                           obs_type="states", n_inference=0, protocol="goal",
                           returns={"reach_top_left": [30]}, success={"reach_top_left": [1, 0]})
     md = to_markdown(aggregate([reward, goal]))
-    assert "| point_mass_maze | reach_top_left | 10.0 ± 0.0 |" in md
-    assert "| point_mass_maze | reach_top_left (goal) | 30.0 ± 0.0 |" in md
+    assert "| point_mass_maze | reach_top_left | 10.0 |" in md
+    assert "| point_mass_maze | reach_top_left (goal) | 30.0 |" in md
     assert "| point_mass_maze | **average** | **10.0** |" in md
     assert "| point_mass_maze | **average (goal)** | **30.0** |" in md
     assert aggregate([reward, goal], metric="success") == {
@@ -355,3 +355,37 @@ def test_each_task_gets_its_own_data_skill_and_seed():
         np.testing.assert_array_equal(echo.set_calls[k], result.meta["skills"][task])
     assert resets == [(t, 7 + 1000 * k) for k, t in enumerate(tasks)]
     assert echo.modes == {True} and result.deterministic is True
+
+
+@pytest.mark.parametrize("n_seeds", [1, 3])
+def test_the_report_shows_spread_and_intervals_only_with_more_than_one_seed(tmp_path, n_seeds):
+    """The demo's report used to print ± 0.0, a "mean ± std over seeds" chart and rliable
+    intervals like 0.005 (0.005–0.005) for one seed, the scores note twice, and "2 evaluation
+    run(s)" for one run evaluated twice; and its distraction table looked identical to the
+    clean one without saying how far apart they were."""
+    run = tmp_path / "run"
+    (run / "eval").mkdir(parents=True)
+    for seed in range(n_seeds):
+        for distraction, shift in ((None, 0.0), ("color_hard", 0.004)):
+            r = ZeroShotResult(method="srcp", domain="walker", dataset="rnd", seed=seed,
+                               obs_type="pixels", n_inference=10,
+                               returns={t: [100.0 + 10 * seed + i + shift] for i, t in
+                                        enumerate(("stand", "walk", "run", "flip"))},
+                               settings={"distraction": distraction} if distraction else {})
+            r.save(run / "eval" / r.filename)
+    (run / "progress.csv").write_text("time/total_timesteps,train/rep_loss,train/sf_loss\n"
+                                      "1,3.0,1.0\n2,2.0,0.5\n")
+    text = write_report([run], tmp_path / "rep", preamble="**A smoke run.**",
+                        pictures=[(run / "progress.csv", "the log")]).read_text()
+    assert text.index("**A smoke run.**") < text.index("## Returns")
+    assert f"{2 * n_seeds} result file(s) of {n_seeds} trained run(s)" in text
+    assert text.count("Scores: return ÷") == (1 if n_seeds > 1 else 0)
+    assert ("± 0.0" in text) is False
+    if n_seeds == 1:
+        assert "One seed per method" in text and "Not computed: the intervals need" in text
+    else:
+        assert "Mean ± std over seeds (srcp: n = 3)" in text and "## Aggregate metrics" in text
+        assert " ± " in text
+    assert "Distracted − clean, per method and task: srcp flip +0.004" in text
+    assert "rep_loss is the saliency-dynamics (ICM) loss" in text  # the curves' caption
+    assert "](progress.csv)" in text and (tmp_path / "rep" / "progress.csv").exists()
