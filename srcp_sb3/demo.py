@@ -32,12 +32,13 @@ def _stage(name: str, t0: float) -> None:
     print(f"\n=== {name} (t = {time.perf_counter() - t0:.0f} s)", flush=True)
 
 
-def run_demo(out: Path, quick: bool = False) -> Path:
+def run_demo(out: Path, quick: bool = False, keep_checkpoints: bool = False) -> Path:
     from srcp_gym.datasets.collect import collect
 
     from .report import write_report
     from .runs import (
         RunConfig,
+        checkpoints,
         evaluate_run,
         load_run_dataset,
         load_run_model,
@@ -62,6 +63,9 @@ def run_demo(out: Path, quick: bool = False) -> Path:
                     checkpoint_every=sizes.checkpoint_every, render_quality=LOOK)
     if not (run / "model.zip").exists():
         pretrain(cfg, run, resume=(run / "config.json").exists(), verbose=0)
+    if not keep_checkpoints:  # they are for resuming; the finished model.zip is all we need
+        for _, path in checkpoints(run):
+            path.unlink()
 
     _stage(f"3/7 zero-shot evaluation, {sizes.eval_episodes} episode(s) per task, clean and "
            "under color_hard", t0)

@@ -588,30 +588,47 @@ class SRCP(OffPolicyAlgorithm):
         if self._np_rng is None:
             self._np_rng = np.random.default_rng(self.seed)
 
-    def save(self, path, exclude=None, include=None) -> None:  # type: ignore[override]
-        """SB3 ``save``, plus the training noise generator so ``learn`` resumes exactly."""
+    def save(self, path, exclude=None, include=None,  # type: ignore[override]
+             include_optimizer: bool = True) -> None:
+        """SB3 ``save``, plus the training noise generator so ``learn`` resumes exactly.
+
+        ``include_optimizer=False`` leaves out the optimisers' states (Adam's two moments,
+        about two thirds of a model file): the file acts, infers skills and evaluates, but
+        ``learn`` refuses to resume from it.
+        """
         self._generator_state = (self.device.type, self._generator.get_state())
         from srcp_sb3 import __version__
 
         self.saved_format, self.saved_by = FORMAT, __version__
+        was_inference_only = self.inference_only
+        self.inference_only = was_inference_only or not include_optimizer
         rewound = self._prefetcher.rewound() if self._prefetcher is not None else None
-        if rewound is None:
-            super().save(path, exclude=exclude, include=include)
-            return
-        # A batch is drawn ahead: store the generator as it was before that draw.
         ahead = self._np_rng.bit_generator.state
-        self._np_rng.bit_generator.state = rewound
+        if rewound is not None:  # a batch is drawn ahead: store the state before that draw
+            self._np_rng.bit_generator.state = rewound
         try:
             super().save(path, exclude=exclude, include=include)
         finally:
             self._np_rng.bit_generator.state = ahead
+            self.inference_only = was_inference_only
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "_dataset", "_generator", "actor", "_scaler",
                 "_prefetcher"]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        if self.inference_only:
+            return ["policy"], []
         return ["policy", *(f"policy.{n}" for n in self.policy.optimizers)], []
+
+    #: True for a model loaded from a file saved with ``include_optimizer=False``.
+    inference_only: bool = False
+
+    def _check_trainable(self) -> None:
+        if self.inference_only:
+            raise ValueError("This model was saved without its optimiser states "
+                             "(save(..., include_optimizer=False)): it acts and infers skills "
+                             "but cannot train; resume from a full model file or checkpoint.")
 
     @classmethod
     def load(  # type: ignore[override]
@@ -716,6 +733,7 @@ class SRCP(OffPolicyAlgorithm):
         :param log_interval: dump the logger every this many gradient steps (0: never).
         :param reset_num_timesteps: False continues the step count (and LR schedule).
         """
+        self._check_trainable()
         self._check_dataset_sampling(self._require_dataset())
         total_timesteps, callback = self._setup_learn(
             total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
@@ -768,6 +786,7 @@ class SRCP(OffPolicyAlgorithm):
         Inside ``learn`` the next batch is drawn in a background thread meanwhile
         (:class:`~srcp_sb3.common.prefetch.BatchPrefetcher`); the batches are the same.
         """
+        self._check_trainable()
         self._require_dataset()
         self.policy.set_training_mode(True)
         self._update_learning_rate(list(self.policy.optimizers.values()))

@@ -130,6 +130,12 @@ def test_demo_quick(tmp_path):
     for png in ("returns.png", "saliency_srcp_walker.png", "probe.png"):
         assert (report.parent / png).read_bytes()[:4] == b"\x89PNG"
     assert (tmp_path / "walk.gif").exists()
+    assert text.startswith("# SRCP zero-shot report\n\n**A smoke run, not a result:**")
+    assert "](walk.gif)" in text and "](domains.png)" in text
+    from srcp_sb3.runs import checkpoints
+
+    run = tmp_path / "runs" / "srcp_walker"
+    assert (run / "model.zip").exists() and not checkpoints(run)  # only the final model
     np.testing.assert_equal(len(json.loads(next(
         (tmp_path / "runs" / "srcp_walker" / "eval").glob("*.json")).read_text())["returns"]), 4)
 

@@ -128,3 +128,27 @@ def test_mistyped_network_sizes_are_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "Traceback" not in err and "error" in err
     assert not (tmp_path / "run" / "config.json").exists()
+
+
+def test_a_model_saved_without_its_optimisers_acts_the_same_and_refuses_to_train(tmp_path):
+    """save(..., include_optimizer=False) drops Adam's states (about two thirds of a full-size
+    model file); the file predicts as the full one and says why it cannot resume."""
+    model = SRCP("MlpPolicy", make_env(), seed=0, policy_kwargs=dict(TINY_POLICY), **TINY_ALGO)
+    model.learn(2)
+    model.save(tmp_path / "full")
+    model.save(tmp_path / "slim", include_optimizer=False)
+    assert not model.inference_only  # the live model still trains
+    model.learn(1)
+    with zipfile.ZipFile(tmp_path / "slim.zip") as z:
+        assert not [n for n in z.namelist() if "optimizer" in n]
+    assert (tmp_path / "slim.zip").stat().st_size < 0.6 * (tmp_path / "full.zip").stat().st_size
+    full = SRCP.load(tmp_path / "full", env=make_env())
+    slim = SRCP.load(tmp_path / "slim", env=make_env())
+    obs = np.zeros((3, 4), np.float32)
+    for m in (full, slim):
+        m.set_skill(np.ones(TINY_ALGO["z_dim"]))
+    np.testing.assert_array_equal(full.predict(obs, deterministic=True)[0],
+                                  slim.predict(obs, deterministic=True)[0])
+    assert slim.infer_skill(task="reach_top_left").shape == (TINY_ALGO["z_dim"],)
+    with pytest.raises(ValueError, match="saved without its optimiser states"):
+        slim.learn(1)
