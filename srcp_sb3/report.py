@@ -253,7 +253,8 @@ def write_report(paths: Sequence[str | os.PathLike], out: str | os.PathLike,
     lines += aggregate_section(table, out)
     lines += ["## Evaluation settings", "", settings_table(results), ""]
     bar_chart(table, out / "returns.png")
-    lines += ["![returns per task](returns.png)", ""]
+    lines += ["The clean returns per task and method as bars (error bars: the std over seeds, "
+              "where there is more than one).", "", "![returns per task](returns.png)", ""]
     success = aggregate([r for r in results if r.success], metric="success")
     if success:
         (out / "goal_success.csv").write_text(to_csv(success))

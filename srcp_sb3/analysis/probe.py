@@ -173,6 +173,11 @@ def plot_probe_curves(results: Sequence[dict[str, Any]], out: str | os.PathLike)
     ax.set_xlabel("probe iterations")
     ax.set_ylabel("validation MSE (standardised physics)")
     ax.set_yscale("log")
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+
+    ax.yaxis.set_major_formatter(ScalarFormatter())  # 11.9, not 1.19×10¹, on a narrow range
+    ax.yaxis.set_minor_formatter(NullFormatter())
+    ax.axhline(1.0, color="grey", ls=":", lw=1, label="predicting the mean (1)")
     domains = sorted({r["domain"] for r in results})
     ax.set_title(f"Linear probe of f(o) → physics state ({', '.join(domains)})", fontsize=9)
     ax.legend(fontsize=8)
