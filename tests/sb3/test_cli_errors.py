@@ -299,3 +299,13 @@ def test_collect_refuses_a_dataset_name_that_pretrain_would_refuse(tmp_path, cap
     assert main(collect_args("walker", tmp_path / "my data é", episodes=1, steps=5)) == 1
     assert "dataset name 'my data é' cannot be part of a file name" in capsys.readouterr().err
     assert not (tmp_path / "my data é").exists()
+
+
+def test_render_refuses_a_dataset_name_that_pretrain_would_refuse(tmp_path, capsys):
+    good = tmp_path / "good"
+    assert main(collect_args("walker", good, episodes=1, steps=5)) == 0
+    bad = good.rename(tmp_path / "my data é")
+    assert main(["render", "--domain", "walker", "--dataset", str(bad), "--workers", "0",
+                 "--no-progress"]) == 1
+    assert "dataset name 'my data é' cannot be part of a file name" in capsys.readouterr().err
+    assert not list(bad.glob("pixels*"))  # nothing rendered
