@@ -90,6 +90,7 @@ nav:
       - Every method: benchmarks/methods.md
       - Pixels: benchmarks/pixels.md
       - Twins of the authors' agents: benchmarks/twin.md
+      - Soak: benchmarks/soak.md
   - Developer guide: developer.md
   - API reference:
       - srcp_gym: api/srcp_gym.md
