@@ -148,7 +148,7 @@ def test_goal_protocol_eval_and_report(maze_data, walker_data, tmp_path, capsys)
                  "--goal-source", "target", "--skill-update", "per_episode"]) == 0
     assert "reached the goal in" in capsys.readouterr().out
     result = json.loads(next((run / "eval").glob("*_goal_*.json")).read_text())
-    assert result["settings"] == {"goal": "target", "skill": "per_episode"}
+    assert result["settings"] == {"goal": "target", "skill": "per_episode", "len": 10}
     assert result["protocol"] == "goal" and len(result["success"]["reach_top_left"]) == 2
     assert main(["report", str(run), "--out", str(tmp_path / "rep")]) == 0
     text = (tmp_path / "rep" / "report.md").read_text()
