@@ -344,7 +344,7 @@ def plot(out: Path, seeds: list[int], title: str) -> Path | None:
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     path = out / "loss_curves.png"
-    fig.savefig(path, dpi=90)
+    fig.savefig(path, dpi=80)
     plt.close(fig)
     return path
 
