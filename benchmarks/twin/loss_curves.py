@@ -187,15 +187,9 @@ def run_seed(args: argparse.Namespace, dataset: Any, seed: int, out: Path) -> di
         t0 = time.perf_counter()
         for step in range(start + 1, args.steps + 1):
             batch = dataset.sample(args.batch_size, rng, **sample_kwargs)
-            t = time.perf_counter()
-            # Their step starts first and runs while ours does: two processes, in lockstep.
-            from twin_client import authors_batch
+            from twin_client import lockstep_update
 
-            theirs.send(cmd="update", batch=authors_batch(batch), step=step)
-            logs = model.train_step(model._batch_to_tensors(batch))
-            t_ours = time.perf_counter() - t
-            metrics = theirs.receive()["metrics"]
-            t_both = time.perf_counter() - t
+            logs, metrics, t_ours, t_both = lockstep_update(theirs, model, batch, step)
             ours_rows.append(_row(step, logs, OUR_NAMES, t_ours))
             their_rows.append(_row(step, metrics, THEIR_NAMES, t_both))
             if step % args.checkpoint_every == 0 or step == args.steps:

@@ -34,7 +34,6 @@ import argparse
 import json
 import re
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
@@ -169,7 +168,7 @@ def run_cell(args: argparse.Namespace, dataset: Any, data: Path, method: str, se
              out: Path) -> dict[str, Any]:
     """Train both twins (resumable), evaluate both; the cell's record."""
     import torch
-    from twin_client import AuthorsAgent, authors_batch
+    from twin_client import AuthorsAgent, lockstep_update
 
     from srcp_gym.atomic import write_json_atomic
     from srcp_sb3 import SRCP
@@ -206,12 +205,7 @@ def run_cell(args: argparse.Namespace, dataset: Any, data: Path, method: str, se
                       **model.policy.objective.sample_options)
         for step in range(start + 1, args.steps + 1):
             batch = dataset.sample(args.batch_size, rng, **kwargs)
-            t = time.perf_counter()
-            theirs.send(cmd="update", batch=authors_batch(batch), step=step)
-            logs = model.train_step(model._batch_to_tensors(batch))
-            t_ours = time.perf_counter() - t
-            metrics = theirs.receive()["metrics"]
-            t_both = time.perf_counter() - t
+            logs, metrics, t_ours, t_both = lockstep_update(theirs, model, batch, step)
             seconds["ours"] += t_ours
             seconds["both"] += t_both
             ours_rows.append({"step": step, **{k: logs.get(k, float("nan")) for k in names},

@@ -12,6 +12,7 @@ import os
 import secrets
 import subprocess
 import tempfile
+import time
 from multiprocessing.connection import Listener
 from typing import Any
 
@@ -29,6 +30,18 @@ def authors_batch(batch: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return {"obs": batch["obs"], "next_obs": batch["next_obs"], "future_obs": batch["goal"],
             "action": np.asarray(batch["action"], np.float32),
             "discount": (SF_DISCOUNT * np.asarray(batch["discount"], np.float32))[:, None]}
+
+
+def lockstep_update(theirs: AuthorsAgent, model: Any, batch: dict[str, np.ndarray],
+                    step: int) -> tuple[dict[str, float], dict[str, float], float, float]:
+    """One update of both sides on ``batch``: theirs is sent first and runs in its process
+    while ours runs here. Returns (our logs, their metrics, our seconds, both's seconds)."""
+    t = time.perf_counter()
+    theirs.send(cmd="update", batch=authors_batch(batch), step=step)
+    logs = model.train_step(model._batch_to_tensors(batch))
+    t_ours = time.perf_counter() - t
+    metrics = theirs.receive()["metrics"]
+    return logs, metrics, t_ours, time.perf_counter() - t
 
 
 class AuthorsAgent:
