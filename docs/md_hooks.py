@@ -1,7 +1,8 @@
 """mkdocs hook: GitHub-flavoured Markdown habits that Python-Markdown reads otherwise.
 
 - ``<!-- include: PATH -->`` (or ``<!-- include: PATH:N: -->``, from line N) is replaced by
-  that file of the repository, so a page can show a README that lives beside its code;
+  that file of the repository, so a page can show a README that lives beside its code; the
+  pictures beside that file join the site next to the page, so its relative links work;
 - a list that starts right under a paragraph line gets the blank line Python-Markdown needs
   (GitHub renders such lists; Python-Markdown would run them into the paragraph).
 """
@@ -37,6 +38,25 @@ def loosen_lists(markdown: str) -> str:
                 out.append("")
         out.append(line)
     return "\n".join(out)
+
+
+PICTURES = (".png", ".gif", ".jpg", ".svg")
+
+
+def on_files(files, config):
+    """The pictures beside every included file, added next to the page that includes it."""
+    from mkdocs.structure.files import File
+
+    root = Path(config["config_file_path"]).parent
+    docs = Path(config["docs_dir"])
+    for page in docs.rglob("*.md"):
+        for match in INCLUDE.finditer(page.read_text()):
+            folder = (root / match["path"]).parent
+            for picture in sorted(folder.iterdir()):
+                uri = (page.parent.relative_to(docs) / picture.name).as_posix()
+                if picture.suffix.lower() in PICTURES and files.get_file_from_path(uri) is None:
+                    files.append(File.generated(config, uri, abs_src_path=str(picture)))
+    return files
 
 
 def on_page_markdown(markdown: str, page, config, files) -> str:
