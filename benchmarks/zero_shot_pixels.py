@@ -225,8 +225,9 @@ def finished_cells(args, out: Path) -> dict[tuple[str, str, int], dict]:
         clean = [p for p in evals if "color_hard" not in p.name]
         probe = run / "analysis" / "probe.json"
         if (run / "model.zip").exists() and hard and clean and probe.exists():
-            seconds = json.loads((run / "train_time.json").read_text())["seconds"]
-            found[(data, method, seed)] = {"seconds": seconds, "run": str(run),
+            timed = json.loads((run / "train_time.json").read_text())
+            found[(data, method, seed)] = {"seconds": timed["seconds"], "run": str(run),
+                                           "machine": timed.get("machine"),
                                            "clean": str(clean[-1]), "color_hard": str(hard[-1]),
                                            "probe": str(probe)}
     return found
