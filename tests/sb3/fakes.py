@@ -7,11 +7,13 @@ every step, so it can be relabelled for any task of the domain.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import functools
 
 import gymnasium as gym
 import numpy as np
+import torch
 
 import srcp_gym  # noqa: F401  (registers the SRCP/* ids)
 from srcp_gym.datasets.sampler import EpisodeIndex
@@ -223,3 +225,16 @@ TINY_POLICY = dict(
     t_dim=8,
 )
 TINY_ALGO = dict(z_dim=8, batch_size=16, inference_samples=200)
+
+
+@contextlib.contextmanager
+def float64_default():
+    """Build and train in float64: float32 results differ between CPU families (AVX2 and
+    AVX-512 kernels, float32 ``randn``'s AVX2 path, the orthogonal init's QR), float64's do
+    not, so numbers recorded on one CPU hold on another."""
+    before = torch.get_default_dtype()
+    torch.set_default_dtype(torch.float64)
+    try:
+        yield
+    finally:
+        torch.set_default_dtype(before)

@@ -17,7 +17,6 @@ Regenerate only on purpose (a change that is meant to alter training):
 ``python tests/sb3/test_preset_regression.py --record``.
 """
 
-import contextlib
 import hashlib
 import json
 import sys
@@ -28,7 +27,14 @@ import pytest
 import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
-from fakes import TINY_ALGO, TINY_POLICY, make_env, synthetic_pixel_dataset, tiny_state_dataset  # noqa: E402,I001
+from fakes import (  # noqa: E402
+    TINY_ALGO,
+    TINY_POLICY,
+    float64_default,
+    make_env,
+    synthetic_pixel_dataset,
+    tiny_state_dataset,
+)
 
 from srcp_sb3 import SRCP  # noqa: E402
 from srcp_sb3.methods import method_kwargs  # noqa: E402
@@ -57,18 +63,8 @@ def fingerprint(ds) -> str:
     return h.hexdigest()
 
 
-@contextlib.contextmanager
-def float64():
-    before = torch.get_default_dtype()
-    torch.set_default_dtype(torch.float64)
-    try:
-        yield
-    finally:
-        torch.set_default_dtype(before)
-
-
 def losses(method: str, kind: str) -> list[dict[str, float]]:
-    with float64():
+    with float64_default():
         return _losses(method, kind)
 
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-from fakes import STATE_ID, DatasetWrapper, FakeDataset
+from fakes import STATE_ID, DatasetWrapper, FakeDataset, float64_default
 
 from srcp_sb3 import SRCP
 
@@ -45,6 +45,13 @@ def evaluate(model: SRCP, skills: np.ndarray) -> np.ndarray:
 
 @pytest.mark.slow
 def test_inferred_skill_beats_random_skills():
+    """In float64, so that the outcome is the same on every CPU family: in float32 this
+    short run learned a skill that passed on a Xeon and failed on an AVX2 EPYC."""
+    with float64_default():
+        _inferred_skill_beats_random_skills()
+
+
+def _inferred_skill_beats_random_skills():
     data = FakeDataset(STATE_ID, n_episodes=60, episode_len=EPISODE, seed=0, hold=3,
                        action_repeat=5)
     env = DatasetWrapper(gym.make(STATE_ID, max_episode_steps=EPISODE, action_repeat=5), data)
