@@ -137,10 +137,11 @@ def read_rows(path: Path, upto: int | None = None) -> list[dict[str, float]]:
     return [r for r in rows if upto is None or r["step"] <= upto]
 
 
-def write_rows(path: Path, rows: list[dict[str, Any]]) -> None:
+def write_rows(path: Path, rows: list[dict[str, Any]], columns: Any = COLUMNS) -> None:
+    """The loss log, atomically: ``step``, ``columns``, ``seconds``."""
     tmp = path.with_suffix(".tmp")
     with open(tmp, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=["step", *COLUMNS, "seconds"])
+        w = csv.DictWriter(f, fieldnames=["step", *columns, "seconds"])
         w.writeheader()
         w.writerows(rows)
     os.replace(tmp, path)

@@ -42,7 +42,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from loss_curves import read_rows, smooth  # noqa: E402
+from loss_curves import read_rows, smooth, write_rows  # noqa: E402
 
 DOMAIN = "walker"
 #: Our log name -> the authors' metric name, per method (equivalence.LOSS_NAMES, plus Q;
@@ -128,18 +128,6 @@ def their_value(metrics: dict[str, float], name: str) -> float:
     return metrics.get(name, float("nan"))
 
 
-def write_losses(path: Path, rows: list[dict[str, Any]], columns: list[str]) -> None:
-    import csv
-    import os
-
-    tmp = path.with_suffix(".tmp")
-    with open(tmp, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=["step", *columns, "seconds"])
-        w.writeheader()
-        w.writerows(rows)
-    os.replace(tmp, path)
-
-
 def env_factory(args: argparse.Namespace, data: Path) -> Any:
     from srcp_sb3.runs import RunConfig, _EnvFactory
 
@@ -216,8 +204,8 @@ def run_cell(args: argparse.Namespace, dataset: Any, data: Path, method: str, se
                 model._n_updates = model.num_timesteps = step
                 model.save(ckpt / f"ours_{step}.zip")
                 theirs.save(str(ckpt / f"theirs_{step}.pt"))
-                write_losses(folder / "ours.csv", ours_rows, list(names))
-                write_losses(folder / "theirs.csv", their_rows, list(names))
+                write_rows(folder / "ours.csv", ours_rows, list(names))
+                write_rows(folder / "theirs.csv", their_rows, list(names))
                 write_json_atomic(state_file, {"step": step, "sampler": rng.bit_generator.state,
                                                "seconds": seconds})
                 for old in ckpt.iterdir():
