@@ -97,6 +97,9 @@ def add_subcommands(subparsers) -> None:
                    help="stop after rendering this many episodes (continue later)")
     r.add_argument("--on-corrupt", choices=("warn", "raise"), default="warn",
                    help="skip corrupt episode files with a warning, or stop")
+    r.add_argument("--force", action="store_true",
+                   help="replace frames rendered from another version of the domain's model "
+                   "(or by an srcp that did not record it), which are refused otherwise")
     r.add_argument("--ray", action="store_true",
                    help="render on Ray actors (this machine's cores, or a cluster with "
                    "--ray-address); needs srcp[sweep]")
@@ -209,7 +212,16 @@ def run_collect(args: argparse.Namespace) -> int:
 
 def run_render(args: argparse.Namespace) -> int:
     from . import render_dataset
+    from .frames import default_settings, discard_stale_store
+    from .paths import locate
 
+    if args.force:
+        settings = default_settings(args.domain, args.image_size, args.camera_id,
+                                    args.render_quality)
+        pixels = locate(args.dataset, args.domain, args.root, args.pixels_dir).pixels
+        if discard_stale_store(pixels, settings):
+            print(f"{pixels}: removed frames rendered from another {args.domain} model.",
+                  file=sys.stderr)
     report = render_dataset(args.dataset, args.domain, root=args.root,
                             image_size=args.image_size, camera_id=args.camera_id,
                             render_quality=args.render_quality, workers=args.workers,

@@ -5,7 +5,10 @@ Layout, beside the buffer::
     <dataset>/pixels/<key>/frames.npy    (n_frames, 3, H, W) uint8, every step's frame once
     <dataset>/pixels/<key>/meta.json     render settings + the episodes (name, size, offset)
 
-``<key>`` names the look (e.g. ``64px-cam0-default``). The frame of step ``s`` of the dataset
+``<key>`` names the look (e.g. ``64px-cam0-default``); ``meta.json`` also records the hash of
+the domain's model (:func:`~srcp_gym.domains.model_hash`), and a store rendered from another
+model (or before hashes were recorded) is refused until ``srcp render --force`` replaces it.
+The frame of step ``s`` of the dataset
 (episodes concatenated in buffer order, reset step included) is row ``offset + s``. Frame
 stacks are assembled when sampling, so each frame is stored once.
 
@@ -72,6 +75,25 @@ def store_key(settings: Mapping[str, Any]) -> str:
 
 def describe(settings: Mapping[str, Any]) -> str:
     return ", ".join(f"{k}={settings.get(k)!r}" for k in SETTINGS_KEYS)
+
+
+def current_model_hash(settings: Mapping[str, Any]) -> str:
+    """The hash of the model the renderer builds for ``settings`` (the domain's first task)."""
+    from ..domains import model_hash
+
+    return model_hash(settings["domain"])
+
+
+def model_mismatch(directory: Path, meta: Mapping[str, Any],
+                   settings: Mapping[str, Any]) -> str | None:
+    """Why the store in ``directory`` may show another model than the domain's (None if not)."""
+    current, recorded = current_model_hash(settings), meta.get("model_hash")
+    if recorded == current:
+        return None
+    was = f"model {recorded}" if recorded else "a model that was not recorded (an older srcp)"
+    return (f"Frames in {directory} were rendered from {was}, but the {settings['domain']} model "
+            f"is now {current}, so they may not look like the environment: replace them with "
+            f"`srcp render --force` and the options they were rendered with.")
 
 
 # -- reading -----------------------------------------------------------------------------------
@@ -266,6 +288,9 @@ def open_store(pixels_dir: str | os.PathLike, settings: Mapping[str, Any],
                 f"Frames in {target} were rendered with {describe(recorded)}, but the "
                 f"environment renders with {describe(settings)}. Training on other pixels than "
                 f"the environment shows would be silently wrong; render again.{render_hint}")
+        stale = model_mismatch(target, meta, settings)
+        if stale:
+            raise DatasetMismatchError(stale)
         return FrameStore(target)
     others = available_stores(pixels_dir)
     partial = target.with_name(target.name + ".partial")
@@ -467,6 +492,32 @@ def _finalize_if_complete(target: Path) -> bool:
     return True
 
 
+def _stale_store(target: Path, settings: Mapping[str, Any]) -> str | None:
+    """The refusal for a complete store at ``target`` with these settings but another model."""
+    meta = read_meta(target)
+    if meta and meta.get("complete") and normalize_settings(meta["settings"]) == settings:
+        return model_mismatch(target, meta, settings)
+    return None
+
+
+def discard_stale_store(pixels_dir: str | os.PathLike, settings: Mapping[str, Any]) -> bool:
+    """Remove the store of ``settings`` if it was rendered from another model than the
+    domain's (what ``srcp render --force`` does first); True if one was removed."""
+    settings = normalize_settings(settings)
+    pixels_dir = Path(pixels_dir)
+    target = pixels_dir / store_key(settings)
+    if not pixels_dir.is_dir():
+        return False
+    with store_lock(pixels_dir / f"{target.name}.lock"):
+        _finalize_if_complete(target)
+        if _stale_store(target, settings) is None:
+            return False
+        old = target.with_name(f"{target.name}.stale-{os.getpid()}")
+        os.replace(target, old)  # out of sight at once, however long the removal takes
+        shutil.rmtree(old, ignore_errors=True)
+        return True
+
+
 def store_lock(path: Path):
     """One renderer per store (:func:`~srcp_gym.atomic.holder_lock` on ``path``)."""
     return holder_lock(path, lambda holder: DatasetError(
@@ -496,9 +547,12 @@ def render_frames(buffer_dir: str | os.PathLike, pixels_dir: str | os.PathLike,
     ``workers`` processes render in parallel (default: one per core; 0 renders in this
     process). ``max_episodes`` stops after rendering that many episodes in this call, leaving a
     resumable partial store (``report.complete`` is then False). Episodes already rendered in
-    an earlier complete store (same file name and size) are copied, not re-rendered.
+    an earlier complete store (same file name and size) are copied, not re-rendered. A store
+    rendered from another model of the domain is refused (:func:`discard_stale_store` removes
+    it); a partial one is started again.
     """
     settings = normalize_settings(settings)
+    model = current_model_hash(settings)
     pixels_dir = Path(pixels_dir)
     _check_settings_render(settings)  # a bad camera or size fails here, before any folder
     # Read the physics once here to apply the corrupt-file policy and check it is there.
@@ -513,9 +567,12 @@ def render_frames(buffer_dir: str | os.PathLike, pixels_dir: str | os.PathLike,
     report = RenderReport(target, False, n_frames, skipped_files=[p for p, _ in buffer.skipped])
     pixels_dir.mkdir(parents=True, exist_ok=True)
 
+    def same_look(meta: dict[str, Any] | None) -> bool:
+        return bool(meta and normalize_settings(meta["settings"]) == settings
+                    and meta.get("model_hash") == model)
+
     def complete(meta: dict[str, Any] | None) -> bool:
-        return bool(meta and meta.get("complete") and meta["episodes"] == plan
-                    and normalize_settings(meta["settings"]) == settings)
+        return bool(meta and meta.get("complete") and meta["episodes"] == plan and same_look(meta))
 
     # A complete store is only read: runs sharing a dataset may all start at once.
     if complete(read_meta(target)):
@@ -527,17 +584,19 @@ def render_frames(buffer_dir: str | os.PathLike, pixels_dir: str | os.PathLike,
         if complete(old_meta):
             report.complete = True
             return report
+        stale_store = _stale_store(target, settings)
+        if stale_store:
+            raise DatasetMismatchError(stale_store)
 
         meta = read_meta(partial)
         fresh = not (meta and meta.get("version") == STORE_VERSION and meta["episodes"] == plan
-                     and normalize_settings(meta["settings"]) == settings
-                     and (partial / FRAMES_FILE).exists())
+                     and same_look(meta) and (partial / FRAMES_FILE).exists())
         stale = None
         if fresh:
             # A partial render of another episode list (the buffer changed meanwhile): keep its
             # finished episodes as a source to copy from, then start a partial for this list.
             if meta and meta.get("version") == STORE_VERSION and (partial / FRAMES_FILE).exists() \
-                    and normalize_settings(meta["settings"]) == settings:
+                    and same_look(meta):
                 stale = partial.with_name(f"{partial.name}.stale-{os.getpid()}")
                 os.replace(partial, stale)
             shutil.rmtree(partial, ignore_errors=True)
@@ -545,7 +604,8 @@ def render_frames(buffer_dir: str | os.PathLike, pixels_dir: str | os.PathLike,
             frames = np.lib.format.open_memmap(partial / FRAMES_FILE, mode="w+", dtype=np.uint8,
                                                shape=(n_frames, 3, size, size))
             meta = {"version": STORE_VERSION, "complete": False, "settings": settings,
-                    "n_frames": n_frames, "episodes": plan, "created": time.time()}
+                    "model_hash": model, "n_frames": n_frames, "episodes": plan,
+                    "created": time.time()}
             _write_json_atomic(partial / META_FILE, meta)
             (partial / DONE_FILE).touch()
             del frames
@@ -554,8 +614,7 @@ def render_frames(buffer_dir: str | os.PathLike, pixels_dir: str | os.PathLike,
 
         # Copy what an older complete store, or an outdated partial one, of this look already has.
         sources = []
-        if old_meta and old_meta.get("complete") and \
-                normalize_settings(old_meta["settings"]) == settings:
+        if old_meta and old_meta.get("complete") and same_look(old_meta):
             sources.append((target, old_meta["episodes"]))
         if stale is not None:
             finished = _read_done(stale / DONE_FILE)
@@ -642,8 +701,9 @@ def build_store(directory: str | os.PathLike, settings: Mapping[str, Any],
             if block.shape != (min(n, start + chunk) - start, 3, size, size):
                 raise ValueError(f"fill returned {block.shape}.")
             f.write(block.data)
-    meta = {"version": STORE_VERSION, "complete": True, "settings": settings, "n_frames": n,
-            "episodes": plan, "created": time.time(), "synthetic": True}
+    meta = {"version": STORE_VERSION, "complete": True, "settings": settings,
+            "model_hash": current_model_hash(settings), "n_frames": n, "episodes": plan,
+            "created": time.time(), "synthetic": True}
     _write_json_atomic(partial / META_FILE, meta)
     _finalize_if_complete(directory)
     return FrameStore(directory)

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import functools
+import hashlib
+
 from .base import Domain
 from .cheetah import Cheetah
 from .jaco import Jaco
@@ -26,4 +29,18 @@ def make_domain(name: str, task: str | None = None) -> Domain:
     return cls(task or cls.tasks[0])
 
 
-__all__ = ["DOMAINS", "Domain", "get_domain_class", "make_domain"]
+@functools.cache
+def model_hash(name: str, task: str | None = None) -> str:
+    """SHA-256 (16 hex digits) of the MJCF XML and asset bytes ``make_domain(name, task)``
+    compiles: the same on every machine with the same model, and changed by any edit of it."""
+    cls = get_domain_class(name)
+    xml, assets = cls.model_source(task or cls.tasks[0])
+    digest = hashlib.sha256()
+    # Length-prefixed parts, so no two different sources hash the same byte stream.
+    for part in (xml, *(x for key in sorted(assets) for x in (key, assets[key]))):
+        data = part.encode() if isinstance(part, str) else bytes(part)
+        digest.update(len(data).to_bytes(8, "little") + data)
+    return digest.hexdigest()[:16]
+
+
+__all__ = ["DOMAINS", "Domain", "get_domain_class", "make_domain", "model_hash"]

@@ -62,6 +62,12 @@ class Domain:
         self.n_sub_steps = max(1, round(self.control_timestep / self.physics.model.opt.timestep))
 
     # -- to implement -------------------------------------------------------------------------
+    @classmethod
+    def model_source(cls, task: str) -> tuple[str | bytes, Mapping[str, bytes]]:
+        """The MJCF XML and assets (file name -> bytes) ``task``'s physics is compiled from;
+        :func:`~srcp_gym.domains.model_hash` hashes them, so a changed model is noticed."""
+        raise NotImplementedError
+
     def make_physics(self):
         raise NotImplementedError
 

@@ -20,14 +20,18 @@ class Cheetah(Domain):
     time_limit = 10.0
     control_timestep = 0.01
 
-    def make_physics(self):
+    @classmethod
+    def model_source(cls, task: str):
         xml, assets = suite_cheetah.get_model_and_assets()
         root = etree.fromstring(xml)
         ground = root.find(".//geom[@name='ground']")
         sizes = ground.attrib["size"].split()
         ground.attrib["size"] = " ".join([str(GROUND_SIZE), *sizes[1:]])
+        return etree.tostring(root), assets
+
+    def make_physics(self):
         with quiet_absl():  # the suite model uses a deprecated compiler attribute
-            return suite_cheetah.Physics.from_xml_string(etree.tostring(root), assets)
+            return suite_cheetah.Physics.from_xml_string(*self.model_source(self.task))
 
     def initialize_episode(self, random) -> None:
         p = self.physics

@@ -58,6 +58,12 @@ class Jaco(Domain):
     time_limit = 10.0
     control_timestep = constants.CONTROL_TIMESTEP
 
+    @classmethod
+    def model_source(cls, task: str):
+        # Composer compiles the task's MJCF model (and its meshes) into the physics.
+        model = _FixedTargetReach(TARGETS[task]).root_entity.mjcf_model
+        return model.to_xml_string(), model.get_assets()
+
     def make_physics(self):
         self._random = np.random.RandomState(0)
         self._task = _FixedTargetReach(TARGETS[self.task])

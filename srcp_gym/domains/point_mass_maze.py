@@ -38,8 +38,12 @@ class PointMassMaze(Domain):
     control_timestep = 0.02
     goal_radius = TARGET_SIZE
 
+    @classmethod
+    def model_source(cls, task: str):
+        return ASSET.read_text(), common.ASSETS
+
     def make_physics(self):
-        physics = mujoco.Physics.from_xml_string(ASSET.read_text(), assets=common.ASSETS)
+        physics = mujoco.Physics.from_xml_string(*self.model_source(self.task))
         physics.named.model.geom_pos["target"] = TARGETS[self.task]
         return physics
 

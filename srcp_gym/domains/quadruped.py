@@ -33,9 +33,12 @@ class Quadruped(Domain):
     time_limit = TIME_LIMIT
     control_timestep = 0.02
 
+    @classmethod
+    def model_source(cls, task: str):
+        return suite_quadruped.make_model(floor_size=FLOOR_SIZE[task]), common.ASSETS
+
     def make_physics(self):
-        xml = suite_quadruped.make_model(floor_size=FLOOR_SIZE[self.task])
-        return suite_quadruped.Physics.from_xml_string(xml, common.ASSETS)
+        return suite_quadruped.Physics.from_xml_string(*self.model_source(self.task))
 
     def initialize_episode(self, random) -> None:
         orientation = random.randn(4)

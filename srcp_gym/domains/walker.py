@@ -26,8 +26,12 @@ class Walker(Domain):
     time_limit = 25.0
     control_timestep = 0.025
 
+    @classmethod
+    def model_source(cls, task: str):
+        return suite_walker.get_model_and_assets()
+
     def make_physics(self):
-        return suite_walker.Physics.from_xml_string(*suite_walker.get_model_and_assets())
+        return suite_walker.Physics.from_xml_string(*self.model_source(self.task))
 
     def initialize_episode(self, random) -> None:
         randomizers.randomize_limited_and_rotational_joints(self.physics, random)

@@ -28,6 +28,7 @@ from srcp_gym.datasets import (
     render_dataset,
     write_episode,
 )
+from srcp_gym.domains import model_hash
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -171,6 +172,64 @@ def test_render_settings_must_match_the_env(walker_fast, tmp_path):
     meta_path.write_text(json.dumps(meta))
     with pytest.raises(DatasetMismatchError, match="rendered with"):
         load_dataset(data, "walker", "pixels", render_quality="fast")
+
+
+def _set_model_hash(store: Path, value) -> None:
+    meta_path = store / "meta.json"
+    meta = json.loads(meta_path.read_text())
+    if value is None:
+        meta.pop("model_hash", None)  # as a store written before hashes were recorded
+    else:
+        meta["model_hash"] = value
+    meta_path.write_text(json.dumps(meta))
+
+
+@pytest.mark.parametrize("recorded", ["0123456789abcdef", None])
+def test_frames_of_another_model_are_refused_until_render_force(walker_fast, tmp_path, recorded):
+    from srcp_gym.datasets.cli import main
+
+    data = copy_buffer(walker_fast, tmp_path / "ds")
+    shutil.copytree(walker_fast / "pixels", data / "pixels")
+    ref = load_dataset(walker_fast, "walker", "pixels", render_quality="fast").frames.array
+    load_dataset(data, "walker", "pixels", render_quality="fast").close()  # same model: fine
+    _set_model_hash(data / "pixels" / "64px-cam0-fast", recorded)
+    for attempt in (lambda: load_dataset(data, "walker", "pixels", render_quality="fast"),
+                    lambda: render_dataset(data, "walker", render_quality="fast", workers=0,
+                                           progress=False)):
+        with pytest.raises(DatasetMismatchError, match="srcp render --force") as err:
+            attempt()
+        assert "\n" not in str(err.value) and "walker model is now" in str(err.value)
+    args = ["render", "--domain", "walker", "--dataset", str(data), "--render-quality", "fast",
+            "--workers", "0", "--no-progress", "--force"]
+    assert main(args) == 0
+    got = load_dataset(data, "walker", "pixels", render_quality="fast")
+    assert got.frames.meta["model_hash"] == model_hash("walker")
+    np.testing.assert_array_equal(got.frames.array, ref)  # rendered again, not copied
+    assert main(args) == 0  # --force keeps frames of the current model
+
+
+def test_model_hash_follows_the_model_xml_and_assets(monkeypatch):
+    from srcp_gym.domains import PointMassMaze, jaco, make_domain
+
+    before = model_hash("point_mass_maze")
+    env = {**os.environ, "PYTHONHASHSEED": "1"}
+    code = "from srcp_gym.domains import model_hash; print(model_hash('point_mass_maze'))"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         check=True).stdout.split()[-1]
+    assert out == before  # another process computes the same hash
+    xml, assets = PointMassMaze.model_source("reach_top_left")
+    for changed in ((xml.replace("<worldbody>", '<worldbody><light pos="0 0 1"/>', 1), assets),
+                    (xml, {**assets, next(iter(assets)): b"changed"})):
+        monkeypatch.setattr(PointMassMaze, "model_source", classmethod(lambda cls, t, c=changed: c))
+        model_hash.cache_clear()
+        assert model_hash("point_mass_maze") != before
+    monkeypatch.undo()
+    model_hash.cache_clear()
+    assert model_hash("point_mass_maze") == before
+    # Jaco's physics is compiled by composer: the hashed XML is the one its env compiled.
+    domain = make_domain("jaco")
+    assert domain._task.root_entity.mjcf_model.to_xml_string() == \
+        jaco.Jaco.model_source(domain.task)[0]
 
 
 def test_wrapper_with_pixels_passes_the_env_checker(walker_fast):
