@@ -32,12 +32,25 @@ def _workers_help() -> str:
     return "worker processes (default: one per core; 0 = in this process)"
 
 
+class _OnlineAgentNames:
+    """The installed online agents as help text, looked up only when help is printed
+    (loading their provider imports torch)."""
+
+    def __str__(self) -> str:
+        from .errors import DatasetError
+        from .online import online_agents
+
+        try:
+            return " | ".join(online_agents()) or "(online agents need srcp_sb3)"
+        except DatasetError as exc:
+            return f"(online agents unavailable: {exc})"
+
+
 def add_subcommands(subparsers) -> None:
     """Add ``collect``, ``render``, ``download``, ``export-minari`` and ``import-minari`` to
     an ``argparse`` sub-parser group (each sets ``func``, called with the parsed namespace)."""
     from ..domains import DOMAINS
     from .agents import AGENTS
-    from .online import ONLINE_AGENTS
 
     c = subparsers.add_parser(
         "collect", help="collect reward-free episodes in ExORL format",
@@ -47,12 +60,13 @@ def add_subcommands(subparsers) -> None:
         "Exploration agents (URLB's, as ExORL collected its data) learn online for --steps "
         "env steps, checkpointing every --checkpoint-every steps so a rerun resumes.")
     c.add_argument("--domain", required=True, choices=sorted(DOMAINS))
-    c.add_argument("--agent", default="random",
-                   help=f"{' | '.join(sorted(AGENTS))} (with --episodes) | "
-                   f"{' | '.join(ONLINE_AGENTS)} (learn online, with --steps) | "
-                   "package.module:Class (default random; an SB3 OffPolicyAlgorithm subclass "
-                   "learns online); a package.module:Class is imported, which runs its code: "
-                   "name only code you trust")
+    agent = c.add_argument(
+        "--agent", default="random",
+        help=f"{' | '.join(sorted(AGENTS))} (with --episodes) | %(online_agents)s (learn "
+        "online, with --steps) | package.module:Class (default random; an SB3 "
+        "OffPolicyAlgorithm subclass learns online); a package.module:Class is imported, which "
+        "runs its code: name only code you trust")
+    agent.online_agents = _OnlineAgentNames()  # argparse fills %(online_agents)s from here
     c.add_argument("--episodes", type=int, default=None,
                    help="number of episodes the buffer should hold (non-learning agents)")
     c.add_argument("--steps", type=int, default=None,
@@ -177,7 +191,7 @@ def _add_minari_subcommands(subparsers, domains: list[str]) -> None:
 def run_collect(args: argparse.Namespace) -> int:
     from .collect import collect
     from .errors import DatasetError
-    from .online import ONLINE_AGENTS, is_online_agent
+    from .online import is_online_agent, online_agents, online_collector
 
     try:
         online = is_online_agent(args.agent)
@@ -189,8 +203,7 @@ def run_collect(args: argparse.Namespace) -> int:
                                "steps), not --episodes.")
         if args.workers not in (None, 0, 1):
             raise DatasetError("An online agent learns in one process: drop --workers.")
-        from srcp_sb3.exploration.collect import collect_online
-
+        collect_online = online_collector(args.agent)
         report = collect_online(args.domain, args.agent, args.steps, out=args.out,
                                 name=args.name, root=args.root, seed=args.seed,
                                 max_episode_steps=args.max_episode_steps, task=args.task,
@@ -200,7 +213,7 @@ def run_collect(args: argparse.Namespace) -> int:
     else:
         if args.steps is not None or args.episodes is None:
             raise DatasetError(f"--agent {args.agent} does not learn: give --episodes N. --steps "
-                               f"is for online agents ({', '.join(ONLINE_AGENTS)} or an SB3 "
+                               f"is for online agents ({', '.join(online_agents())} or an SB3 "
                                "OffPolicyAlgorithm class).")
         report = collect(args.domain, args.agent, args.episodes, out=args.out, name=args.name,
                          root=args.root, workers=args.workers, seed=args.seed,

@@ -1,33 +1,72 @@
 """Online collection support that needs no SB3: the episode recorder and the agent kind.
 
-An online agent (one of URLB's exploration agents in ``srcp_sb3.exploration``, or any SB3
-``OffPolicyAlgorithm`` named as ``package.module:Class``) learns while it collects; the
-training loop is ``srcp_sb3.exploration.collect.collect_online``.
+An online agent (one of URLB's exploration agents, or any SB3 ``OffPolicyAlgorithm`` named as
+``package.module:Class``) learns while it collects. srcp_gym finds the code that trains it
+through the entry point group ``srcp_gym.online_collectors`` (srcp_sb3 declares its
+``srcp_sb3.exploration``), so it never imports srcp_sb3. A provider is any object with
+``AGENT_NAMES`` (the agents it trains) and ``collect_online(domain, agent, steps, **options)``
+returning a :class:`~srcp_gym.datasets.collect.CollectReport`.
 """
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Callable
+from importlib.metadata import entry_points
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 from .agents import AGENTS, import_agent
 from .collect import EpisodeRows, episode_seeds
+from .errors import DatasetError
 from .exorl import write_episode
 
-#: ExORL's exploration datasets; kept equal to ``srcp_sb3.exploration.AGENT_NAMES`` (tested),
-#: so the CLI can list them without importing torch.
-ONLINE_AGENTS = ("rnd", "apt", "proto", "aps", "icm", "diayn", "smm", "disagreement")
+ENTRY_POINT_GROUP = "srcp_gym.online_collectors"
+NO_PROVIDER = ("online agents need the srcp_sb3 package (installed with srcp: pip install "
+               "srcp), and no online collector is installed")
+
+
+@functools.cache
+def online_collectors() -> dict[str, Any]:
+    """The installed online collectors by entry-point name (loaded once: importing one may
+    import torch)."""
+    providers = {}
+    for ep in sorted(entry_points(group=ENTRY_POINT_GROUP), key=lambda ep: ep.name):
+        try:
+            providers[ep.name] = ep.load()
+        except Exception as exc:  # noqa: BLE001 - a broken provider must not hide the others
+            raise DatasetError(f"The online collector {ep.name!r} ({ep.value}) failed to load: "
+                               f"{type(exc).__name__}: {exc}") from exc
+    return providers
+
+
+def online_agents() -> tuple[str, ...]:
+    """Names of the agents the installed collectors train online (srcp_sb3: ExORL's
+    exploration datasets)."""
+    return tuple(name for p in online_collectors().values() for name in p.AGENT_NAMES)
+
+
+def online_collector(spec: str) -> Callable[..., Any]:
+    """The ``collect_online`` that trains ``spec`` (a name, or a class for the first
+    provider); a ``DatasetError`` naming srcp_sb3 when none is installed."""
+    providers = online_collectors()
+    for provider in providers.values():
+        if spec in provider.AGENT_NAMES:
+            return provider.collect_online
+    if ":" in spec and providers:
+        return next(iter(providers.values())).collect_online
+    raise DatasetError(f"--agent {spec}: {NO_PROVIDER}." if not providers else
+                       f"No installed online collector trains {spec!r}; they train "
+                       f"{list(online_agents())}.")
 
 
 def is_online_agent(spec: str) -> bool:
     """True for an agent trained online (``--steps``), False for a plain collection agent
     (``--episodes``); ``ValueError`` for an unknown one."""
-    if spec in ONLINE_AGENTS:
-        return True
     if spec in AGENTS:
         return False
     if ":" in spec:
@@ -37,9 +76,12 @@ def is_online_agent(spec: str) -> bool:
         except ImportError:
             return False
         return isinstance(obj, type) and issubclass(obj, OffPolicyAlgorithm)
+    names = online_agents()
+    if spec in names:
+        return True
+    online = f"exploration agents {list(names)} (use --steps)" if names else NO_PROVIDER
     raise ValueError(f"Unknown agent {spec!r}; agents are {sorted(AGENTS)} (use --episodes), "
-                     f"exploration agents {list(ONLINE_AGENTS)} (use --steps), or a class as "
-                     "'package.module:ClassName'.")
+                     f"a class as 'package.module:ClassName', or {online}.")
 
 
 class EpisodeRecorder(gym.Wrapper):

@@ -1,7 +1,9 @@
 """URLB's unsupervised exploration agents as online SB3 algorithms (reward-free, on states).
 
 ``EXPLORATION_AGENTS`` maps ExORL's dataset names to the classes; classes are imported on
-first use, so importing this package is cheap.
+first use, so importing this package is cheap. ``AGENT_NAMES`` is the one list of these agents:
+this package is srcp_gym's online collector (entry point group ``srcp_gym.online_collectors``),
+which is how ``srcp collect`` finds them and :func:`collect_online`.
 """
 
 from __future__ import annotations
@@ -15,7 +17,16 @@ _CLASSES = {"rnd": ("rnd", "RND"), "apt": ("apt", "APT"), "proto": ("proto", "Pr
 AGENT_NAMES = tuple(_CLASSES)
 
 __all__ = ["AGENT_NAMES", "APS", "APT", "DIAYN", "EXPLORATION_AGENTS", "ICM", "RND", "SMM",
-           "Disagreement", "ExplorationAlgorithm", "ExplorationPolicy", "Proto", "get_agent"]
+           "Disagreement", "ExplorationAlgorithm", "ExplorationPolicy", "Proto",
+           "collect_online", "get_agent"]
+
+
+def collect_online(*args, **kwargs):
+    """:func:`srcp_sb3.exploration.collect.collect_online` (its module is imported on first
+    use: it imports SB3's training loop)."""
+    from .collect import collect_online as collect
+
+    return collect(*args, **kwargs)
 
 
 def get_agent(name: str) -> type:

@@ -123,6 +123,35 @@ def test_cli_errors(tmp_path, capsys, args, message):
     assert pytest.importorskip("re").search(message, capsys.readouterr().err)
 
 
+def test_without_an_online_collector_online_agents_name_srcp_sb3(tmp_path, capsys, monkeypatch):
+    from srcp_gym.datasets import online
+
+    monkeypatch.setattr(online, "entry_points", lambda group: [])
+    online.online_collectors.cache_clear()
+    try:
+        for agent in ("rnd", "stable_baselines3:TD3"):
+            rc = main(["collect", "--domain", "walker", "--agent", agent, "--steps", "20",
+                       "--out", str(tmp_path / "d"), "--no-progress"])
+            err = capsys.readouterr().err
+            assert rc == 2 and err.count("\n") == 1 and "need the srcp_sb3 package" in err
+        assert not (tmp_path / "d").exists()
+    finally:
+        online.online_collectors.cache_clear()
+
+
+def test_srcp_gym_never_imports_srcp_sb3():
+    import ast
+    from pathlib import Path
+
+    import srcp_gym
+
+    for path in Path(srcp_gym.__file__).parent.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+                [node.module or ""] if isinstance(node, ast.ImportFrom) else []
+            assert not any(n.split(".")[0] == "srcp_sb3" for n in names), path
+
+
 def test_sb3_algorithm_class_collects_reward_free(tmp_path):
     assert is_online_agent("stable_baselines3:TD3")
     assert not is_online_agent("srcp_gym.datasets.agents:RandomAgent")

@@ -9,7 +9,6 @@ import torch as th
 from gymnasium import spaces
 
 from srcp_gym import SRCPEnv
-from srcp_gym.datasets.online import ONLINE_AGENTS
 from srcp_sb3.exploration import AGENT_NAMES, EXPLORATION_AGENTS, get_agent
 from srcp_sb3.exploration import functional as fn
 from srcp_sb3.exploration.common import (
@@ -167,7 +166,16 @@ def test_nstep_buffer_returns_n_step_transitions():
 
 # -- agents ---------------------------------------------------------------------------------------
 def test_registry_names_agree():
-    assert tuple(EXPLORATION_AGENTS) == AGENT_NAMES == ONLINE_AGENTS
+    from importlib.metadata import entry_points
+
+    import srcp_sb3.exploration as exploration
+    from srcp_gym.datasets.online import ENTRY_POINT_GROUP, online_agents, online_collector
+
+    # srcp_gym reaches this package's one list through the entry point, not a copy.
+    (ep,) = [e for e in entry_points(group=ENTRY_POINT_GROUP) if e.name == "srcp_sb3"]
+    assert ep.load() is exploration
+    assert tuple(EXPLORATION_AGENTS) == AGENT_NAMES and set(AGENT_NAMES) <= set(online_agents())
+    assert online_collector("rnd") is exploration.collect_online
     assert all(issubclass(c, ExplorationAlgorithm) for c in EXPLORATION_AGENTS.values())
     with pytest.raises(ValueError, match="choices"):
         get_agent("nope")
