@@ -2,10 +2,12 @@
 write every episode it experiences in ExORL format.
 
 Resuming: the agent, its replay buffer and every RNG are checkpointed at episode boundaries
-(every ``checkpoint_every`` steps and at the end) under ``<dataset>/checkpoint/``. A rerun
-restores the newest checkpoint, deletes the episodes written after it (index >= the
-checkpoint's next episode) and collects them again, so an interrupted and resumed collection
-writes the same episodes as an uninterrupted one. ``steps`` is rounded up to whole episodes.
+(every ``checkpoint_every`` steps and at the end) under ``<dataset>/checkpoint/``. The replay
+buffer is checkpointed incrementally (:mod:`.replay_checkpoint`): each checkpoint adds only
+the rows of its new episodes that their ExORL files do not hold. A rerun restores the newest
+checkpoint, deletes the episodes written after it (index >= the checkpoint's next episode)
+and collects them again, so an interrupted and resumed collection writes the same episodes
+as an uninterrupted one. ``steps`` is rounded up to whole episodes.
 """
 
 from __future__ import annotations
@@ -44,6 +46,7 @@ from srcp_gym.datasets.online import EpisodeRecorder
 from srcp_gym.datasets.paths import BUFFER_DIR, collection_directory
 
 from . import AGENT_NAMES, get_agent
+from . import replay_checkpoint as replay
 
 CHECKPOINT_DIR = "checkpoint"
 POINTER = "latest.json"
@@ -113,24 +116,49 @@ def set_rng_state(model: OffPolicyAlgorithm, state: Mapping[str, Any]) -> None:
         model._skill_rng.bit_generator.state = state["skill"]
 
 
-def save_checkpoint(model: OffPolicyAlgorithm, directory: Path, next_episode: int) -> Path:
-    """Model, replay buffer and RNG states, each written atomically into a new step folder;
-    then the pointer (atomic too) and older folders are removed, so a kill at any moment
-    leaves a complete checkpoint."""
-    step_dir = directory / f"step_{model.num_timesteps:012d}"
+def save_checkpoint(model: OffPolicyAlgorithm, directory: Path, next_episode: int,
+                    buffer_dir: Path, previous: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Model, RNG states and the replay buffer's state in a new step folder, plus a segment
+    with the buffer rows since ``previous`` (the last checkpoint's pointer) that the episode
+    files in ``buffer_dir`` do not hold, each written atomically; then the pointer (atomic
+    too) and what it no longer names are removed, so a kill at any moment leaves a complete
+    checkpoint. Returns the new pointer."""
+    step = int(model.num_timesteps)
+    step_dir = directory / f"step_{step:012d}"
     with atomic_path(step_dir / "model.zip", keep_suffix=True) as tmp:
         model.save(tmp)
-    with atomic_path(step_dir / "replay_buffer.pkl", keep_suffix=True) as tmp:
-        model.save_replay_buffer(tmp)
+    buffer = model.replay_buffer
+    replay.save_state(buffer, step_dir / replay.STATE_FILE)
+    start, first, segments = 0, 0, []  # no previous segments: derive from every episode
+    if previous is not None and "replay" in previous:
+        start, first = previous["num_timesteps"], previous["next_episode"]
+        segments = previous["replay"]
+    if step > start:
+        segments = [*segments, replay.save_segment(buffer, directory, buffer_dir, start, step,
+                                                   (first, next_episode))]
+    segments = replay.live_segments(segments, step, buffer.buffer_size)
     with atomic_path(step_dir / "rng.pkl") as tmp, open(tmp, "wb") as f:
         pickle.dump(rng_state(model), f)
-    write_json_atomic(directory / POINTER, {"num_timesteps": int(model.num_timesteps),
-                                            "next_episode": int(next_episode),
-                                            "path": step_dir.name}, fsync=True)
+    pointer = {"num_timesteps": step, "next_episode": int(next_episode),
+               "path": step_dir.name, "replay": segments}
+    write_json_atomic(directory / POINTER, pointer, fsync=True)
     for old in directory.glob("step_*"):
         if old != step_dir:
             shutil.rmtree(old, ignore_errors=True)
-    return step_dir
+    replay.remove_other_segments(directory, segments)
+    return pointer
+
+
+def load_checkpoint_buffer(model: OffPolicyAlgorithm, checkpoint: dict[str, Any],
+                           directory: Path, buffer_dir: Path) -> None:
+    """Restore the replay buffer of ``checkpoint`` (whole-buffer pickles of older srcp too)."""
+    if "replay" not in checkpoint:
+        model.load_replay_buffer(checkpoint["dir"] / "replay_buffer.pkl")
+        return
+    model.replay_buffer = replay.load_buffer(directory, checkpoint["dir"] / replay.STATE_FILE,
+                                             buffer_dir, checkpoint["replay"],
+                                             checkpoint["num_timesteps"])
+    model.replay_buffer.device = model.device
 
 
 def read_checkpoint(directory: Path) -> dict[str, Any] | None:
@@ -236,7 +264,7 @@ def collect_online(domain: str, agent: str = "rnd", steps: int = 1_000_000, *,
     report.kept = len(existing_indices(buffer))
     if checkpoint:
         model = cls.load(checkpoint["dir"] / "model.zip", env=venv, device=model.device)
-        model.load_replay_buffer(checkpoint["dir"] / "replay_buffer.pkl")
+        load_checkpoint_buffer(model, checkpoint, ckpt_dir, buffer)
         with open(checkpoint["dir"] / "rng.pkl", "rb") as f:
             set_rng_state(model, pickle.load(f))
         model._last_obs = None  # learn() resets the env: the next episode's seeded reset
@@ -258,7 +286,7 @@ def collect_online(domain: str, agent: str = "rnd", steps: int = 1_000_000, *,
             model.learn(stop - model.num_timesteps, callback=CallbackList(list(callbacks)),
                         reset_num_timesteps=False, log_interval=None)
             if recorder.at_episode_start and model.num_timesteps == stop:
-                save_checkpoint(model, ckpt_dir, recorder.index)
+                checkpoint = save_checkpoint(model, ckpt_dir, recorder.index, buffer, checkpoint)
                 last_checkpoint = model.num_timesteps
     finally:
         if progress_cb is not None:

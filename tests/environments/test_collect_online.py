@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.save_util import load_from_pkl
 
 from srcp_gym.datasets import collect
 from srcp_gym.datasets.cli import main
 from srcp_gym.datasets.errors import DatasetError
 from srcp_gym.datasets.exorl import parse_episode_file_name, read_episode, scan_buffer
 from srcp_gym.datasets.online import is_online_agent
-from srcp_sb3.exploration.collect import collect_online
+from srcp_sb3.exploration import replay_checkpoint as replay
+from srcp_sb3.exploration.collect import collect_online, read_checkpoint
 
 TINY = {"hidden_dim": 32, "batch_size": 16, "learning_starts": 30, "buffer_size": 500,
         "device": "cpu"}
@@ -32,6 +32,13 @@ def deterministic_torch():
 def episodes(directory) -> dict[int, dict[str, np.ndarray]]:
     return {parse_episode_file_name(p.name)[0]: read_episode(p)
             for p in scan_buffer(directory / "buffer")}
+
+
+def restored_buffer(directory):
+    """The replay buffer the newest checkpoint under ``directory`` restores."""
+    ckpt = read_checkpoint(directory / "checkpoint")
+    return replay.load_buffer(directory / "checkpoint", ckpt["dir"] / replay.STATE_FILE,
+                              directory / "buffer", ckpt["replay"], ckpt["num_timesteps"])
 
 
 class KillAt(BaseCallback):
@@ -70,6 +77,42 @@ def test_resumed_collection_equals_uninterrupted(tmp_path, agent, options):
     # a longer --steps continues the same run
     longer = collect_online("walker", out=tmp_path / "cut", **{**kw, "steps": 120})
     assert longer.kept == 5 and len(longer.written) == 1
+
+
+class KeepModel(BaseCallback):
+    def _on_step(self) -> bool:
+        return True
+
+
+@pytest.mark.parametrize("agent, options", [("diayn", {"skill_dim": 4}),
+                                            ("stable_baselines3:TD3",
+                                             {"policy_kwargs": {"net_arch": [16]}})])
+def test_incremental_checkpoints_restore_the_buffer_bit_for_bit(tmp_path, agent, options):
+    # 50 slots for 100 steps: the buffer wraps; a checkpoint every episode (20 steps)
+    opts = {**TINY, "buffer_size": 50, **options}
+    if agent == "diayn":
+        opts["hidden_dim"] = 16
+    else:
+        opts.pop("hidden_dim")
+    keep = KeepModel()
+    collect_online("walker", agent, 100, out=tmp_path / "d", max_episode_steps=20, seed=1,
+                   checkpoint_every=20, agent_options=opts, progress=False, callback=keep)
+    live, restored = keep.model.replay_buffer, restored_buffer(tmp_path / "d")
+    assert (restored.pos, restored.full) == (live.pos, live.full) == (0, True)
+    fields = replay.row_fields(live)
+    assert "observations" in fields and fields == replay.row_fields(restored)
+    for name in fields:
+        assert getattr(restored, name).tobytes() == getattr(live, name).tobytes(), name
+    pointer = read_checkpoint(tmp_path / "d/checkpoint")
+    # Only the segments of the last 50 transitions are kept, and none repeats what the
+    # episode files hold (observations are never written twice).
+    assert [(s["start"], s["stop"]) for s in pointer["replay"]] == [(40, 60), (60, 80),
+                                                                      (80, 100)]
+    assert all({"observations", "next_observations", "dones"} <= set(s["derived"])
+               for s in pointer["replay"])
+    files = sorted(p.name for p in (tmp_path / "d/checkpoint/replay").iterdir())
+    assert files == [s["file"] for s in pointer["replay"]]
+    assert not list((tmp_path / "d/checkpoint").rglob("replay_buffer.pkl"))
 
 
 def test_online_episode_layout_matches_collect(tmp_path):
@@ -162,7 +205,6 @@ def test_sb3_algorithm_class_collects_reward_free(tmp_path):
     assert len(report.written) == 2
     manifest = json.loads((tmp_path / "td3/collect.json").read_text())
     assert manifest["agent_settings"] == json.loads(json.dumps(options))
-    buffer = load_from_pkl(next((tmp_path / "td3/checkpoint").glob("step_*")) /
-                           "replay_buffer.pkl")
+    buffer = restored_buffer(tmp_path / "td3")
     assert buffer.pos == 40 and np.all(buffer.rewards == 0)  # it never saw a reward
     assert np.any(episodes(tmp_path / "td3")[0]["reward"] != 0)  # the dataset keeps them
