@@ -74,7 +74,7 @@ def trajectory_predictions(model: Any, traj: dict[str, np.ndarray],
     policy.set_training_mode(False)
     zt = torch.as_tensor(z, dtype=torch.float32, device=model.device)
     pred_reward = None
-    if model.features_type != "fb":  # ψ over φ: φ(s′)ᵀz is the predicted reward
+    if policy.representation.predicts_reward:  # ψ over φ: φ(s′)ᵀz is the predicted reward
         phi = model.basic_features(traj["next_obs"]).float()
         pred_reward = float((phi @ zt).mean())
     obs = torch.as_tensor(traj["obs"]).to(model.device)
@@ -122,7 +122,7 @@ def value_analysis(run: str | os.PathLike, task: str,
                                  **trajectory_predictions(model, traj, z)})
     env.close()
     returns = [t["return"] for t in trajectories]
-    has_reward = model.features_type != "fb"
+    has_reward = model.policy.representation.predicts_reward
     result = {
         "run": str(run), "method": cfg.method, "domain": cfg.domain, "task": task,
         "features": model.features_type, "steps": int(model.num_timesteps),

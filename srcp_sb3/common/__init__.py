@@ -17,7 +17,7 @@ from srcp_sb3.common.consistency_policy import (
     consistency_loss,
     karras_sigmas,
 )
-from srcp_sb3.common.ddpg_actor import DDPGActor, ddpg_actor_loss, truncated_normal_action
+from srcp_sb3.common.ddpg_actor import DDPGActor, truncated_normal_action
 from srcp_sb3.common.diffusion_policy import DiffusionPolicy, denoising_loss_per_sample
 from srcp_sb3.common.dynamics import ICM, representation_loss
 from srcp_sb3.common.encoder import PixelEncoder, StateEncoder, fused_encode, random_shift
@@ -82,7 +82,6 @@ __all__ = [
     "actor_loss",
     "apply_saliency_mask",
     "consistency_loss",
-    "ddpg_actor_loss",
     "expectile_value_loss",
     "fb_infer_skill",
     "fb_loss",

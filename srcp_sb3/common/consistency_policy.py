@@ -23,21 +23,60 @@ SIGMA_MIN = 0.002
 SIGMA_MAX = 80.0
 RHO = 7.0
 N_LEVELS = 40
+#: Classifier-free guidance weight ω (the authors' ``cm1.py``).
+CFG_OMEGA = 3.0
+#: Weight λ1 = λ2 of the conditional and unconditional BC terms.
+BC_WEIGHT = 0.2
+
+#: The branches as guidance mixes them.
+MixBranches = Callable[[Tensor, Tensor], tuple[Tensor, Tensor]]
+
+
+class CfgMix(str):
+    """A ``cfg_mix`` name that carries its branch function (equal to the name as a string,
+    so settings and logs still read ``"raw"``), resolved once by the actors."""
+
+    branches: MixBranches
+
+    def __new__(cls, name: str, branches: MixBranches) -> CfgMix:
+        mix = super().__new__(cls, name)
+        mix.branches = branches
+        return mix
+
+
+def _raw_branches(g_cond: Tensor, g_uncond: Tensor) -> tuple[Tensor, Tensor]:
+    return g_cond, g_uncond
+
+
+def _clamped_branches(g_cond: Tensor, g_uncond: Tensor) -> tuple[Tensor, Tensor]:
+    return g_cond.clamp(-1.0, 1.0), g_uncond.clamp(-1.0, 1.0)
+
+
 #: Where classifier-free guidance mixes the branches: ``"raw"`` (authors' code: unclamped
 #: outputs, one clamp after) or ``"clamped"`` (paper text: clamp each branch, then mix).
-CFG_MIXES = ("raw", "clamped")
+CFG_MIXES: dict[str, CfgMix] = {"raw": CfgMix("raw", _raw_branches),
+                                "clamped": CfgMix("clamped", _clamped_branches)}
 
 
-def cfg_combine(g_cond: Tensor, g_uncond: Tensor, omega: float = 3.0, mix: str = "raw") -> Tensor:
+def resolve_cfg_mix(mix: str) -> CfgMix:
+    """The :class:`CfgMix` of a ``cfg_mix`` name; a ValueError listing the choices."""
+    if isinstance(mix, CfgMix):
+        return mix
+    try:
+        return CFG_MIXES[mix]
+    except (KeyError, TypeError):
+        raise ValueError(f"cfg_mix must be one of {tuple(CFG_MIXES)}, got {mix!r}") from None
+
+
+def cfg_combine(g_cond: Tensor, g_uncond: Tensor, omega: float = CFG_OMEGA,
+                mix: str = "raw") -> Tensor:
     """Guided action from the two branches' denoised outputs (before any clamp).
 
     ``"raw"``: ``clamp(g_∅ + ω·(g_z − g_∅))``; ``"clamped"``: clamp each branch, mix, clamp.
-    Example: g_z = 0.9, g_∅ = 1.5, ω = 3 give −0.30 (raw) and +0.70 (clamped).
+    Example: g_z = 0.9, g_∅ = 1.5, ω = 3 give −0.30 (raw) and +0.70 (clamped). The actors
+    pass their :class:`CfgMix`, resolved once (a plain name is looked up).
     """
-    if mix == "clamped":
-        g_cond, g_uncond = g_cond.clamp(-1.0, 1.0), g_uncond.clamp(-1.0, 1.0)
-    elif mix != "raw":
-        raise ValueError(f"cfg_mix must be one of {CFG_MIXES}, got {mix!r}")
+    g_cond, g_uncond = resolve_cfg_mix(mix).branches(g_cond, g_uncond)
     return (g_uncond + omega * (g_cond - g_uncond)).clamp(-1.0, 1.0)
 
 
@@ -238,8 +277,8 @@ class ConsistencyPolicy(nn.Module):
         return torch.zeros_like(z)
 
     def guided_denoise(
-        self, x: Tensor, sigma: Tensor | float, obs: Tensor, z: Tensor, omega: float = 3.0,
-        mix: str = "raw", cond: Conditioning | None = None,
+        self, x: Tensor, sigma: Tensor | float, obs: Tensor, z: Tensor,
+        omega: float = CFG_OMEGA, mix: str = "raw", cond: Conditioning | None = None,
         null_cond: Conditioning | None = None,
     ) -> Tensor:
         """CFG of :func:`cfg_combine` (clamped to [−1, 1]); both branches run as one batch.
@@ -261,7 +300,7 @@ class ConsistencyPolicy(nn.Module):
         self,
         obs: Tensor,
         z: Tensor,
-        omega: float = 3.0,
+        omega: float = CFG_OMEGA,
         generator: torch.Generator | None = None,
         n_steps: int = 1,
         mix: str = "raw",
@@ -353,9 +392,9 @@ def actor_loss(
     h: Tensor,
     z: Tensor,
     data_action: Tensor,
-    lambda_cond: float = 0.2,
-    lambda_uncond: float = 0.2,
-    omega: float = 3.0,
+    lambda_cond: float = BC_WEIGHT,
+    lambda_uncond: float = BC_WEIGHT,
+    omega: float = CFG_OMEGA,
     z_perm: Tensor | None = None,
     generator: torch.Generator | None = None,
     cfg_mix: str = "raw",

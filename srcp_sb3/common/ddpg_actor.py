@@ -7,8 +7,11 @@ from typing import ClassVar
 import torch
 from torch import Tensor, nn
 
-from srcp_sb3.common.successor_features import min_q
 from srcp_sb3.common.torch_utils import mlp_ntanh, randn, weight_init
+
+#: The baselines' training noise: std and clip of the truncated normal (DrQ-v2's).
+NOISE_STD = 0.2
+NOISE_CLIP = 0.3
 
 
 class DDPGActor(nn.Module):
@@ -43,8 +46,8 @@ class DDPGActor(nn.Module):
 
 def truncated_normal_action(
     mean: Tensor,
-    std: float = 0.2,
-    clip: float = 0.3,
+    std: float = NOISE_STD,
+    clip: float = NOISE_CLIP,
     generator: torch.Generator | None = None,
     eps: float = 1e-6,
 ) -> Tensor:
@@ -55,7 +58,3 @@ def truncated_normal_action(
     # Straight-through clamp: bounded value, identity gradient (as DrQ's TruncatedNormal).
     return x - x.detach() + x.detach().clamp(-1.0 + eps, 1.0 - eps)
 
-
-def ddpg_actor_loss(f1: Tensor, f2: Tensor, z: Tensor) -> Tensor:
-    """``−min(F1·z, F2·z).mean()`` with F_i = ψ_i(s, μ(s, z), z)."""
-    return -min_q(f1, f2, z).mean()

@@ -14,6 +14,7 @@ import torch
 from torch import Tensor
 
 from srcp_sb3.common.consistency_policy import (
+    CFG_OMEGA,
     Conditioning,
     ConsistencyPolicy,
     karras_sigmas,
@@ -52,8 +53,9 @@ class DiffusionPolicy(ConsistencyPolicy):
             raise ValueError(f"diffusion_steps must be at least 1, got {n_steps}")
         return karras_sigmas(n_steps, self.sigma_min, self.sigma_max, self.rho, device, dtype)
 
-    def sample(self, obs: Tensor, z: Tensor, omega: float = 3.0,
-               generator: torch.Generator | None = None, n_steps: int = 1, mix: str = "raw",
+    def sample(self, obs: Tensor, z: Tensor, omega: float = CFG_OMEGA,
+               generator: torch.Generator | None = None, n_steps: int = 1,
+               mix: str = "raw",
                cond: Conditioning | None = None,
                null_cond: Conditioning | None = None) -> Tensor:
         """Action in [−1, 1] after ``n_steps`` guided denoiser calls; differentiable."""

@@ -12,6 +12,9 @@ from torch import Tensor, nn
 
 from srcp_sb3.common.torch_utils import weight_init
 
+#: Weight β of the saliency-masked dynamics terms (authors': 0.5).
+SALIENCY_BETA = 0.5
+
 
 class ICM(nn.Module):
     """Forward model ``(h, a) → h'`` and inverse model ``(h, h') → a`` (tanh-bounded)."""
@@ -73,7 +76,7 @@ def representation_loss(
     h_masked: Tensor,
     action: Tensor,
     next_h: Tensor,
-    beta: float = 0.5,
+    beta: float = SALIENCY_BETA,
     squared: bool = False,
 ) -> RepresentationLoss:
     """``L_rep = fwd(o) + inv(o) + β·(fwd(o_α) + inv(o_α))``.

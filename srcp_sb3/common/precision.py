@@ -15,7 +15,9 @@ has AVX512-BF16/AMX: elsewhere it is emulated, many times slower, and warns) and
 from __future__ import annotations
 
 import contextlib
+import functools
 import warnings
+from collections.abc import Callable
 
 import torch
 from torch import Tensor, nn
@@ -55,11 +57,18 @@ def check_precision(precision: str, device: torch.device, flags: set[str] | None
             "precision='fp32' or 'auto'.", UserWarning, stacklevel=3)
 
 
+def autocast_factory(precision: str,
+                     device: torch.device) -> Callable[[], contextlib.AbstractContextManager]:
+    """A zero-argument maker of the autocast region of a training step (a no-op for fp32),
+    resolved once per model."""
+    if precision == "fp32":
+        return contextlib.nullcontext
+    return functools.partial(torch.autocast, device_type=device.type, dtype=_DTYPES[precision])
+
+
 def autocast(precision: str, device: torch.device) -> contextlib.AbstractContextManager:
     """The autocast region of a training step (a no-op for fp32)."""
-    if precision == "fp32":
-        return contextlib.nullcontext()
-    return torch.autocast(device_type=device.type, dtype=_DTYPES[precision])
+    return autocast_factory(precision, device)()
 
 
 def at_least_fp32(x: Tensor) -> Tensor:

@@ -16,6 +16,9 @@ from torch import Tensor, nn
 from srcp_sb3.common.successor_features import ForwardMap
 from srcp_sb3.common.torch_utils import param_dtype, rand
 
+#: Pixels at or above this per-frame quantile of saliency are kept in o_α (authors': 0.9).
+SALIENCY_QUANTILE = 0.9
+
 
 class _GuidedReLUFunction(torch.autograd.Function):
     """ReLU whose backward lets through only positive gradients at active units."""
@@ -102,7 +105,8 @@ def _upper_quantile(x: Tensor, q: float) -> Tensor:
     return torch.lerp(v_lo, v_hi, (pos - lo).item())
 
 
-def saliency_mask(attribution: Tensor, n_frames: int = 3, quantile: float = 0.9) -> Tensor:
+def saliency_mask(attribution: Tensor, n_frames: int = 3,
+                  quantile: float = SALIENCY_QUANTILE) -> Tensor:
     """Boolean mask of the salient pixels, per sample and per stacked frame.
 
     Per frame the score is max over its channels of |attribution|; pixels with
@@ -155,19 +159,25 @@ def saliency_masked_obs(
     action: Tensor,
     z: Tensor,
     n_frames: int = 3,
-    quantile: float = 0.9,
+    quantile: float = SALIENCY_QUANTILE,
     generator: torch.Generator | None = None,
 ) -> Tensor:
     """o_α: guided attribution of ``F1(f(o), a, z)ᵀz`` → mask → random fill.
 
     ``obs`` should be a freshly augmented observation; ``action`` the dataset
-    action and ``z`` the batch skills. Nothing is differentiated through o_α.
+    action and ``z`` the batch skills. Pixels (B, C, H, W) are masked per stacked frame
+    over ``max_RGB |attr|``, states (B, D) over their dimensions. One guided
+    forward/backward pass, no parameter gradients; nothing is differentiated through o_α.
     """
 
     def q_fn(x: Tensor) -> Tensor:
         return sf_q_value(forward_map, encoder(x), action, z.detach())
 
     attr = guided_attribution(obs, q_fn, (encoder, forward_map))
-    mask = saliency_mask(attr, n_frames=n_frames, quantile=quantile)
+    if attr.ndim == 4:
+        mask = saliency_mask(attr, n_frames=n_frames, quantile=quantile)
+    else:
+        flat = attr.reshape(attr.shape[0], 1, 1, -1)
+        mask = saliency_mask(flat, n_frames=1, quantile=quantile).reshape(attr.shape)
     return apply_saliency_mask(obs.detach(), mask, generator=generator,
                                dtype=param_dtype(encoder))

@@ -9,8 +9,8 @@ vectors, MLP encoder) hold the same components (:mod:`srcp_sb3.srcp.components`)
 - ``actor``: consistency (CFG), DDPG or diffusion;
 - the current skill z used by ``predict`` (part of the state dict).
 
-Which components, and their hyperparameters, are set by the
-:class:`~srcp_sb3.srcp.srcp.SRCP` constructor; hidden sizes come from ``policy_kwargs``.
+Which components, and their settings, come from the model's
+:class:`~srcp_sb3.srcp.components.spec.ComponentSpec`; hidden sizes from ``policy_kwargs``.
 """
 
 from __future__ import annotations
@@ -25,19 +25,13 @@ from stable_baselines3.common.preprocessing import is_image_space, is_image_spac
 from stable_baselines3.common.type_aliases import Schedule
 from torch import Tensor, nn
 
-from srcp_sb3.common.encoder import PixelEncoder, StateEncoder, random_shift
-from srcp_sb3.common.saliency import (
-    apply_saliency_mask,
-    guided_attribution,
-    saliency_mask,
-    sf_q_value,
-)
+from srcp_sb3.common.encoder import PixelEncoder, StateEncoder, fused_encode, random_shift
+from srcp_sb3.common.saliency import SALIENCY_QUANTILE, saliency_masked_obs
 from srcp_sb3.common.successor_features import ForwardMap
-from srcp_sb3.common.torch_utils import param_dtype
-from srcp_sb3.srcp.components.actors import ACTORS, Actor
-from srcp_sb3.srcp.components.basic_features import BASIC_FEATURES
-from srcp_sb3.srcp.components.encoder_objectives import ENCODER_OBJECTIVES, EncoderObjective
-from srcp_sb3.srcp.components.representations import REPRESENTATIONS, Representation
+from srcp_sb3.srcp.components.actors import Actor
+from srcp_sb3.srcp.components.encoder_objectives import EncoderObjective
+from srcp_sb3.srcp.components.representations import Representation
+from srcp_sb3.srcp.components.spec import ComponentSpec
 
 #: Seed of the noise ``predict(..., deterministic=True)`` uses for the consistency sampler.
 DETERMINISTIC_NOISE_SEED = 0
@@ -47,11 +41,6 @@ _OLD_KEYS = {"icm.": "objective.icm.", "forward_map.": "representation.forward_m
              "features.": "representation.features.",
              "backward_map.": "representation.backward_map.",
              "backward_map_target.": "representation.backward_map_target."}
-
-
-def representation_name(features: str) -> str:
-    """The representation a ``features`` switch selects: FB, or ψ over those features."""
-    return "fb" if features == "fb" else "sf"
 
 
 def _space_error(policy: str, space: spaces.Space, why: str) -> ValueError:
@@ -65,12 +54,7 @@ class SRCPPolicy(BasePolicy):
     :param action_space: a bounded 1-D ``Box``.
     :param lr_schedule: learning-rate schedule; optimizers start at ``lr_schedule(1)``.
     :param z_dim: skill / feature dimension d.
-    :param features: ``"fb"`` (forward-backward) or the basic features under ψ (``"hilp"``,
-        ``"lap"``, ``"contrastive"``, ``"autoencoder"``, ``"svd_sr"``, ``"transition"``).
-    :param encoder_loss: the encoder objective (``ENCODER_OBJECTIVES``).
-    :param actor: ``"consistency"``, ``"ddpg"`` or ``"diffusion"`` (``ACTORS``).
-    :param component_options: hyperparameters per component: ``{"objective": ...,
-        "representation": ..., "features": ..., "actor": ...}``.
+    :param components: the encoder objective, representation and actor with their settings.
     :param encoder_trunk: pixel encoder with the ``Linear-LN-Tanh`` trunk (``repr_dim``)
         or the flat conv features (authors' HILP/FB).
     :param repr_dim: representation size with a trunk (pixels) or of the state MLP encoder.
@@ -83,10 +67,8 @@ class SRCPPolicy(BasePolicy):
     :param phi_hidden_dim: HILP φ hidden size; ``backward_hidden_dim``: FB's B hidden size.
     :param actor_hidden_dim, actor_embed_dim, t_dim: actor sizes (``t_dim``: consistency
         time embedding).
-    :param n_noise_levels, sigma_data, sigma_min, sigma_max, rho: consistency / diffusion
-        noise schedule.
     :param lr_scales: learning-rate multiplier per optimizer name (``encoder``, ``sf``,
-        ``features``, ``actor``); HILP φ defaults to ×5.
+        ``features``, ``actor``), over the components' defaults (HILP φ: ×5).
     :param optimizer_class, optimizer_kwargs: optimizer (Adam) and its extra arguments.
     """
 
@@ -101,10 +83,7 @@ class SRCPPolicy(BasePolicy):
         lr_schedule: Schedule,
         *,
         z_dim: int = 50,
-        features: str = "hilp",
-        encoder_loss: str = "saliency_dynamics",
-        actor: str = "consistency",
-        component_options: dict[str, dict[str, Any]] | None = None,
+        components: ComponentSpec,
         encoder_trunk: bool = True,
         repr_dim: int = 512,
         n_filters: int = 32,
@@ -121,18 +100,12 @@ class SRCPPolicy(BasePolicy):
         actor_hidden_dim: int = 1024,
         actor_embed_dim: int = 512,
         t_dim: int = 50,
-        n_noise_levels: int = 40,
-        sigma_data: float = 0.5,
-        sigma_min: float = 0.002,
-        sigma_max: float = 80.0,
-        rho: float = 7.0,
         lr_scales: dict[str, float] | None = None,
         optimizer_class: type[torch.optim.Optimizer] = torch.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
     ) -> None:
         self.check_observation_space(observation_space)
         check_action_space(action_space)
-        check_components(features, encoder_loss, actor)
         if z_dim < 1:
             raise ValueError(f"z_dim must be positive, got {z_dim}")
         super().__init__(
@@ -144,14 +117,11 @@ class SRCPPolicy(BasePolicy):
             normalize_images=False,  # the encoder does obs/255 - 0.5 itself
         )
         self.z_dim = z_dim
-        self.features_type = features
+        self.components = components
         self.action_dim = int(np.prod(action_space.shape))
         self.net_kwargs = dict(
             z_dim=z_dim,
-            features=features,
-            encoder_loss=encoder_loss,
-            actor=actor,
-            component_options={k: dict(v) for k, v in (component_options or {}).items()},
+            components=components,
             encoder_trunk=encoder_trunk,
             repr_dim=repr_dim,
             n_filters=n_filters,
@@ -168,11 +138,6 @@ class SRCPPolicy(BasePolicy):
             actor_hidden_dim=actor_hidden_dim,
             actor_embed_dim=actor_embed_dim,
             t_dim=t_dim,
-            n_noise_levels=n_noise_levels,
-            sigma_data=sigma_data,
-            sigma_min=sigma_min,
-            sigma_max=sigma_max,
-            rho=rho,
             lr_scales=dict(lr_scales or {}),
         )
         self._skill: Tensor | None = None
@@ -182,16 +147,8 @@ class SRCPPolicy(BasePolicy):
         r = self.encoder.repr_dim
         self.repr_dim = r
         # Built in this order (encoder, objective, ψ/F, φ/B, actor): it fixes the init draws.
-        options = self.net_kwargs["component_options"]
-        net = self.net_kwargs
-        self.objective = ENCODER_OBJECTIVES.get(encoder_loss)(
-            r, a, z_dim, net, **options.get("objective", {}))
-        rep_options = dict(options.get("representation", {}))
-        if representation_name(features) == "sf":
-            rep_options.update(features=features, feature_options=options.get("features", {}))
-        self.representation = REPRESENTATIONS.get(representation_name(features))(
-            r, a, z_dim, net, **rep_options)
-        self.actor = ACTORS.get(actor)(r, a, z_dim, net, **options.get("actor", {}))
+        self.objective, self.representation, self.actor = components.build(
+            r, a, z_dim, self.net_kwargs)
         self._build_optimizers(lr_schedule)
 
     # ----- construction ---------------------------------------------------------------
@@ -215,9 +172,7 @@ class SRCPPolicy(BasePolicy):
 
     def _build_optimizers(self, lr_schedule: Schedule) -> None:
         lr = lr_schedule(1)
-        default_scales = {"encoder": 1.0, "sf": 1.0, "actor": 1.0}
-        # The authors' feature learners learn ×5 (sf.py lr_coef); FB's B does not.
-        default_scales["features"] = 1.0 if self.features_type == "fb" else 5.0
+        default_scales = self.components.lr_scales()
         scales = {**default_scales, **self.net_kwargs["lr_scales"]}
         unknown = set(scales) - set(default_scales)
         if unknown:
@@ -327,8 +282,7 @@ class SRCPPolicy(BasePolicy):
         """Encode several batches with one encoder pass (per-sample layers only)."""
         if len(batches) <= 1:
             return tuple(self.encoder(b) for b in batches)
-        sizes = [b.shape[0] for b in batches]
-        return tuple(self.encoder(torch.cat(batches, dim=0)).split(sizes, dim=0))
+        return fused_encode(self.encoder, *batches)
 
     @property
     def forward_map(self) -> ForwardMap:
@@ -356,27 +310,14 @@ class SRCPPolicy(BasePolicy):
         obs: Tensor,
         action: Tensor,
         z: Tensor,
-        quantile: float = 0.9,
+        quantile: float = SALIENCY_QUANTILE,
         generator: torch.Generator | None = None,
     ) -> Tensor:
-        """o_α: guided-backprop saliency of ``F1(f(o), a, z)ᵀz`` → keep top pixels → fill.
-
-        For pixels the mask is per stacked frame over ``max_RGB |attr|``; for states it is
-        over the state dimensions. One guided forward/backward pass; no parameter grads.
-        """
-        z = z.detach()
-
-        def q_fn(x: Tensor) -> Tensor:
-            return sf_q_value(self.forward_map, self.encoder(x), action, z)
-
-        attr = guided_attribution(obs, q_fn, (self.encoder, self.forward_map))
-        if self.is_pixel:
-            mask = saliency_mask(attr, n_frames=self.n_frames, quantile=quantile)
-        else:
-            flat = attr.reshape(attr.shape[0], 1, 1, -1)
-            mask = saliency_mask(flat, n_frames=1, quantile=quantile).reshape(attr.shape)
-        return apply_saliency_mask(obs.detach(), mask, generator=generator,
-                                   dtype=param_dtype(self.encoder))
+        """o_α of this policy's encoder and F1 (:func:`~srcp_sb3.common.saliency.
+        saliency_masked_obs`): pixels masked per stacked frame, states per dimension."""
+        return saliency_masked_obs(self.encoder, self.forward_map, obs, action, z,
+                                   n_frames=self.n_frames if self.is_pixel else 1,
+                                   quantile=quantile, generator=generator)
 
     def act(
         self,
@@ -406,15 +347,6 @@ class SRCPPolicy(BasePolicy):
         if deterministic:
             generator = torch.Generator(device=h.device).manual_seed(DETERMINISTIC_NOISE_SEED)
         return self.act(h, z.to(h.dtype), generator=generator, noise=not deterministic)
-
-
-def check_components(features: str, encoder_loss: str, actor: str) -> None:
-    """Raise ValueError, listing the choices, for an unknown component name."""
-    if features != "fb" and features not in BASIC_FEATURES:
-        raise ValueError(f"features must be 'fb' or one of {list(BASIC_FEATURES.names())} "
-                         f"(ψ over those basic features), got {features!r}.")
-    ENCODER_OBJECTIVES.check(encoder_loss)
-    ACTORS.check(actor)
 
 
 def check_action_space(action_space: spaces.Space) -> None:

@@ -1,6 +1,8 @@
 import torch
 
-from srcp_sb3.common.ddpg_actor import DDPGActor, ddpg_actor_loss, truncated_normal_action
+from srcp_sb3.common.ddpg_actor import DDPGActor, truncated_normal_action
+from srcp_sb3.common.successor_features import min_q
+from srcp_sb3.srcp.components.actors import DDPG, ActorConfig
 
 
 def test_actor_architecture_and_range():
@@ -31,7 +33,11 @@ def test_truncated_noise_bounds_and_straight_through_gradient():
 
 
 def test_ddpg_actor_loss_by_hand():
+    """The DDPG component's loss is −min(F1·z, F2·z).mean() at its noisy action."""
     z = torch.tensor([[1.0, 0.0], [0.0, 2.0]])
     f1 = torch.tensor([[3.0, 5.0], [0.0, 1.0]])  # Q1 = 3, 2
     f2 = torch.tensor([[1.0, 5.0], [9.0, 4.0]])  # Q2 = 1, 8
-    assert ddpg_actor_loss(f1, f2, z).item() == -(1.0 + 2.0) / 2
+    net = {"actor_hidden_dim": 8, "actor_embed_dim": 4}
+    actor = DDPG(3, 2, 2, net, ActorConfig())
+    loss = actor.loss(torch.zeros(2, 3), z, torch.zeros(2, 2), lambda h, a, z_: min_q(f1, f2, z_))
+    assert loss.total.item() == -(1.0 + 2.0) / 2

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import copy
 import inspect
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import torch
@@ -34,12 +35,28 @@ __all__ = [
     "AutoEncoderFeatures",
     "BasicFeatures",
     "ContrastiveFeatures",
+    "FeaturesConfig",
     "HILPFeatures",
     "L2Output",
     "LaplacianFeatures",
     "LowRankSRFeatures",
     "TransitionFeatures",
 ]
+
+
+@dataclass(frozen=True)
+class FeaturesConfig:
+    """The basic-feature learners' settings (each reads its own, :meth:`BasicFeatures.options`);
+    the defaults are the authors'."""
+
+    #: HILP's value discount γ_h and expectile τ.
+    hilp_discount: float = 0.96
+    expectile: float = 0.5
+    #: Soft-update rate of φ's targets, and the momentum of HILP's running mean of φ.
+    phi_tau: float = 0.005
+    phi_mean_momentum: float = 0.995
+    #: The learners' learning-rate multiplier (``sf.py``'s ``lr_coef``).
+    phi_lr_scale: float = 5.0
 
 
 class BasicFeatures(nn.Module):
@@ -49,6 +66,11 @@ class BasicFeatures(nn.Module):
     """
 
     uses_goal: ClassVar[bool] = False  # loss() needs h_goal (the future/goal view)
+
+    @classmethod
+    def options(cls, config: FeaturesConfig) -> dict[str, Any]:
+        """This learner's keyword options, read from a model's :class:`FeaturesConfig`."""
+        return {}
 
     def __init__(
         self, repr_dim: int, action_dim: int, z_dim: int, hidden_dim: int = 512, **options: Any
@@ -182,6 +204,12 @@ class LowRankSRFeatures(_L2Features):
     Options: ``discount`` (0.99), ``target_tau`` (0.01) of the EMA targets of φ and μ.
     """
 
+    @classmethod
+    def options(cls, config: FeaturesConfig) -> dict[str, Any]:
+        # A model has always passed γ_h and φ's target rate here (srcp ≤ 0.3 matched the
+        # signature); kept so saved models train on unchanged.
+        return {"discount": config.hilp_discount, "target_tau": config.phi_tau}
+
     def __init__(
         self,
         repr_dim: int,
@@ -242,6 +270,11 @@ class HILPFeatures(BasicFeatures, HilbertFeatures):
     #: V(s, g) = −‖φ(s) − φ(g)‖ is a metric: goal skills φ(g) − φ(s) are defined.
     metric = True
 
+    @classmethod
+    def options(cls, config: FeaturesConfig) -> dict[str, Any]:
+        return {"discount": config.hilp_discount, "expectile": config.expectile,
+                "target_tau": config.phi_tau, "mean_momentum": config.phi_mean_momentum}
+
     def __init__(
         self,
         repr_dim: int,
@@ -249,10 +282,10 @@ class HILPFeatures(BasicFeatures, HilbertFeatures):
         z_dim: int,
         hidden_dim: int = 512,
         *,
-        discount: float = 0.96,
-        expectile: float = 0.5,
-        target_tau: float = 0.005,
-        mean_momentum: float = 0.995,
+        discount: float = FeaturesConfig.hilp_discount,
+        expectile: float = FeaturesConfig.expectile,
+        target_tau: float = FeaturesConfig.phi_tau,
+        mean_momentum: float = FeaturesConfig.phi_mean_momentum,
         **options: Any,
     ) -> None:
         # HilbertFeatures.__init__ sets up the nn.Module; BasicFeatures.__init__ would redo it.

@@ -9,17 +9,39 @@ loss; with ``sr_trains_encoder`` the encoder's step waits for the representation
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 from torch import Tensor, nn
 
-from srcp_sb3.common.dynamics import ICM, icm_errors, representation_loss
-from srcp_sb3.common.temporal_contrastive import TACOHeads, premier_taco_loss, taco_loss
+from srcp_sb3.common.dynamics import ICM, SALIENCY_BETA, icm_errors, representation_loss
+from srcp_sb3.common.saliency import SALIENCY_QUANTILE
+from srcp_sb3.common.temporal_contrastive import (
+    PREMIER_TACO_WINDOW,
+    TACO_HORIZON,
+    TACOHeads,
+    premier_taco_loss,
+    taco_loss,
+)
 from srcp_sb3.srcp.components.base import Loss, Registry, TrainStep
 
 
+@dataclass(frozen=True)
+class ObjectiveConfig:
+    """The encoder objectives' settings (each reads its own); the defaults are the authors'."""
+
+    #: Squared L2 dynamics errors (the paper's text) instead of plain norms (the code's).
+    squared_rep_error: bool = False
+    #: Weight β of the saliency-masked terms, and the saliency quantile that o_α keeps.
+    saliency_beta: float = SALIENCY_BETA
+    saliency_quantile: float = SALIENCY_QUANTILE
+    #: TACO's K, and Premier-TACO's negative window W.
+    taco_horizon: int = TACO_HORIZON
+    taco_window: int = PREMIER_TACO_WINDOW
+
+
 class EncoderObjective(nn.Module):
-    """Interface, built as ``cls(repr_dim, action_dim, z_dim, net, **options)``."""
+    """Interface, built as ``cls(repr_dim, action_dim, z_dim, net, config)``."""
 
     #: The observation's encoding carries encoder gradient.
     trains_encoder: ClassVar[bool] = True
@@ -34,8 +56,10 @@ class EncoderObjective(nn.Module):
     batch_views: ClassVar[dict[str, str]] = {}
     loss_name: ClassVar[str] = "rep_loss"
 
-    def __init__(self, repr_dim: int, action_dim: int, z_dim: int, net: dict[str, Any]) -> None:
+    def __init__(self, repr_dim: int, action_dim: int, z_dim: int, net: dict[str, Any],
+                 config: ObjectiveConfig) -> None:
         super().__init__()
+        self.config = config
 
     @property
     def sample_options(self) -> dict[str, Any]:
@@ -79,14 +103,14 @@ class Dynamics(EncoderObjective):
 
     uses_dynamics = True
 
-    def __init__(self, repr_dim: int, action_dim: int, z_dim: int, net: dict[str, Any], *,
-                 squared: bool = False) -> None:
-        super().__init__(repr_dim, action_dim, z_dim, net)
-        self.squared = squared
+    def __init__(self, repr_dim: int, action_dim: int, z_dim: int, net: dict[str, Any],
+                 config: ObjectiveConfig) -> None:
+        super().__init__(repr_dim, action_dim, z_dim, net, config)
         self.icm = ICM(repr_dim, action_dim, net["icm_hidden_dim"])
 
     def loss(self, step: TrainStep) -> Loss | None:
-        fwd, inv = icm_errors(self.icm, step.h["obs"], step.action, step.h["next"], self.squared)
+        fwd, inv = icm_errors(self.icm, step.h["obs"], step.action, step.h["next"],
+                              self.config.squared_rep_error)
         return Loss(fwd + inv, {"forward_error": fwd, "inverse_error": inv})
 
 
@@ -96,19 +120,16 @@ class SaliencyDynamics(Dynamics):
 
     uses_saliency = True
 
-    def __init__(self, repr_dim: int, action_dim: int, z_dim: int, net: dict[str, Any], *,
-                 squared: bool = False, beta: float = 0.5, quantile: float = 0.9) -> None:
-        super().__init__(repr_dim, action_dim, z_dim, net, squared=squared)
-        self.beta, self.quantile = beta, quantile
-
     def extra_views(self, step: TrainStep, policy: Any) -> dict[str, Tensor]:
         view = step.augment(step.batch["obs"])
-        return {"masked": policy.saliency_obs(view, step.action, step.z, self.quantile,
-                                              step.generator)}
+        return {"masked": policy.saliency_obs(view, step.action, step.z,
+                                              self.config.saliency_quantile, step.generator)}
 
     def loss(self, step: TrainStep) -> Loss | None:
+        c = self.config
         rep = representation_loss(self.icm, step.h["obs"], step.h["masked"], step.action,
-                                  step.h["next"], beta=self.beta, squared=self.squared)
+                                  step.h["next"], beta=c.saliency_beta,
+                                  squared=c.squared_rep_error)
         return Loss(rep.loss, {"forward_error": rep.forward, "inverse_error": rep.inverse,
                                "forward_error_masked": rep.forward_masked,
                                "inverse_error_masked": rep.inverse_masked})
@@ -128,18 +149,17 @@ class TACO(EncoderObjective):
     baseline_encoder = True
     loss_name = "taco_loss"
 
-    def __init__(self, repr_dim: int, action_dim: int, z_dim: int, net: dict[str, Any], *,
-                 horizon: int = 3, window: int = 5) -> None:
-        super().__init__(repr_dim, action_dim, z_dim, net)
-        self.horizon, self.window = horizon, window
+    def __init__(self, repr_dim: int, action_dim: int, z_dim: int, net: dict[str, Any],
+                 config: ObjectiveConfig) -> None:
+        super().__init__(repr_dim, action_dim, z_dim, net, config)
         self.heads = self._heads(repr_dim, action_dim, net["taco_hidden_dim"])
 
     def _heads(self, repr_dim: int, action_dim: int, hidden: int) -> TACOHeads:
-        return TACOHeads(repr_dim, action_dim, self.horizon, 50, hidden)
+        return TACOHeads(repr_dim, action_dim, self.config.taco_horizon, 50, hidden)
 
     @property
     def sample_options(self) -> dict[str, Any]:
-        return {"action_horizon": self.horizon}
+        return {"action_horizon": self.config.taco_horizon}
 
     def loss(self, step: TrainStep) -> Loss | None:
         query, key = self.heads(step.h["obs"], step.batch["action_seq"], step.h["obs_k"])
@@ -155,12 +175,13 @@ class PremierTACO(TACO):
     loss_name = "ptaco_loss"
 
     def _heads(self, repr_dim: int, action_dim: int, hidden: int) -> TACOHeads:
-        return TACOHeads(repr_dim, action_dim, self.horizon, 100, hidden,
+        return TACOHeads(repr_dim, action_dim, self.config.taco_horizon, 100, hidden,
                          action_tokenizer=False, bilinear=False)
 
     @property
     def sample_options(self) -> dict[str, Any]:
-        return {"action_horizon": self.horizon, "negative_window": self.window}
+        return {"action_horizon": self.config.taco_horizon,
+                "negative_window": self.config.taco_window}
 
     def loss(self, step: TrainStep) -> Loss | None:
         query, key = self.heads(step.h["obs"], step.batch["action_seq"], step.h["obs_k"])

@@ -3,11 +3,14 @@
 ``sf`` is successor features ψ over a basic-feature learner φ (HILP, LAP, CL, AE, LRA-SR,
 FDM: :mod:`~srcp_sb3.srcp.components.basic_features`); ``fb`` is forward-backward F, B.
 Both own their networks and EMA targets and give the actor ``q(h, a, z) = min_k F_k·z``.
+A model's ``features`` switch names the basic features, and the registry row that takes
+them is its representation (:func:`representation_for`): ``"fb"`` is FB's own B.
 """
 
 from __future__ import annotations
 
 import copy
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import torch
@@ -33,22 +36,68 @@ from srcp_sb3.common.successor_features import (
 )
 from srcp_sb3.common.torch_utils import randperm
 from srcp_sb3.srcp.components.base import Loss, Registry, TrainStep
-from srcp_sb3.srcp.components.basic_features import BASIC_FEATURES
+from srcp_sb3.srcp.components.basic_features import BASIC_FEATURES, FeaturesConfig
+
+
+@dataclass(frozen=True)
+class RepresentationConfig:
+    """The representations' settings (each reads its own); the defaults are the authors'."""
+
+    #: Successor-feature (and FB) discount (the paper states 0.99).
+    sf_discount: float = 0.98
+    #: Soft-update rate of the ψ/F (and B) targets.
+    tau: float = 0.01
+    #: Share of training skills taken from the basic features of the batch.
+    mix_ratio: float = 0.5
+    #: Regress only Q = ψ·z instead of all of ψ's dimensions.
+    sf_q_loss_only: bool = False
+    #: Multiply the discount by the dataset's per-transition ``discount``.
+    use_dataset_discount: bool = True
+    #: Detach the goal encoding in the φ loss (the authors' ``srcpc.py``).
+    phi_detach_goal: bool = False
+    #: Weight of FB's orthonormality loss.
+    fb_ortho_coef: float = 1.0
 
 
 class Representation(nn.Module):
     """Interface: ψ/F with targets, the basic features, training skills and inference.
 
-    Built as ``cls(repr_dim, action_dim, z_dim, net, **options)``.
+    Built as ``cls(repr_dim, action_dim, z_dim, net, config, features, features_config)``.
     """
 
     #: The encoding whose detached basic features give the training skills.
     skill_view: ClassVar[str]
+    #: ``φ(s')ᵀz`` is the reward the skill z predicts (ψ over φ; not FB's B).
+    predicts_reward: ClassVar[bool] = False
+    #: Goal skills need the current observation as well as the goal.
+    goal_needs_obs: ClassVar[bool] = False
     forward_map: ForwardMap
 
-    def __init__(self, z_dim: int, discount: float, tau: float, mix_ratio: float) -> None:
+    def __init__(self, z_dim: int, config: RepresentationConfig) -> None:
         super().__init__()
-        self.z_dim, self.discount, self.tau, self.mix_ratio = z_dim, discount, tau, mix_ratio
+        self.z_dim, self.config = z_dim, config
+
+    @classmethod
+    def feature_names(cls) -> tuple[str, ...]:
+        """The ``features`` switch values this representation takes."""
+        raise NotImplementedError
+
+    @classmethod
+    def describe_features(cls) -> str:
+        """Those values, for an error message."""
+        return " or ".join(repr(n) for n in cls.feature_names())
+
+    @classmethod
+    def features_lr_scale(cls, config: FeaturesConfig) -> float:
+        """Learning-rate multiplier of the ``features`` optimiser (φ, or FB's B)."""
+        raise NotImplementedError
+
+    @property
+    def mix_ratio(self) -> float:
+        return self.config.mix_ratio
+
+    def _discount(self, step: TrainStep) -> Tensor | None:
+        return step.discount if self.config.use_dataset_discount else None
 
     @property
     def uses_goal(self) -> bool:
@@ -113,18 +162,31 @@ class SuccessorFeatures(Representation):
 
     skill_view = "next"
 
-    def __init__(self, repr_dim: int, action_dim: int, z_dim: int, net: dict[str, Any], *,
-                 features: str = "hilp", feature_options: dict[str, Any] | None = None,
-                 discount: float = 0.98, tau: float = 0.01, mix_ratio: float = 0.5,
-                 q_loss_only: bool = False, detach_goal: bool = False) -> None:
-        super().__init__(z_dim, discount, tau, mix_ratio)
-        self.q_loss_only, self.detach_goal = q_loss_only, detach_goal
+    predicts_reward = True
+    goal_needs_obs = True
+
+    def __init__(self, repr_dim: int, action_dim: int, z_dim: int, net: dict[str, Any],
+                 config: RepresentationConfig, features: str,
+                 features_config: FeaturesConfig) -> None:
+        super().__init__(z_dim, config)
         self.forward_map = ForwardMap(repr_dim, action_dim, z_dim, net["sf_hidden_dim"],
                                       net["sf_embed_dim"])
         self.forward_map_target = copy.deepcopy(self.forward_map).requires_grad_(False)
-        self.features = BASIC_FEATURES.get(features)(repr_dim, action_dim, z_dim,
-                                                     net["phi_hidden_dim"],
-                                                     **(feature_options or {}))
+        learner = BASIC_FEATURES.get(features)
+        self.features = learner(repr_dim, action_dim, z_dim, net["phi_hidden_dim"],
+                                **learner.options(features_config))
+
+    @classmethod
+    def feature_names(cls) -> tuple[str, ...]:
+        return BASIC_FEATURES.names()
+
+    @classmethod
+    def describe_features(cls) -> str:
+        return f"one of {list(cls.feature_names())} (ψ over those basic features)"
+
+    @classmethod
+    def features_lr_scale(cls, config: FeaturesConfig) -> float:
+        return config.phi_lr_scale
 
     @property
     def uses_goal(self) -> bool:
@@ -132,7 +194,8 @@ class SuccessorFeatures(Representation):
 
     def encoder_views(self) -> tuple[str, ...]:
         # The goal trains the encoder too unless detached (the authors' srcpc.py).
-        return ("obs", "goal") if self.uses_goal and not self.detach_goal else ("obs",)
+        detach = self.config.phi_detach_goal
+        return ("obs", "goal") if self.uses_goal and not detach else ("obs",)
 
     def phi(self, h: Tensor) -> Tensor:
         return self.features.phi(h)
@@ -143,9 +206,9 @@ class SuccessorFeatures(Representation):
     def loss(self, step: TrainStep) -> Loss:
         h, next_h = step.h["obs"], step.h["next"]
         f1, f2, tf1, tf2 = self._forward_maps(h, step)
-        target = sf_target(self.features.phi(next_h), tf1, tf2, step.z, self.discount,
-                           step.discount)
-        psi = sf_loss(f1, f2, target, step.z, q_only=self.q_loss_only)
+        target = sf_target(self.features.phi(next_h), tf1, tf2, step.z,
+                           self.config.sf_discount, self._discount(step))
+        psi = sf_loss(f1, f2, target, step.z, q_only=self.config.sf_q_loss_only)
         goal = step.h.get("goal")
         is_goal = states_equal(step.batch["obs"], step.batch["goal"]) if self.uses_goal else None
         feat = self.features.loss(h, step.action, next_h, goal, is_goal)
@@ -171,7 +234,7 @@ class SuccessorFeatures(Representation):
         self.features.after_update()
 
     def update_targets(self) -> None:
-        soft_update(self.forward_map_target, self.forward_map, self.tau)
+        soft_update(self.forward_map_target, self.forward_map, self.config.tau)
         self.features.update_targets()
 
 
@@ -180,17 +243,26 @@ class ForwardBackward(Representation):
     (``fb_ddpg.py``), with B's orthonormality loss."""
 
     skill_view = "obs"  # fb_ddpg.py mixes the skills of the current observations
+    #: fb_ddpg.py trains B at the base learning rate (sf.py's ×5 is for φ).
+    B_LR_SCALE = 1.0
 
-    def __init__(self, repr_dim: int, action_dim: int, z_dim: int, net: dict[str, Any], *,
-                 discount: float = 0.98, tau: float = 0.01, mix_ratio: float = 0.5,
-                 ortho_coef: float = 1.0) -> None:
-        super().__init__(z_dim, discount, tau, mix_ratio)
-        self.ortho_coef = ortho_coef
+    def __init__(self, repr_dim: int, action_dim: int, z_dim: int, net: dict[str, Any],
+                 config: RepresentationConfig, features: str = "fb",
+                 features_config: FeaturesConfig | None = None) -> None:
+        super().__init__(z_dim, config)
         self.forward_map = ForwardMap(repr_dim, action_dim, z_dim, net["sf_hidden_dim"],
                                       net["sf_embed_dim"])
         self.forward_map_target = copy.deepcopy(self.forward_map).requires_grad_(False)
         self.backward_map = BackwardMap(repr_dim, z_dim, net["backward_hidden_dim"])
         self.backward_map_target = copy.deepcopy(self.backward_map).requires_grad_(False)
+
+    @classmethod
+    def feature_names(cls) -> tuple[str, ...]:
+        return ("fb",)
+
+    @classmethod
+    def features_lr_scale(cls, config: FeaturesConfig) -> float:
+        return cls.B_LR_SCALE
 
     def phi(self, h: Tensor) -> Tensor:
         return self.backward_map(h)
@@ -204,9 +276,11 @@ class ForwardBackward(Representation):
         b_next = self.backward_map(step.h["next"])
         with torch.no_grad():
             target_b = self.backward_map_target(step.h["next"])
-        fbl = fb_loss(f1, f2, b_next, tf1, tf2, target_b, self.discount, step.discount)
+        fbl = fb_loss(f1, f2, b_next, tf1, tf2, target_b, self.config.sf_discount,
+                      self._discount(step))
         ortho = orthonormality_loss(b_next)
-        return Loss(fbl + self.ortho_coef * ortho, {"fb_loss": fbl, "ortho_loss": ortho})
+        return Loss(fbl + self.config.fb_ortho_coef * ortho,
+                    {"fb_loss": fbl, "ortho_loss": ortho})
 
     def infer_skill(self, phi: Tensor, rewards: Tensor, quantile: float | None) -> Tensor:
         return fb_infer_skill(phi, rewards)  # FB never filters rewards
@@ -219,10 +293,22 @@ class ForwardBackward(Representation):
                 "features": list(self.backward_map.parameters())}
 
     def update_targets(self) -> None:
-        soft_update(self.forward_map_target, self.forward_map, self.tau)
-        soft_update(self.backward_map_target, self.backward_map, self.tau)
+        soft_update(self.forward_map_target, self.forward_map, self.config.tau)
+        soft_update(self.backward_map_target, self.backward_map, self.config.tau)
 
 
 REPRESENTATIONS: Registry[type[Representation]] = Registry("representation")
 REPRESENTATIONS.register("sf")(SuccessorFeatures)
 REPRESENTATIONS.register("fb")(ForwardBackward)
+
+
+def representation_for(features: str) -> str:
+    """The representation whose registry row takes ``features``; a ValueError listing every
+    valid value otherwise."""
+    rows = [(name, REPRESENTATIONS.get(name)) for name in REPRESENTATIONS.names()]
+    for name, cls in rows:
+        if features in cls.feature_names():
+            return name
+    choices = " or ".join(cls.describe_features()
+                          for _, cls in sorted(rows, key=lambda r: len(r[1].feature_names())))
+    raise ValueError(f"features must be {choices}, got {features!r}.")
