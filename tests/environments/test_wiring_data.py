@@ -114,11 +114,13 @@ def test_relabelled_and_cached_rewards_are_the_task_rewards_of_the_physics(maze_
 # --- distractions ---------------------------------------------------------------------------
 
 WALKER_PIXELS = {"image_size": 32, "render_quality": "fast", "max_episode_steps": 10}
-ACTIONS = np.random.default_rng(0).uniform(-1, 1, (2, 4, 6)).astype(np.float32)
+ACTIONS = np.random.default_rng(0).uniform(-1, 1, (3, 4, 6)).astype(np.float32)
 
 
 def _rollout(**kwargs):
-    """Two episodes (the first seeded) of fixed actions: newest frames, rewards, physics."""
+    """Three episodes (the first seeded) of fixed actions: newest frames, rewards, physics.
+    (Three: a stray draw from the env's PCG64 can leave the second episode's seed alone,
+    as it hands out the buffered half of the first 64-bit draw.)"""
     env = gym.make("SRCP/WalkerPixels-v0", **WALKER_PIXELS, **kwargs)
     frames, rewards, physics = [], [], []
     for e, actions in enumerate(ACTIONS):
@@ -140,7 +142,7 @@ def clean_walker():
 
 
 def test_colour_distraction_keeps_physics_and_recolours_the_sky(clean_walker):
-    """color_hard: the same actions and seed give the same physics and rewards over two
+    """color_hard: the same actions and seed give the same physics and rewards over three
     episodes (the distraction's RNG is not the env's), while the sky's pixels change."""
     frames0, rewards0, physics0 = clean_walker
     frames, rewards, physics = _rollout(distraction="color_hard")
