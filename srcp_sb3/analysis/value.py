@@ -149,7 +149,7 @@ def plot_value_analysis(result: dict[str, Any], out: str | os.PathLike) -> Path:
     plt = pyplot()
     trajs = result["trajectories"]
     panels = [("pred_reward", "mean predicted reward φ(s′)ᵀz")] \
-        if result["spearman_reward"] is not None or result["features"] == "hilp" else []
+        if any(t["pred_reward"] is not None for t in trajs) else []
     panels.append(("pred_value", "mean predicted value ψ(s,a,z)ᵀz"))
     fig, axes = plt.subplots(1, len(panels) + 1, figsize=(3.6 * (len(panels) + 1), 3.3))
     sources = list(dict.fromkeys(t["source"] for t in trajs))

@@ -21,6 +21,7 @@ is :mod:`~srcp_sb3.srcp.skills`, the dataset/env/model checks :mod:`~srcp_sb3.sr
 
 from __future__ import annotations
 
+import difflib
 import inspect
 import io
 import pathlib
@@ -151,6 +152,17 @@ class SRCP(SkillMixin, OfflineAlgorithm):
     policy: SRCPPolicy
     #: The components and their settings; ``model.cfg_omega`` etc. read it.
     components: ComponentSpec
+
+    def __new__(cls, *args: Any, **kwargs: Any) -> SRCP:
+        # Python's own error names the bad keyword only: add the close match and the choices.
+        valid = [k for k in inspect.signature(SRCP.__init__).parameters if k != "self"]
+        unknown = sorted(set(kwargs) - set(valid))
+        if unknown:
+            close = difflib.get_close_matches(unknown[0], valid, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise TypeError(f"{cls.__name__} got unknown arguments {unknown}{hint}; valid: "
+                            f"{valid}.")
+        return super().__new__(cls)
 
     def __init__(
         self,

@@ -1,0 +1,63 @@
+"""One home per setting: the ``SRCP`` keywords become frozen component configs once, the
+components and the model read the same object, and a setting cannot drift after the build."""
+
+import inspect
+
+import pytest
+from fakes import TINY_ALGO, TINY_POLICY, tiny_state_dataset
+
+from srcp_sb3 import SRCP
+from srcp_sb3.common.consistency_policy import CfgMix
+from srcp_sb3.srcp.components.representations import representation_for
+from srcp_sb3.srcp.components.spec import SETTINGS, ComponentSpec
+
+DATA = tiny_state_dataset()
+
+
+def tiny(**kw) -> SRCP:
+    return SRCP("MlpPolicy", None, dataset=DATA, seed=0, policy_kwargs=dict(TINY_POLICY),
+                **{**TINY_ALGO, **kw})
+
+
+def test_every_keyword_default_is_its_configs_default():
+    params = inspect.signature(SRCP.__init__).parameters
+    spec = ComponentSpec("saliency_dynamics", "hilp", "consistency")
+    assert {k: params[k].default for k in SETTINGS} == {k: spec.setting(k) for k in SETTINGS}
+
+
+def test_model_and_components_read_one_value():
+    model = tiny(cfg_omega=1.5, saliency_quantile=0.7, sf_discount=0.9)
+    p = model.policy
+    assert p.actor.config is model.components.actor_config
+    assert p.objective.config is model.components.objective_config
+    assert p.representation.config is model.components.representation_config
+    assert (model.cfg_omega, model.saliency_quantile, model.sf_discount) == (1.5, 0.7, 0.9)
+    assert isinstance(p.actor._mix, CfgMix)  # the cfg_mix name is resolved once
+
+
+def test_a_setting_cannot_change_after_the_build():
+    model = tiny()
+    with pytest.raises(AttributeError, match=r"SRCP\(\.\.\., cfg_omega=\.\.\.\)"):
+        model.cfg_omega = 1.0
+    model.tau = model.tau  # the same value (as SB3's own __init__ stores it) is fine
+
+
+def test_load_overrides_a_setting_in_the_components(tmp_path):
+    tiny().save(tmp_path / "m")
+    loaded = SRCP.load(tmp_path / "m", dataset=DATA, cfg_omega=2.5)
+    assert loaded.cfg_omega == loaded.policy.actor.config.cfg_omega == 2.5
+    assert "cfg_omega" not in vars(loaded)
+
+
+def test_unknown_keyword_names_the_close_match_and_the_choices():
+    with pytest.raises(TypeError, match=r"\['cfg_omgea'\] \(did you mean 'cfg_omega'\?\); "
+                                        r"valid: \['policy'"):
+        tiny(cfg_omgea=1.0)
+
+
+def test_the_features_registry_row_is_the_representation():
+    assert representation_for("fb") == "fb"
+    assert {representation_for(f) for f in ("hilp", "lap", "svd_sr")} == {"sf"}
+    assert tiny(features="fb").components.representation == "fb"
+    with pytest.raises(ValueError, match="features must be 'fb' or one of .*'hilp'"):
+        representation_for("dreamer")
