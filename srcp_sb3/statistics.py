@@ -5,7 +5,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import warnings
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -98,18 +100,31 @@ def aggregate_metrics(scores: dict[str, np.ndarray], reps: int = 2000, seed: int
         return np.array([metrics.aggregate_iqm(x), metrics.aggregate_mean(x),
                          metrics.aggregate_median(x), metrics.aggregate_optimality_gap(x)])
 
-    with warnings.catch_warnings():  # arch deprecates the RandomState that rliable passes
-        warnings.simplefilter("ignore", FutureWarning)
+    with warnings.catch_warnings(), _seeded_global_numpy(seed):
+        warnings.simplefilter("ignore", FutureWarning)  # arch deprecates rliable's RandomState
         return rly.get_interval_estimates(dict(scores), funcs, reps=reps,
                                           random_state=np.random.RandomState(seed))
 
 
-def performance_profiles(scores: dict[str, np.ndarray], taus: np.ndarray, reps: int = 2000
-                         ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+@contextlib.contextmanager
+def _seeded_global_numpy(seed: int) -> Iterator[None]:
+    """rliable's ``StratifiedBootstrap`` resamples with the global ``np.random.choice``
+    whatever ``random_state`` it is given: seed the global generator for the call, then put
+    the caller's state back, so the same scores and seed give the same intervals."""
+    state = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        yield
+    finally:
+        np.random.set_state(state)
+
+
+def performance_profiles(scores: dict[str, np.ndarray], taus: np.ndarray, reps: int = 2000,
+                         seed: int = 0) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """Score distributions (share of runs scoring above τ, for each τ) with 95% intervals."""
     from rliable import library as rly
 
-    with warnings.catch_warnings():
+    with warnings.catch_warnings(), _seeded_global_numpy(seed):
         warnings.simplefilter("ignore", FutureWarning)
         return rly.create_performance_profile(dict(scores), taus, reps=reps)
 

@@ -215,12 +215,10 @@ def test_report_prints_rliables_aggregates_of_the_clean_scores(tmp_path):
     assert 0.0 < p < 1.0 and f"{p:.2f}" != f"{1 - p:.2f}"  # the arguments' order shows
 
 
-@pytest.mark.xfail(strict=True, reason="rliable's StratifiedBootstrap.update_indices draws from "
-                   "the global np.random, not the RandomState that aggregate_metrics passes, so "
-                   "the report's intervals change from run to run")
 def test_seeded_aggregate_intervals_are_reproducible():
-    """The report's intervals are said to be seeded (`aggregate_metrics(seed=0)`): the same
-    scores and seed must give the same intervals."""
+    """The report's intervals are seeded (`aggregate_metrics(seed=0)`): the same scores and
+    seed give the same intervals, whatever the process drew before (rliable's bootstrap
+    draws from the global np.random, which the call seeds and restores)."""
     pytest.importorskip("rliable")
     from srcp_sb3.statistics import aggregate_metrics
 
@@ -229,6 +227,9 @@ def test_seeded_aggregate_intervals_are_reproducible():
     np.random.seed(12345)  # whatever else the process drew before
     again = aggregate_metrics(scores, reps=200, seed=0)[1]["srcp"]
     np.testing.assert_array_equal(first, again)
+    state = np.random.get_state()[1].copy()
+    aggregate_metrics(scores, reps=20, seed=0)
+    np.testing.assert_array_equal(np.random.get_state()[1], state)  # the caller's RNG is kept
 
 
 # --- sweep: a resumed `srcp sweep` reruns exactly the cells `is_done` says are not done ----
