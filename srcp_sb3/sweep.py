@@ -41,6 +41,7 @@ from typing import Any
 
 from srcp_gym.atomic import write_json_atomic, write_text_atomic
 
+from .config_files import load_config_file
 from .runs import RunConfig
 
 MARKER = "cell.json"
@@ -123,9 +124,7 @@ def parse_spec(data: Mapping[str, Any], where: str = "sweep file") -> SweepSpec:
 
 def load_spec(path: str | Path) -> SweepSpec:
     """Read a TOML/JSON sweep file (the same reader as `--config`)."""
-    from .cli import _load_config_file
-
-    return parse_spec(_load_config_file(str(path)), where=str(path))
+    return parse_spec(load_config_file(path), where=str(path))
 
 
 def format_value(value: Any) -> str:
@@ -348,6 +347,157 @@ def sigterm_as_exit() -> Iterator[None]:
         signal.signal(signal.SIGTERM, before)
 
 
+#: A driver that starts a local Ray records its processes here (one file per driver), so that
+#: the next sweep of the folder can stop those a SIGKILLed driver left running.
+RAY_RECORD = "ray-driver-{pid}.json"
+
+
+def _stat_fields(pid: int | str) -> list[str] | None:
+    """Fields 3.. of ``/proc/<pid>/stat`` (state, ppid, ...); None when gone or without /proc."""
+    try:
+        text = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    return text[text.rindex(")") + 2:].split()  # after "pid (comm) ", comm may hold spaces
+
+
+def process_start(pid: int) -> int | None:
+    """When the live process ``pid`` started (clock ticks after boot): with the pid, it names
+    one process, not a later one given the same pid. None when gone or a zombie."""
+    fields = _stat_fields(pid)
+    if fields is None or fields[0] in ("Z", "X"):
+        return None
+    return int(fields[19])  # field 22, starttime
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        raw = Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return ""
+    return raw.replace(b"\0", b" ").decode(errors="replace").strip()
+
+
+def _is_ray(pid: int, start: int | None) -> bool:
+    """``pid`` is still the process that started at ``start``, and a Ray one."""
+    return start is not None and process_start(pid) == start and "ray" in _cmdline(pid)
+
+
+def _descendants(pid: int) -> list[int]:
+    """Every process below ``pid``: a local Ray's GCS and raylet are the driver's children,
+    its workers and agents the raylet's."""
+    children: dict[int, list[int]] = {}
+    for entry in Path("/proc").glob("[0-9]*"):
+        fields = _stat_fields(entry.name)
+        if fields is not None:
+            children.setdefault(int(fields[1]), []).append(int(entry.name))
+    found, todo = [], [pid]
+    while todo:
+        kids = children.get(todo.pop(), [])
+        found += kids
+        todo += kids
+    return sorted(found)
+
+
+class RayRecord:
+    """The local Ray processes this driver started, in ``<folder>/ray-driver-<pid>.json``
+    (written atomically), until the driver shuts its Ray down and removes the file."""
+
+    def __init__(self, folder: Path, session_dir: str | None = None):
+        self.path = folder / RAY_RECORD.format(pid=os.getpid())
+        self.session_dir = session_dir
+        self.processes: dict[int, int | None] = {}
+
+    def update(self) -> None:
+        """Record the Ray processes below the driver now, if they changed (Ray starts
+        workers as cells need them)."""
+        now = {pid: process_start(pid) for pid in _descendants(os.getpid())
+               if "ray" in _cmdline(pid)}
+        if now == self.processes:
+            return
+        self.processes = now
+        me = os.getpid()
+        write_json_atomic(self.path, {
+            "driver": {"pid": me, "start": process_start(me)}, "session_dir": self.session_dir,
+            "processes": [{"pid": pid, "start": start, "cmdline": _cmdline(pid)[:200]}
+                          for pid, start in now.items()]})
+
+    def remove(self) -> None:
+        self.path.unlink(missing_ok=True)
+
+
+def stop_stale_ray(folder: Path, grace_s: float = 5.0) -> list[int]:
+    """Stop what an earlier driver of this sweep recorded (`RayRecord`) if that driver died
+    without shutting its Ray down (SIGKILL, the OOM killer); return the pids stopped.
+
+    Only recorded processes that are still the same process (start time) and a Ray one
+    (``ray`` in the command line) are signalled: a pid the system gave to another process
+    since is left alone. A record whose driver still runs is left alone too.
+    """
+    stopped = []
+    for path in sorted(folder.glob(RAY_RECORD.format(pid="*"))):
+        try:
+            record = json.loads(path.read_text())
+            driver, procs = record["driver"], record["processes"]
+            alive = driver["start"] is not None and process_start(driver["pid"]) == driver["start"]
+        except (OSError, ValueError, KeyError, TypeError):
+            continue  # not a record this code wrote; nothing in it to trust
+        if alive:
+            continue
+        left = {p["pid"]: p["start"] for p in procs if _is_ray(p["pid"], p["start"])}
+        _terminate(left, grace_s)
+        path.unlink(missing_ok=True)
+        if left:
+            print(f"Stopped {len(left)} Ray process(es) left running by the killed sweep driver "
+                  f"{driver['pid']} (Ray session {record.get('session_dir')}).", flush=True)
+        stopped += list(left)
+    return stopped
+
+
+def _terminate(processes: Mapping[int, int | None], grace_s: float) -> None:
+    """SIGTERM, then SIGKILL those still there after ``grace_s`` (Ray's agents outlive a
+    SIGTERM once their raylet is gone)."""
+    import signal
+
+    left = dict(processes)
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        for pid in left:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.kill(pid, sig)
+        deadline = time.time() + grace_s
+        while True:
+            left = {pid: start for pid, start in left.items() if _is_ray(pid, start)}
+            if not left:
+                return
+            if time.time() > deadline:
+                break
+            time.sleep(0.05)
+
+
+@contextlib.contextmanager
+def _driver_ray(ray, address: str | None,
+                record_in: Path | None) -> Iterator[RayRecord | None]:
+    """Ray for this driver: started here unless it is up already, then shut down however the
+    driver ends (SIGTERM and Ctrl-C included). What it starts on this machine is recorded in
+    ``record_in`` until then: if this driver is SIGKILLed, the next sweep stops it."""
+    if ray.is_initialized():
+        yield None
+        return
+    record = None
+    with sigterm_as_exit():
+        try:
+            context = ray.init(address=address, ignore_reinit_error=True)
+            if record_in is not None:
+                info = getattr(context, "address_info", None) or {}
+                record = RayRecord(record_in, info.get("session_dir"))
+                record.update()
+            yield record
+        finally:
+            ray.shutdown()
+            if record is not None:
+                record.remove()
+
+
 def run_sweep(spec: SweepSpec, out: str | Path, *, address: str | None = None,
               cpus_per_run: float = 1.0, gpus_per_run: float = 0.0, retries: int = 2,
               progress: bool = True, report: bool = True,
@@ -355,7 +505,8 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, address: str | None = None,
     """Run every cell not done yet as a Ray task; retry failures; then `srcp report`.
 
     Ray is started here (this machine's cores, or ``address``/``RAY_ADDRESS``) unless it is
-    already; it is shut down again only if started here.
+    already; it is shut down again only if started here. Ray processes that a killed earlier
+    driver of ``out`` left running are stopped first (`stop_stale_ray`).
     """
     ray = _ray()
     if retries < 0 or cpus_per_run < 0 or gpus_per_run < 0:
@@ -373,17 +524,15 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, address: str | None = None,
         if is_done(s.folder, s.cell.config, spec.eval):
             s.status = "skipped"
     todo = [s for s in states if s.status == "pending"]
-    started_here = False
-    stack = contextlib.ExitStack()
-    if todo and not ray.is_initialized():
-        stack.enter_context(sigterm_as_exit())
-        ray.init(address=address, ignore_reinit_error=True)
-        started_here = True
-    bar = _Progress(states, live=progress)
-    try:
+    local = address is None and "RAY_ADDRESS" not in os.environ
+    stop_stale_ray(out)
+    with contextlib.ExitStack() as stack:
+        record = stack.enter_context(_driver_ray(ray, address, out if local else None)) \
+            if todo else None
+        bar = _Progress(states, live=progress)
+        stack.callback(bar.close)
         if todo:
-            _check_resources(ray, cpus_per_run, gpus_per_run,
-                             local=address is None and "RAY_ADDRESS" not in os.environ)
+            _check_resources(ray, cpus_per_run, gpus_per_run, local=local)
             # Retries are the driver's: a raised error and a killed worker are handled alike,
             # and each retry resumes from the checkpoint the failed attempt left.
             remote = ray.remote(cell_fn).options(num_cpus=cpus_per_run,
@@ -428,11 +577,8 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, address: str | None = None,
                             bar.update(s)
                 if bar.live is not None:
                     bar.update()
-    finally:
-        bar.close()
-        if started_here:
-            ray.shutdown()
-        stack.close()
+                if record is not None:
+                    record.update()
     report_path = None
     finished = [s.folder for s in states if s.status in ("done", "skipped")]
     target = out / "report" / "report.md"
@@ -505,6 +651,6 @@ def format_summary(result: SweepResult) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["Cell", "SweepSpec", "cell_name", "expand_grid", "load_spec", "parse_spec",
-           "run_cell", "run_sweep"]
+__all__ = ["Cell", "RayRecord", "SweepSpec", "cell_name", "expand_grid", "load_spec",
+           "parse_spec", "run_cell", "run_sweep", "stop_stale_ray"]
 

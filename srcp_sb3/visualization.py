@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -119,6 +120,53 @@ def attention_comparison(policies: dict[str, object], obs: np.ndarray, action: n
     fig.tight_layout()
     _attention_colorbar(fig, shown, axes[:, 1:].ravel())
     return save_figure(fig, path)
+
+
+def run_saliency(runs: Sequence[str | os.PathLike], out: str | os.PathLike, frames: int = 4,
+                 task: str | None = None, seed: int = 0) -> Path:
+    """`srcp saliency`: the saliency grid of one pixel run, or several runs' attention side by
+    side, on ``frames`` frames of the first run's dataset; returns the PNG written in ``out``.
+
+    The skill is the task's (inferred from its rewards) or, without ``task``, one random skill
+    of norm sqrt(z_dim) drawn from ``seed``.
+    """
+    from .runs import RunConfig, load_run_dataset, load_run_model
+
+    cfgs = [RunConfig.load(run) for run in runs]
+    for run, cfg in zip(runs, cfgs, strict=True):
+        if cfg.obs_type != "pixels":
+            raise ValueError(f"Saliency pictures need pixel runs (obs_type='pixels'); {run} "
+                             f"is a {cfg.obs_type} run.")
+    looks = {(c.domain, c.render_quality) for c in cfgs}
+    if len(looks) > 1:
+        raise ValueError(f"The runs see different frames {sorted(looks)} (domain, look): "
+                         "compare runs of one domain and render look.")
+    cfg = cfgs[0]
+    dataset = load_run_dataset(cfg)  # every run is shown the same frames, from the first's data
+    batch = dataset.sample(frames, np.random.default_rng(seed))
+    methods = [c.method for c in cfgs]
+    models = {}
+    for run, c in zip(runs, cfgs, strict=True):
+        label = c.method if methods.count(c.method) == 1 else f"{c.method} ({Path(run).name})"
+        models[label] = load_run_model(run, dataset=dataset, device=c.device)[1]
+
+    def skill(model) -> np.ndarray:
+        if task:
+            return model.infer_skill(task=task)
+        z = np.random.default_rng(seed).normal(size=model.z_dim)
+        return z / np.linalg.norm(z) * np.sqrt(model.z_dim)
+
+    what = f"skill: {task or 'random'}"
+    if len(models) == 1:
+        (label, model), = models.items()
+        path = Path(out) / f"saliency_{cfg.domain}.png"
+        return saliency_grid(model.policy, batch["obs"], batch["action"], skill(model), path,
+                             quantile=model.saliency_quantile,
+                             title=f"{label} {cfg.domain} — {what}")
+    path = Path(out) / f"attention_{cfg.domain}_{'_'.join(methods)}.png"
+    return attention_comparison({k: m.policy for k, m in models.items()}, batch["obs"],
+                                batch["action"], {k: skill(m) for k, m in models.items()}, path,
+                                title=f"{cfg.domain}: attention of each method — {what}")
 
 
 VIDEO_FORMATS = (".gif", ".mp4")

@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
+import signal
+import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -11,9 +16,16 @@ from test_cli import TINY, collect_args
 
 from srcp_sb3.cli import main
 from srcp_sb3.runs import RunConfig, checkpoints, model_steps, pretrain
-from srcp_sb3.sweep import cell_name, expand_grid, parse_spec, run_sweep
-
-ray = pytest.importorskip("ray")
+from srcp_sb3.sweep import (
+    RAY_RECORD,
+    RayRecord,
+    cell_name,
+    expand_grid,
+    parse_spec,
+    process_start,
+    run_sweep,
+    stop_stale_ray,
+)
 
 EVAL = {"episodes": 1, "inference_transitions": 50, "max_episode_steps": 5,
         "tasks": ["stand", "walk"]}
@@ -93,6 +105,7 @@ def test_ray_missing_says_which_extra(tmp_path, monkeypatch, capsys):
 
 @pytest.fixture(scope="module")
 def local_ray():
+    ray = pytest.importorskip("ray")
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     yield
     ray.shutdown()
@@ -221,3 +234,149 @@ def test_sigterm_reaches_the_drivers_cleanup():
                 cleaned.append(True)
     assert cleaned == [True] and stop.value.code == 128 + signal.SIGTERM
     assert signal.getsignal(signal.SIGTERM) is before  # restored
+
+
+# --- a SIGKILLed driver: the next sweep stops the local Ray it left --------------------
+
+needs_proc = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
+
+
+def sleeper(*argv: str, ignore_sigterm: bool = False) -> subprocess.Popen:
+    """A python that sleeps, with ``argv`` in its command line (``ray::...`` looks like Ray)."""
+    code = "import signal, sys, time\n"
+    if ignore_sigterm:  # as Ray's agents do once their raylet is gone
+        code += "signal.signal(signal.SIGTERM, signal.SIG_IGN)\n"
+    code += "print(flush=True)\ntime.sleep(120)\n"
+    p = subprocess.Popen([sys.executable, "-c", code, *argv], stdout=subprocess.PIPE)
+    p.stdout.readline()  # its handler is set
+    return p
+
+
+def entry(p: subprocess.Popen, start: int | None = None) -> dict:
+    return {"pid": p.pid, "start": process_start(p.pid) if start is None else start,
+            "cmdline": ""}
+
+
+@needs_proc
+def test_stale_record_stops_only_its_live_ray_processes(tmp_path, capsys):
+    left = sleeper("ray::IDLE")
+    stubborn = sleeper("ray::DashboardAgent", ignore_sigterm=True)
+    moved = sleeper("ray::other")  # the recorded pid's process ended; this one got the pid
+    plain = subprocess.Popen(["sleep", "120"])  # recorded pid now a process that is not Ray
+    busy = sleeper("ray::busy")  # recorded by a driver that still runs
+    dead = sleeper("ray::gone")
+    dead_entry = entry(dead)
+    dead.kill()
+    dead.wait()
+    procs = [left, stubborn, moved, plain, busy]
+    try:
+        stale = tmp_path / RAY_RECORD.format(pid=dead.pid)
+        stale.write_text(json.dumps({
+            "driver": dead_entry, "session_dir": "/tmp/ray/session_x",
+            "processes": [entry(left), entry(stubborn), entry(moved, process_start(moved.pid) - 1),
+                          entry(plain), dead_entry]}))
+        live = tmp_path / RAY_RECORD.format(pid=os.getpid())
+        me = {"pid": os.getpid(), "start": process_start(os.getpid())}
+        live.write_text(json.dumps({"driver": me, "processes": [entry(busy)]}))
+
+        assert stop_stale_ray(tmp_path, grace_s=0.5) == [left.pid, stubborn.pid]
+        assert left.wait(timeout=10) == -signal.SIGTERM
+        assert stubborn.wait(timeout=10) == -signal.SIGKILL  # after the grace
+        assert [p.poll() for p in (moved, plain, busy)] == [None] * 3
+        assert not stale.exists() and live.exists()
+        out = capsys.readouterr().out
+        assert out == (f"Stopped 2 Ray process(es) left running by the killed sweep driver "
+                       f"{dead.pid} (Ray session /tmp/ray/session_x).\n")
+        assert stop_stale_ray(tmp_path) == [] and capsys.readouterr().out == ""
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait()
+
+
+@needs_proc
+def test_driver_records_the_ray_processes_below_it(tmp_path):
+    worker, other = sleeper("ray::IDLE"), subprocess.Popen(["sleep", "120"])
+    try:
+        record = RayRecord(tmp_path, "/tmp/ray/session_y")
+        record.update()
+        data = json.loads(record.path.read_text())
+        assert record.path.name == f"ray-driver-{os.getpid()}.json"
+        assert data["driver"] == {"pid": os.getpid(), "start": process_start(os.getpid())}
+        pids = [p["pid"] for p in data["processes"]]
+        assert worker.pid in pids and other.pid not in pids
+        assert stop_stale_ray(tmp_path) == []  # its driver (this process) still runs
+        worker.kill()
+        worker.wait()
+        record.update()  # the processes changed: written again
+        assert worker.pid not in [p["pid"] for p in json.loads(record.path.read_text())[
+            "processes"]]
+        record.remove()
+        assert not record.path.exists()
+    finally:
+        for p in (worker, other):
+            p.kill()
+            p.wait()
+
+
+DRIVER = """
+import sys, time
+
+from srcp_sb3.sweep import parse_spec, run_sweep
+
+
+def hang(folder, cfg, eval_kwargs):
+    time.sleep(600)
+
+
+run_sweep(parse_spec({"seed": [0]}), sys.argv[1], progress=False, report=False, cell_fn=hang,
+          poll_s=0.2)
+"""
+
+
+@needs_proc
+def test_sigkilled_driver_leaves_no_ray_processes_after_the_next_sweep(local_ray, tmp_path,
+                                                                      capsys):
+    """Issue 29: a SIGKILLed driver cannot shut its Ray down; the next sweep of the folder
+    stops what it recorded (and only that)."""
+    from srcp_sb3.sweep import _cmdline, _is_ray
+
+    out = tmp_path / "sweep"
+    env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
+    driver = subprocess.Popen([sys.executable, "-c", DRIVER, str(out)], env=env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    path, procs = out / RAY_RECORD.format(pid=driver.pid), []
+
+    def cell_recorded() -> bool:  # the worker running the cell is among the recorded
+        return any(_cmdline(p["pid"]) == "ray::hang" for p in procs)
+
+    try:
+        deadline = time.time() + 180
+        while time.time() < deadline and not cell_recorded():
+            time.sleep(0.5)
+            with contextlib.suppress(OSError, ValueError):
+                procs = json.loads(path.read_text())["processes"]
+        assert cell_recorded(), "the driver recorded no worker of its local Ray"
+    finally:
+        driver.kill()
+        driver.wait()
+    try:
+        time.sleep(2)  # what dies with the driver has died
+        lingering = [p for p in procs if _is_ray(p["pid"], p["start"])]
+
+        def quick(folder, cfg, eval_kwargs):
+            import time
+
+            return {"status": "done", "started": time.time(), "finished": time.time()}
+
+        result = run_sweep(parse_spec({"seed": [0]}), out, progress=False, report=False,
+                           cell_fn=quick)
+        assert result.count("done") == 1
+        assert not [p for p in procs if _is_ray(p["pid"], p["start"])]
+        assert not path.exists()
+        if lingering:
+            assert "left running by the killed sweep driver" in capsys.readouterr().out
+    finally:
+        for p in procs:
+            if _is_ray(p["pid"], p["start"]):
+                os.kill(p["pid"], signal.SIGKILL)
