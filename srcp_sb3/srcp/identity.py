@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
+from stable_baselines3.common.type_aliases import GymEnv
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
 
 
@@ -134,3 +135,54 @@ def check_identity(model_domain: str | None, model_look: dict[str, Any] | None,
                 f"This model was trained on pixels rendered with {model_look}; the {what} "
                 f"renders with {dict(look)} ({diff}). Make the {what} with the model's "
                 "settings.")
+
+
+class IdentityMixin:
+    """A model's dataset and env, checked against what it was trained for: ``set_dataset``,
+    ``set_env`` and the record of its domain, tasks and render look."""
+
+    domain: str | None
+    tasks: tuple[str, ...] | None
+    render_settings: dict[str, Any] | None
+    _dataset: Any
+
+    def _pixel_policy(self) -> bool:
+        raise NotImplementedError
+
+    def set_dataset(self, dataset: Any) -> None:
+        """Attach an offline dataset after checking it against the spaces and the env.
+
+        Raises ValueError when its observations or actions do not match.
+        """
+        if dataset is None:
+            self._dataset = None
+            return
+        check_dataset(dataset, self.observation_space, self.action_space, self._pixel_policy(),
+                      getattr(self.policy_class, "__name__", str(self.policy_class)),
+                      local_env(self.env))
+        check_identity(self.domain, self.render_settings,
+                       getattr(dataset, "domain", None),
+                       getattr(dataset, "render_settings", None), "dataset")
+        self._dataset = dataset
+        self.domain = getattr(dataset, "domain", None) or self.domain
+        if self.domain is not None and self.tasks is None:
+            self.tasks = tuple(getattr(dataset, "tasks", ()) or ()) or None
+        self.render_settings = getattr(dataset, "render_settings", None) or self.render_settings
+
+    def _record_env_identity(self, env: Any) -> None:
+        found = env_identity(env)
+        if found is None:
+            return
+        domain, tasks, look = found
+        check_identity(getattr(self, "domain", None),
+                       getattr(self, "render_settings", None), domain, look, "env")
+        self.domain, self.tasks = domain, tasks
+        if look is not None:
+            self.render_settings = look
+
+    def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
+        super().set_env(env, force_reset)
+        self._record_env_identity(local_env(self.env))
+        found = dataset_from_env(self.env)
+        if found is not None:
+            self.set_dataset(found)

@@ -22,8 +22,17 @@ from torch import Tensor
 from srcp_sb3.common.callbacks import OfflineProgressBarCallback
 from srcp_sb3.common.prefetch import BatchPrefetcher
 from srcp_sb3.common.torch_utils import param_dtype
+from srcp_sb3.srcp.components.base import Loss
 
 SelfOffline = TypeVar("SelfOffline", bound="OfflineAlgorithm")
+
+#: Version of the saved-model layout; 1 (no ``saved_format``): before the components;
+#: 2: the settings as flat attributes; 3: a :class:`ComponentSpec`.
+FORMAT = 3
+
+
+class NonFiniteLossError(FloatingPointError):
+    """A loss became NaN or infinite; training stopped before applying the update."""
 
 
 class OfflineAlgorithm(OffPolicyAlgorithm):
@@ -57,9 +66,80 @@ class OfflineAlgorithm(OffPolicyAlgorithm):
                              "(save(..., include_optimizer=False)): it acts and infers skills "
                              "but cannot train; resume from a full model file or checkpoint.")
 
+    def save(self, path, exclude=None, include=None,  # type: ignore[override]
+             include_optimizer: bool = True) -> None:
+        """SB3 ``save``, plus the training noise generator so ``learn`` resumes exactly.
+
+        ``include_optimizer=False`` leaves out the optimisers' states (Adam's two moments,
+        about two thirds of a model file): the file acts, infers skills and evaluates, but
+        ``learn`` refuses to resume from it.
+        """
+        self._generator_state = (self.device.type, self._generator.get_state())
+        from srcp_sb3 import __version__
+
+        self.saved_format, self.saved_by = FORMAT, __version__
+        was_inference_only = self.inference_only
+        self.inference_only = was_inference_only or not include_optimizer
+        rewound = self._prefetcher.rewound() if self._prefetcher is not None else None
+        ahead = self._np_rng.bit_generator.state
+        if rewound is not None:  # a batch is drawn ahead: store the state before that draw
+            self._np_rng.bit_generator.state = rewound
+        try:
+            super().save(path, exclude=exclude, include=include)
+        finally:
+            self._np_rng.bit_generator.state = ahead
+            self.inference_only = was_inference_only
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "_dataset", "_generator", "actor", "_scaler",
+                "_prefetcher", "_autocast"]
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        if self.inference_only:
+            return ["policy"], []
+        return ["policy", *(f"policy.{n}" for n in self.policy.optimizers)], []
+
     def train_step(self, batch: dict[str, Tensor]) -> dict[str, float]:
         """One update on a tensor batch; returns the scalar losses and diagnostics."""
         raise NotImplementedError
+
+    # ----- one update: finiteness, the fp16 scaler ------------------------------------------
+    def _backward(self, loss: Tensor, retain_graph: bool = False) -> None:
+        scaled = self._scaler.scale(loss) if self._scaler is not None else loss
+        scaled.backward(retain_graph=retain_graph)
+
+    def _step(self, optimizer: torch.optim.Optimizer) -> None:
+        if self._scaler is not None:
+            self._scaler.step(optimizer)
+        else:
+            optimizer.step()
+
+    def _update(self, name: str, loss: Loss, optimizers: list[torch.optim.Optimizer],
+                batch: dict[str, Tensor], retain_graph: bool = False) -> None:
+        """Check the loss is finite, backpropagate it and step ``optimizers``."""
+        self._check(name, loss, batch)
+        self._backward(loss.total, retain_graph=retain_graph)
+        for opt in optimizers:
+            self._step(opt)
+            opt.zero_grad(set_to_none=True)
+
+    def _check(self, name: str, loss: Loss, batch: dict[str, Tensor]) -> None:
+        if not self.check_finite or bool(torch.isfinite(loss.total).all()):
+            return
+        parts = [f"{k}={v.item():.4g}" for k, v in loss.logs.items() if v.numel() == 1]
+        bad = [
+            k for k, v in batch.items() if v.is_floating_point() and not torch.isfinite(v).all()
+        ]
+        where = (
+            f" The batch has non-finite values in {bad}: check the dataset."
+            if bad
+            else " The batch is finite: the networks diverged (try a lower learning rate)."
+        )
+        raise NonFiniteLossError(
+            f"SRCP: {name} is {loss.total.item()} ({', '.join(parts)}) at gradient step "
+            f"{self._n_updates + 1}; training stopped before applying it.{where}"
+        )
+
 
     def _setup_learn(
         self,

@@ -44,34 +44,29 @@ from srcp_sb3.common.precision import (
 )
 from srcp_sb3.srcp import identity
 from srcp_sb3.srcp.components.actors import ActorConfig
-from srcp_sb3.srcp.components.base import Loss, TrainStep
+from srcp_sb3.srcp.components.base import TrainStep
 from srcp_sb3.srcp.components.basic_features import FeaturesConfig
 from srcp_sb3.srcp.components.encoder_objectives import ObjectiveConfig
 from srcp_sb3.srcp.components.representations import RepresentationConfig
 from srcp_sb3.srcp.components.spec import SETTINGS, SWITCHES, ComponentSpec
-from srcp_sb3.srcp.offline import OfflineAlgorithm
+from srcp_sb3.srcp.identity import IdentityMixin
+from srcp_sb3.srcp.offline import FORMAT, NonFiniteLossError, OfflineAlgorithm
 from srcp_sb3.srcp.policies import CnnPolicy, MlpPolicy, SRCPPolicy, check_action_space
 from srcp_sb3.srcp.presets import PRESETS
 from srcp_sb3.srcp.skills import _DEFAULT, REWARD_QUANTILE, SkillMixin
 
 SelfSRCP = TypeVar("SelfSRCP", bound="SRCP")
 
-#: Version of the saved-model layout; 1 (no ``saved_format``): before the components;
-#: 2: the settings as flat attributes; 3: a :class:`ComponentSpec`.
-FORMAT = 3
-#: Old names of this module's helpers (now in :mod:`~srcp_sb3.srcp.identity`).
+#: Old names of this module's helpers (now in :mod:`~srcp_sb3.srcp.identity`, ``offline``).
 check_observation = identity.check_observation
+__all__ = ["FORMAT", "SRCP", "NonFiniteLossError", "check_observation"]
 
 
-class NonFiniteLossError(FloatingPointError):
-    """A loss became NaN or infinite; training stopped before applying the update."""
-
-
-class SRCP(SkillMixin, OfflineAlgorithm):
+class SRCP(SkillMixin, IdentityMixin, OfflineAlgorithm):
     """SRCP: offline zero-shot RL from a reward-free dataset (CVPR 2026).
 
     Defaults are the authors' released code (DESIGN §4); where the paper's text
-    differs, the paper's value is an option (noted below).
+    differs, the paper's value is an option (``docs/fidelity.md``).
 
     :param policy: ``"CnnPolicy"`` (pixels), ``"MlpPolicy"`` (states) or a policy class.
     :param env: env (or id) carrying the dataset (``env.get_wrapper_attr("dataset")``);
@@ -80,9 +75,10 @@ class SRCP(SkillMixin, OfflineAlgorithm):
     :param batch_size: batch size, 512.
     :param dataset: offline dataset (``OfflineDataset`` interface); overrides the env's.
     :param z_dim: skill dimension d, 50.
-    :param features: ``"fb"`` (forward-backward) or the basic features under successor
-        features ψ: ``"hilp"`` (HILP), ``"lap"``, ``"contrastive"``, ``"autoencoder"``,
-        ``"svd_sr"`` (LRA-SR), ``"transition"`` (FDM).
+    :param features: the basic features, whose ``REPRESENTATIONS`` row is the
+        representation: ``"fb"`` (forward-backward) or successor features ψ over
+        ``"hilp"`` (HILP), ``"lap"``, ``"contrastive"``, ``"autoencoder"``, ``"svd_sr"``
+        (LRA-SR) or ``"transition"`` (FDM).
     :param encoder_loss: what trains the encoder: ``"saliency_dynamics"`` (SRCP's SE: ICM on
         o and on the saliency-masked o_α), ``"dynamics"`` (ICM, no saliency), ``"sr"`` (the
         SR losses, "w/o SE"/HILP/FB/SF-*), ``"saliency_dynamics+sr"`` (both, the authors'
@@ -91,43 +87,21 @@ class SRCP(SkillMixin, OfflineAlgorithm):
     :param actor: ``"consistency"`` (consistency policy with CFG), ``"ddpg"`` ("w/o CP") or
         ``"diffusion"`` (a diffusion policy sampled in ``diffusion_steps``).
     :param encoder_trunk: pixel encoder with the 512-d ``Linear-LN-Tanh`` trunk. ``None``:
-        the authors' choice, i.e. no trunk for the pure baselines (a DDPG actor over an
-        encoder trained without the dynamics loss: HILP, FB, SF-*, HILP-TACO) and a trunk
-        otherwise.
-    :param sf_discount: successor-feature (and FB) discount, 0.98 (the paper states 0.99).
-    :param hilp_discount: HILP value discount γ_h, 0.96.
-    :param expectile: HILP expectile τ, 0.5.
+        the authors' choice, i.e. no trunk for their pure baselines (a DDPG actor over an
+        encoder trained without the dynamics loss: HILP, FB, SF-*, HILP-TACO), else a trunk.
+    :param sf_discount ... taco_window, phi_detach_goal: the components' settings, each
+        documented on the field of its config (:class:`~.components.encoder_objectives.
+        ObjectiveConfig`, :class:`~.components.representations.RepresentationConfig`,
+        :class:`~.components.basic_features.FeaturesConfig`,
+        :class:`~.components.actors.ActorConfig`), whose default is the keyword's.
+        ``model.<setting>`` reads them; they are fixed once the model is built.
     :param p_randomgoal: probability of a random dataset goal for HILP, 0.375.
     :param future_discount: geometric offset discount of future goals, 0.99.
-    :param mix_ratio: share of training skills taken from features of next states, 0.5.
-    :param saliency_beta: weight β of the saliency-masked dynamics terms, 0.5.
-    :param saliency_quantile: pixels ≥ this per-frame quantile of saliency are kept, 0.9.
-    :param squared_rep_error: squared L2 dynamics errors (paper text) instead of plain norms.
-    :param cfg_omega: classifier-free guidance weight ω, 3.
-    :param cfg_mix: where guidance mixes the two branches: ``"raw"`` (authors' ``cm1.py``:
-        unclamped outputs, one clamp after) or ``"clamped"`` (paper text: clamp, mix, clamp).
-    :param lambda_cond: weight λ1 of the conditional consistency (BC) loss, 0.2.
-    :param lambda_uncond: weight λ2 of the unconditional consistency loss, 0.2.
-    :param tau: soft-update rate of the ψ/F (and B) targets, 0.01.
-    :param phi_tau: soft-update rate of the HILP φ targets, 0.005.
-    :param phi_lr_scale: learning-rate multiplier of HILP φ, 5.
-    :param phi_mean_momentum: EMA momentum of the φ running mean, 0.995.
-    :param sf_q_loss_only: regress only Q = ψ·z instead of all of ψ's dimensions.
-    :param use_dataset_discount: multiply the SF/FB discount by the dataset's ``discount``.
-    :param n_noise_levels: consistency noise levels N, 40.
-    :param sigma_data, sigma_min, sigma_max, rho: Karras schedule (0.5, 0.002, 80, 7).
     :param augment_pad: DrQ random-shift padding for pixels (0 disables), 3.
-    :param ddpg_noise_std, ddpg_noise_clip: DDPG training action noise (0.2, 0.3).
-    :param fb_ortho_coef: weight of FB's orthonormality loss, 1.
-    :param diffusion_steps: denoiser calls per action of the diffusion actor, 1.
-    :param taco_horizon: TACO's K (the action sequence a_t..a_{t+K−1} and o_{t+K}), 3.
-    :param taco_window: Premier-TACO's negative window W (± steps around o_{t+K}), 5.
     :param reward_quantile: HILP-feature skill inference keeps rewards ≥ this quantile;
         ``None`` uses every labelled transition. Default: the authors' choice per agent,
         0.9 for the SRCP agents (``srcp.py``/``srcpc.py``) and ``None`` for the pure
         baselines (their ``sf.py``: HILP). FB inference never filters.
-    :param phi_detach_goal: detach the goal encoding in the φ loss, so the SR losses reach
-        the encoder only through the observation (the authors' ``srcpc.py``), False.
     :param inference_samples: labelled transitions used by ``infer_skill(task=...)``, 10,000.
     :param check_finite: raise :class:`NonFiniteLossError` when a loss is NaN/inf.
     :param precision: ``"fp32"``, ``"bf16"`` (CPU with AVX512-BF16/AMX, or CUDA; elsewhere
@@ -334,52 +308,14 @@ class SRCP(SkillMixin, OfflineAlgorithm):
         stochastic sampler). Evaluation uses it unless told otherwise."""
         return self.policy.eval_deterministic
 
-    # ----- spaces, dataset and env ------------------------------------------------------
+    # ----- spaces -------------------------------------------------------------------------
     def _check_spaces(self) -> None:
         check_action_space(self.action_space)
         if isinstance(self.policy_class, type) and issubclass(self.policy_class, SRCPPolicy):
             self.policy_class.check_observation_space(self.observation_space)
 
-    def set_dataset(self, dataset: Any) -> None:
-        """Attach an offline dataset after checking it against the spaces and the env.
-
-        Raises ValueError when its observations or actions do not match.
-        """
-        if dataset is None:
-            self._dataset = None
-            return
-        pixel_policy = isinstance(self.policy_class, type) and issubclass(
-            self.policy_class, CnnPolicy)
-        identity.check_dataset(dataset, self.observation_space, self.action_space,
-                               pixel_policy, getattr(self.policy_class, "__name__",
-                                                     str(self.policy_class)),
-                               identity.local_env(self.env))
-        identity.check_identity(self.domain, self.render_settings,
-                                getattr(dataset, "domain", None),
-                                getattr(dataset, "render_settings", None), "dataset")
-        self._dataset = dataset
-        self.domain = getattr(dataset, "domain", None) or self.domain
-        if self.domain is not None and self.tasks is None:
-            self.tasks = tuple(getattr(dataset, "tasks", ()) or ()) or None
-        self.render_settings = getattr(dataset, "render_settings", None) or self.render_settings
-
-    def _record_env_identity(self, env: Any) -> None:
-        found = identity.env_identity(env)
-        if found is None:
-            return
-        domain, tasks, look = found
-        identity.check_identity(getattr(self, "domain", None),
-                                getattr(self, "render_settings", None), domain, look, "env")
-        self.domain, self.tasks = domain, tasks
-        if look is not None:
-            self.render_settings = look
-
-    def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
-        super().set_env(env, force_reset)
-        self._record_env_identity(identity.local_env(self.env))
-        found = identity.dataset_from_env(self.env)
-        if found is not None:
-            self.set_dataset(found)
+    def _pixel_policy(self) -> bool:
+        return isinstance(self.policy_class, type) and issubclass(self.policy_class, CnnPolicy)
 
     # ----- model setup ----------------------------------------------------------------
     def _adopt_flat_settings(self) -> None:
@@ -439,39 +375,6 @@ class SRCP(SkillMixin, OfflineAlgorithm):
         if self._np_rng is None:
             self._np_rng = np.random.default_rng(self.seed)
 
-    def save(self, path, exclude=None, include=None,  # type: ignore[override]
-             include_optimizer: bool = True) -> None:
-        """SB3 ``save``, plus the training noise generator so ``learn`` resumes exactly.
-
-        ``include_optimizer=False`` leaves out the optimisers' states (Adam's two moments,
-        about two thirds of a model file): the file acts, infers skills and evaluates, but
-        ``learn`` refuses to resume from it.
-        """
-        self._generator_state = (self.device.type, self._generator.get_state())
-        from srcp_sb3 import __version__
-
-        self.saved_format, self.saved_by = FORMAT, __version__
-        was_inference_only = self.inference_only
-        self.inference_only = was_inference_only or not include_optimizer
-        rewound = self._prefetcher.rewound() if self._prefetcher is not None else None
-        ahead = self._np_rng.bit_generator.state
-        if rewound is not None:  # a batch is drawn ahead: store the state before that draw
-            self._np_rng.bit_generator.state = rewound
-        try:
-            super().save(path, exclude=exclude, include=include)
-        finally:
-            self._np_rng.bit_generator.state = ahead
-            self.inference_only = was_inference_only
-
-    def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_dataset", "_generator", "actor", "_scaler",
-                "_prefetcher", "_autocast"]
-
-    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
-        if self.inference_only:
-            return ["policy"], []
-        return ["policy", *(f"policy.{n}" for n in self.policy.optimizers)], []
-
     @classmethod
     def load(  # type: ignore[override]
         cls: type[SelfSRCP],
@@ -529,16 +432,6 @@ class SRCP(SkillMixin, OfflineAlgorithm):
         if self._scaler is not None:
             self._scaler.update()
         return logs
-
-    def _backward(self, loss: Tensor, retain_graph: bool = False) -> None:
-        scaled = self._scaler.scale(loss) if self._scaler is not None else loss
-        scaled.backward(retain_graph=retain_graph)
-
-    def _step(self, optimizer: torch.optim.Optimizer) -> None:
-        if self._scaler is not None:
-            self._scaler.step(optimizer)
-        else:
-            optimizer.step()
 
     def _train_step(self, batch: dict[str, Tensor]) -> dict[str, float]:
         """Algorithm 1 over the policy's components (no method names here)."""
@@ -611,32 +504,6 @@ class SRCP(SkillMixin, OfflineAlgorithm):
         inputs += list(objective.extra_views(step, p).items())
         if inputs:
             h.update(zip([k for k, _ in inputs], p.encode(*(v for _, v in inputs)), strict=True))
-
-    def _update(self, name: str, loss: Loss, optimizers: list[torch.optim.Optimizer],
-                batch: dict[str, Tensor], retain_graph: bool = False) -> None:
-        """Check the loss is finite, backpropagate it and step ``optimizers``."""
-        self._check(name, loss, batch)
-        self._backward(loss.total, retain_graph=retain_graph)
-        for opt in optimizers:
-            self._step(opt)
-            opt.zero_grad(set_to_none=True)
-
-    def _check(self, name: str, loss: Loss, batch: dict[str, Tensor]) -> None:
-        if not self.check_finite or bool(torch.isfinite(loss.total).all()):
-            return
-        parts = [f"{k}={v.item():.4g}" for k, v in loss.logs.items() if v.numel() == 1]
-        bad = [
-            k for k, v in batch.items() if v.is_floating_point() and not torch.isfinite(v).all()
-        ]
-        where = (
-            f" The batch has non-finite values in {bad}: check the dataset."
-            if bad
-            else " The batch is finite: the networks diverged (try a lower learning rate)."
-        )
-        raise NonFiniteLossError(
-            f"SRCP: {name} is {loss.total.item()} ({', '.join(parts)}) at gradient step "
-            f"{self._n_updates + 1}; training stopped before applying it.{where}"
-        )
 
 
 def _setting_property(name: str) -> property:

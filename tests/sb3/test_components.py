@@ -162,17 +162,24 @@ def test_the_diffusion_bc_loss_is_zero_for_a_perfect_denoiser(monkeypatch):
 
 
 @pytest.mark.parametrize("preset", sorted(PRESETS))
-def test_every_preset_save_load_gives_the_same_predict(tmp_path, preset):
-    model = tiny(**{**PRESETS[preset], "diffusion_steps": 2}
-                 if "diffusion" in preset else PRESETS[preset])
+def test_every_preset_trains_infers_acts_and_round_trips(tmp_path, preset):
+    """The one test that trains every preset (states; the float64 regression pins the
+    numbers): finite losses, a skill on the √d sphere, actions, and save/load."""
+    diffusion = {"diffusion_steps": 2} if "diffusion" in preset else {}
+    model = tiny(**{**PRESETS[preset], **diffusion})
     model.learn(2, log_interval=0)
-    model.set_skill(model.infer_skill("reach_top_left"))
-    obs = DATA.sample(4, np.random.default_rng(0))["obs"]
+    assert all(np.isfinite(v) for v in model.last_losses.values())
+    z = model.infer_skill("reach_top_left")
+    assert z.shape == (8,) and np.isclose(np.linalg.norm(z), np.sqrt(8), atol=1e-4)
+    model.set_skill(z)
+    obs = DATA.sample(5, np.random.default_rng(0))["obs"]
     before, _ = model.predict(obs, deterministic=True)
+    assert before.shape == (5, 2)
     model.save(tmp_path / "m")
     loaded = SRCP.load(tmp_path / "m", dataset=DATA)
     after, _ = loaded.predict(obs, deterministic=True)
     np.testing.assert_array_equal(before, after)
+    assert model.features_type == PRESETS[preset]["features"]
     assert loaded.method == model.method
 
 

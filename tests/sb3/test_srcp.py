@@ -102,19 +102,6 @@ def test_same_seed_same_parameters(kind):
     assert not state_dicts_equal(sa, sc)
 
 
-@pytest.mark.parametrize("preset", sorted(PRESETS))
-def test_every_preset_trains(preset):
-    model = make_model("states", **PRESETS[preset])
-    model.learn(2, log_interval=0)
-    assert all(np.isfinite(v) for v in model.last_losses.values())
-    z = model.infer_skill("reach_top_left")
-    assert z.shape == (8,) and np.isclose(np.linalg.norm(z), np.sqrt(8), atol=1e-4)
-    a, _ = model.set_skill(z).predict(sample_obs("states"), deterministic=True)
-    assert a.shape == (5, 2)
-    assert model.features_type == PRESETS[preset]["features"]
-    assert model.method == preset
-
-
 def test_trunk_defaults_follow_the_authors():
     assert make_model("pixels").policy.encoder.repr_dim == TINY_POLICY["repr_dim"]
     hilp = make_model("pixels", **PRESETS["hilp"])
