@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .common.saliency import guided_attribution, saliency_mask, sf_q_value
+from .common.saliency import SALIENCY_QUANTILE, guided_attribution, saliency_mask, sf_q_value
 
 
 def saliency_maps(policy, obs: np.ndarray, action: np.ndarray, z: np.ndarray,
-                  quantile: float = 0.9) -> tuple[np.ndarray, np.ndarray]:
+                  quantile: float = SALIENCY_QUANTILE) -> tuple[np.ndarray, np.ndarray]:
     """Guided-backprop |∂Q/∂o| (max over RGB, per frame) and the top-(1-quantile) mask.
 
     Q = F1(f(o), a, z)ᵀz, exactly what trains the saliency-dynamics encoder.
@@ -35,7 +35,7 @@ def saliency_maps(policy, obs: np.ndarray, action: np.ndarray, z: np.ndarray,
 
 
 def saliency_grid(policy, obs: np.ndarray, action: np.ndarray, z: np.ndarray,
-                  path: str | os.PathLike, quantile: float = 0.9,
+                  path: str | os.PathLike, quantile: float = SALIENCY_QUANTILE,
                   title: str = "") -> Path:
     """One row per observation: the newest frame, its saliency mask, the heatmap overlaid."""
     import matplotlib

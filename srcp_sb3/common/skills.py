@@ -65,7 +65,12 @@ def mix_skills_from_features(
     return mix_skills(z, features_to_skills(phi_next_perm), mix_ratio, generator)
 
 
-def infer_skill_from_rewards(phi: Tensor, rewards: Tensor, quantile: float | None = 0.9) -> Tensor:
+#: The SRCP agents keep rewards ≥ this quantile for HILP-feature inference (``srcp.py``).
+REWARD_QUANTILE = 0.9
+
+
+def infer_skill_from_rewards(phi: Tensor, rewards: Tensor,
+                             quantile: float | None = REWARD_QUANTILE) -> Tensor:
     """Zero-shot skill: ``√d · normalize(lstsq(φ, r))``.
 
     Args:

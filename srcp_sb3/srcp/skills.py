@@ -16,8 +16,6 @@ from torch import Tensor
 
 #: ``infer_skill(quantile=...)`` left out: the model's ``reward_quantile``.
 _DEFAULT: Any = object()
-#: The SRCP agents keep rewards ≥ this quantile for HILP-feature inference (``srcp.py``).
-REWARD_QUANTILE = 0.9
 
 SelfSkills = TypeVar("SelfSkills", bound="SkillMixin")
 

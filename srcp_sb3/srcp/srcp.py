@@ -42,6 +42,7 @@ from srcp_sb3.common.precision import (
     keep_fp32_boundaries,
     resolve_precision,
 )
+from srcp_sb3.common.skills import REWARD_QUANTILE
 from srcp_sb3.srcp import identity
 from srcp_sb3.srcp.components.actors import ActorConfig
 from srcp_sb3.srcp.components.base import TrainStep
@@ -53,7 +54,7 @@ from srcp_sb3.srcp.identity import IdentityMixin
 from srcp_sb3.srcp.offline import FORMAT, NonFiniteLossError, OfflineAlgorithm
 from srcp_sb3.srcp.policies import CnnPolicy, MlpPolicy, SRCPPolicy, check_action_space
 from srcp_sb3.srcp.presets import PRESETS
-from srcp_sb3.srcp.skills import _DEFAULT, REWARD_QUANTILE, SkillMixin
+from srcp_sb3.srcp.skills import _DEFAULT, SkillMixin
 
 SelfSRCP = TypeVar("SelfSRCP", bound="SRCP")
 
