@@ -39,3 +39,17 @@ def test_a_selection_that_fails_clean_makes_its_rows_invalid(tmp_path):
     assert status.startswith("invalid (fails clean")
     missing = run_one(m, work, sys.executable, 60, ["no_such_test.py"], {})[0]
     assert missing.startswith("invalid")  # a collection error is no catch
+
+
+def test_the_readme_states_the_score_of_the_current_list():
+    """The README's `make mutation` score is of today's list: its N is the row count."""
+    import re
+
+    from mutation import MUTATIONS
+
+    readme = (Path(__file__).parents[1] / "README.md").read_text()
+    found = re.search(r"`make mutation`[^\n]*\n?[^\n]*?(\d+)/(\d+) caught", readme)
+    assert found, "the README states the score of a full `make mutation` run as K/N caught"
+    caught, rows = map(int, found.groups())
+    assert rows == len(MUTATIONS), "rerun `make mutation` and state the score of this list"
+    assert caught / rows >= 0.95
