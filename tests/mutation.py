@@ -229,9 +229,9 @@ MUTATIONS = [
     Mutation("settings given at load are not adopted", A,
              "        if flat:\n            self.components = self.components.replace(**flat)\n",
              "", "tests/sb3/test_configs.py"),
-    Mutation("the spec drops the actor's settings", "srcp_sb3/srcp/components/spec.py",
-             "configs = {where: cls_(**{k: v for k, v in settings.items() if SETTINGS[k] == where})",
-             "configs = {where: cls_() for k in [0]",
+    Mutation("the spec drops the components' settings", "srcp_sb3/srcp/components/spec.py",
+             "getattr(self, where), **{k: v for k, v in changes.items() if SETTINGS[k] == where})",
+             "getattr(self, where))",
              "tests/sb3/test_configs.py"),
     # --- wiring beyond the algorithm: each public path calls its pure function ----------
     Mutation('RND reward ignores rnd_scale', 'srcp_sb3/exploration/rnd.py',

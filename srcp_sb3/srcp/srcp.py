@@ -58,9 +58,7 @@ from srcp_sb3.srcp.skills import _DEFAULT, SkillMixin
 
 SelfSRCP = TypeVar("SelfSRCP", bound="SRCP")
 
-#: Old names of this module's helpers (now in :mod:`~srcp_sb3.srcp.identity`, ``offline``).
-check_observation = identity.check_observation
-__all__ = ["FORMAT", "SRCP", "NonFiniteLossError", "check_observation"]
+__all__ = ["FORMAT", "SRCP", "NonFiniteLossError"]
 
 
 class SRCP(SkillMixin, IdentityMixin, OfflineAlgorithm):

@@ -60,12 +60,7 @@ class ComponentSpec:
                       **settings: Any) -> ComponentSpec:
         """A spec from the switches and component settings by keyword (``cfg_omega=...``);
         an unknown keyword fails with the valid ones."""
-        unknown = sorted(set(settings) - set(SETTINGS))
-        if unknown:
-            raise TypeError(f"Unknown component settings {unknown}; valid: {sorted(SETTINGS)}.")
-        configs = {where: cls_(**{k: v for k, v in settings.items() if SETTINGS[k] == where})
-                   for where, cls_ in _CONFIG_FIELDS.items()}
-        return cls(encoder_loss, features, actor, **configs)
+        return cls(encoder_loss, features, actor).replace(**settings)
 
     def replace(self, **changes: Any) -> ComponentSpec:
         """A copy with switches (by argument or attribute name) and settings changed."""
