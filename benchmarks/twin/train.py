@@ -306,7 +306,7 @@ def report(out: Path, methods: list[str]) -> str:
     return "\n\n".join(parts)
 
 
-def main(argv: list[str] | None = None) -> None:
+def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--methods", nargs="+", default=["srcp", "hilp", "fb"])
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
@@ -321,20 +321,29 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--out", default="bench_runs/twin/states")
     p.add_argument("--report-only", action="store_true")
     p.add_argument("--smoke", action="store_true", help="tiny sizes: checks the pipeline")
-    args = p.parse_args(argv)
+    return p
+
+
+def prepare(args: argparse.Namespace) -> tuple[Any, Path]:
+    """Collect the random-skill data (resumable) and load it: (dataset, its folder)."""
+    from srcp_gym.datasets.collect import collect
+    from srcp_sb3.runs import RunConfig, load_run_dataset
+
+    data = Path(args.out) / "data" / DOMAIN / "random_skill"
+    collect(DOMAIN, "random_skill", args.episodes, out=data, seed=0, workers=0,
+            max_episode_steps=args.max_episode_steps, progress=False)
+    return load_run_dataset(RunConfig(domain=DOMAIN, dataset=str(data),
+                                      obs_type="states")), data
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = build_parser().parse_args(argv)
     if args.smoke:
         for k, v in SMOKE.items():
             setattr(args, k, v)
     out = Path(args.out)
-    data = out / "data" / DOMAIN / "random_skill"
     if not args.report_only:
-        from srcp_gym.datasets.collect import collect
-        from srcp_sb3.runs import RunConfig, load_run_dataset
-
-        collect(DOMAIN, "random_skill", args.episodes, out=data, seed=0, workers=0,
-                max_episode_steps=args.max_episode_steps, progress=False)
-        dataset = load_run_dataset(RunConfig(domain=DOMAIN, dataset=str(data),
-                                             obs_type="states"))
+        dataset, data = prepare(args)
         # Seed by seed, so that a partial run has every method.
         for seed in args.seeds:
             for method in args.methods:

@@ -1,0 +1,114 @@
+"""The evidence campaign's files: pages rendered from committed units, and the queue."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+BENCH = Path(__file__).resolve().parents[2] / "benchmarks"
+sys.path.insert(0, str(BENCH))
+
+import campaign  # noqa: E402
+import results  # noqa: E402
+
+
+def test_pages_equal_their_rendering_from_the_committed_units():
+    # A page edited by hand, or a unit committed without rendering, fails here.
+    assert results.render_pages(check=True) == []
+
+
+def _twin_unit(method: str, seed: int, ours: float, theirs: float) -> dict:
+    tasks = ("flip", "run", "stand", "walk")
+    return {"method": method, "seed": seed, "steps": 3000, "batch_size": 256, "width": 256,
+            "eval_episodes": 5, "inference_transitions": 10000,
+            "ours": {t: ours + i for i, t in enumerate(tasks)},
+            "theirs": {t: theirs + i for i, t in enumerate(tasks)}}
+
+
+@pytest.fixture
+def results_dir(tmp_path, monkeypatch):
+    monkeypatch.setattr(results, "RESULTS", tmp_path / "results")
+    return tmp_path / "results"
+
+
+def test_unit_file_records_machine_commit_and_returns(results_dir):
+    path = results.write_unit("twin_states", "fb_s0", _twin_unit("fb", 0, 90.0, 95.0))
+    assert path == results_dir / "twin_states" / "fb_s0.json"
+    record = json.loads(path.read_text())
+    assert record["ours"]["flip"] == 90.0 and record["unit"] == "fb_s0"
+    assert {"cpu", "torch_cpu_capability", "threads", "gpu", "date"} <= set(record["machine"])
+    assert len(record["git"]["commit"]) == 40
+
+
+def test_twin_table_gives_paired_difference_and_whether_its_ci_holds_zero(results_dir):
+    # FB: ours 10 above theirs on every seed -> the paired CI excludes 0 (noisy sides do not
+    # matter, the pairing removes the seed effect). SRCP: differences of both signs.
+    for seed, base in enumerate([50.0, 80.0, 20.0]):
+        results.write_unit("twin_states", f"fb_s{seed}", _twin_unit("fb", seed, base + 10, base))
+        results.write_unit("twin_states", f"srcp_s{seed}",
+                           _twin_unit("srcp", seed, base + (-5, 5, 1)[seed], base))
+    text = results.render_twin_states()
+    fb = next(line for line in text.splitlines() if line.startswith("| FB |"))
+    srcp = next(line for line in text.splitlines() if line.startswith("| SRCP |"))
+    assert "+10.0 [+10.0, +10.0]" in fb and fb.endswith("**no** |")
+    assert "0, 1, 2" in fb
+    assert srcp.endswith("| yes |")
+    # Unpaired, FB's sides overlap: the mean of ours is inside the authors' interval's span.
+    assert f"{np.mean([61.5, 91.5, 31.5]):.1f} [" in fb
+
+
+def test_render_fills_marked_blocks_and_refuses_unknown_ones():
+    page = "text\n<!-- results: twin_states -->\nold typed table\n<!-- /results -->\nafter\n"
+    rendered = results.render_page(page)
+    assert "old typed table" not in rendered and rendered.endswith("<!-- /results -->\nafter\n")
+    with pytest.raises(SystemExit, match="unknown results block 'nope'"):
+        results.render_page("<!-- results: nope -->\n<!-- /results -->\n")
+
+
+def _fake_units(calls: list[str], fail: set[str]) -> list[campaign.Unit]:
+    def make(name: str) -> campaign.Unit:
+        def run(work: Path) -> dict:
+            calls.append(name)
+            if name in fail:
+                raise KeyboardInterrupt  # cut off mid-unit
+            return {"value": name}
+
+        return campaign.Unit("fake", name, "fake/kind", 60.0, run)
+
+    return [make("a"), make("b"), make("c")]
+
+
+def test_queue_skips_finished_units_and_keeps_a_cut_off_unit_pending(results_dir, tmp_path,
+                                                                     monkeypatch):
+    calls: list[str] = []
+    monkeypatch.setattr(campaign, "all_units", lambda: _fake_units(calls, {"b"}))
+    monkeypatch.setattr(campaign, "pin", lambda cpus: "test")
+    results.write_unit("fake", "a", {"value": "a", "unit_seconds": 600.0})
+    with pytest.raises(KeyboardInterrupt):
+        campaign.main(["--work", str(tmp_path / "work")])
+    assert calls == ["b"]  # a was committed already: skipped
+    assert [u.name for u in campaign.pending()] == ["b", "c"]
+    assert (tmp_path / "work" / "timing" / "fake__b.json").exists()
+    # ETA of a pending unit of the same kind: the measured 600 s, not the 60 s estimate.
+    eta = campaign.eta_seconds(tmp_path / "work", campaign.pending())
+    assert eta[1] == pytest.approx(600.0)
+    calls.clear()
+    monkeypatch.setattr(campaign, "all_units", lambda: _fake_units(calls, set()))
+    campaign.main(["--work", str(tmp_path / "work")])
+    assert calls == ["b", "c"] and campaign.pending() == []
+    record = json.loads((results_dir / "fake" / "c.json").read_text())
+    assert record["value"] == "c" and record["unit_seconds"] >= 0
+
+
+def test_units_that_need_native_bf16_are_skipped_where_it_is_missing(monkeypatch):
+    import srcp_sb3.common.hardware as hardware
+
+    unit = campaign.Unit("x", "y", "x/y", 1.0, lambda w: {}, needs="native_bf16")
+    monkeypatch.setattr(hardware, "machine", lambda: {"native_bf16_cpu": False})
+    assert "native bf16" in campaign.can_run(unit)
+    monkeypatch.setattr(hardware, "machine", lambda: {"native_bf16_cpu": True})
+    assert campaign.can_run(unit) is None
