@@ -22,5 +22,10 @@ def apply_config(parser: argparse.ArgumentParser, command: argparse.ArgumentPars
     unknown = set(values) - set(vars(args))
     if unknown:
         parser.error(f"unknown keys in {args.config}: {sorted(unknown)}")
+    # An append flag (`--run`) would add to the file's list: take each flag the command
+    # line gives from a parse whose defaults for the file's keys are None.
+    command.set_defaults(**dict.fromkeys(values))
+    given = {k: v for k, v in vars(parser.parse_args(argv)).items()
+             if k in values and v is not None}
     command.set_defaults(**values)
-    return parser.parse_args(argv)
+    return argparse.Namespace(**{**vars(parser.parse_args(argv)), **given})
