@@ -20,7 +20,7 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from srcp_gym.atomic import atomic_path
-from srcp_gym.datasets.paths import safe_name
+from srcp_gym.datasets.paths import dataset_name, safe_name
 
 from .evaluation import (
     DEFAULT_EPISODES,
@@ -100,7 +100,7 @@ class RunConfig:
         if not isinstance(self.dataset, str | os.PathLike):
             raise ValueError(f"{where}dataset must be a name or a path, got {self.dataset!r}.")
         try:
-            safe_name(Path(self.dataset).name, "dataset")
+            dataset_name(Path(self.dataset).name)
         except ValueError as exc:
             raise ValueError(f"{where}{exc}") from None
         for name, least in (("steps", 1), ("batch_size", 2), ("eval_episodes", 1),
@@ -406,7 +406,7 @@ def evaluate_run(run: str | os.PathLike, tasks: list[str] | None = None,
     dataset = load_run_dataset(cfg)
     _, model = load_run_model(run, dataset=dataset, checkpoint=checkpoint, device=cfg.device)
     common = dict(method=safe_name(cfg.method, "method"),
-                  dataset_name=safe_name(Path(cfg.dataset).name, "dataset"),
+                  dataset_name=dataset_name(Path(cfg.dataset).name),
                   seed=cfg.seed if seed is None else seed, n_episodes=n_episodes,
                   n_inference=n_inference, n_envs=n_envs, deterministic=deterministic,
                   progress_bar=progress_bar)

@@ -26,7 +26,7 @@ from .errors import (
 )
 from .exorl import read_episode, scan_buffer, write_episode
 from .frames import FrameStore, RenderReport, default_settings, render_frames
-from .paths import default_root, locate, safe_name
+from .paths import dataset_name, default_root, locate
 from .wrapper import OfflineDatasetWrapper
 
 
@@ -40,7 +40,7 @@ def render_dataset(name_or_path, domain: str, *, root=None, render_settings=None
     (``work_dir``: write the frames there instead of beside the buffer; ``ray``: on a Ray
     cluster, see :func:`render_frames`)."""
     loc = locate(name_or_path, domain, root, work_dir)
-    safe_name(loc.directory.name, "dataset")  # the rule collect and pretrain apply
+    dataset_name(loc.directory.name)  # the rule collect and pretrain apply
     settings = render_settings or default_settings(domain, image_size, camera_id,
                                                    render_quality)
     if not scan_buffer(loc.buffer):

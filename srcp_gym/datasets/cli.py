@@ -254,7 +254,7 @@ def run_download(args: argparse.Namespace) -> int:
     if args.list:
         print(dl.format_listing(args.root, args.base_url))
         return 0
-    if not args.domain or not args.algo:
+    if not args.domain or args.algo is None:  # an empty --algo meets the name rule
         raise dl.DownloadError("srcp download needs --domain and --algo (or --list to see "
                                "what ExORL publishes).")
     report = dl.download(args.domain, args.algo, episodes=args.episodes, root=args.root,

@@ -169,7 +169,8 @@ def collect(domain: str, agent: str = "random", episodes: int = 10, *,
     _check_agent(agent, domain, agent_options)
     if int(episodes) != episodes or episodes < 0:
         raise ValueError(f"episodes must be a non-negative integer, got {episodes!r}.")
-    name = name or agent.replace(":", "_").replace(".", "_")
+    if name is None:  # an empty --name is refused by the name rule, not replaced
+        name = agent.replace(":", "_").replace(".", "_")
     directory = collection_directory(domain, name, out, root)
     loc = DatasetLocation(directory, directory / BUFFER_DIR, name)
     config = {"domain": domain, "agent": agent, "agent_options": dict(agent_options or {}),

@@ -44,7 +44,7 @@ from pathlib import Path, PurePosixPath
 from ..atomic import atomic_path, write_json_atomic
 from .errors import DatasetError
 from .exorl import parse_episode_file_name, scan_buffer
-from .paths import BUFFER_DIR, ENV_VAR, default_root
+from .paths import BUFFER_DIR, ENV_VAR, collection_directory, dataset_name, default_root
 
 EXORL_URL = "https://dl.fbaipublicfiles.com/exorl"
 URL_ENV_VAR = "SRCP_EXORL_URL"
@@ -127,14 +127,6 @@ def archive_url(domain: str, algo: str, base: str | None = None) -> str:
     """``<base>/<domain>/<algo>.zip``, ExORL's ``download.sh`` pattern."""
     domain, algo = resolve(domain, algo)
     return f"{base_url(base)}/{domain}/{algo}.zip"
-
-
-def dataset_directory(domain: str, algo: str, root: str | os.PathLike | None = None,
-                      out: str | os.PathLike | None = None) -> Path:
-    if out is not None:
-        return Path(out).expanduser()
-    base = Path(root).expanduser() if root is not None else default_root()
-    return base / domain / algo
 
 
 def _disk_error(exc: OSError, what: str) -> DownloadError:
@@ -507,9 +499,10 @@ def download(domain: str, algo: str, *, episodes: int | None = None,
     """
     if episodes is not None and (int(episodes) != episodes or episodes < 1):
         raise DownloadError(f"--episodes must be a positive integer, got {episodes!r}.")
+    dataset_name(algo)  # the rule of every dataset name, before ExORL's list
     domain, algo = resolve(domain, algo)
     url = archive_url(domain, algo, base)
-    directory = dataset_directory(domain, algo, root, out)
+    directory = collection_directory(domain, algo, out, root)
     buffer = directory / BUFFER_DIR
     done = _up_to_date(directory, buffer, url, episodes)
     if done is not None:

@@ -33,7 +33,7 @@ import numpy as np
 
 from .errors import CorruptEpisodeError, DatasetError, DatasetNotFoundError
 from .exorl import TASK_REWARD_PREFIX, episode_index_of, read_episode, scan_buffer, write_episode
-from .paths import BUFFER_DIR, default_root, locate
+from .paths import BUFFER_DIR, collection_directory, dataset_name, locate
 
 INSTALL_HINT = "pip install 'srcp[minari]'"
 # Minari's own grammar is (namespace/)name(-vN) with the version optional; we require the
@@ -263,6 +263,9 @@ def import_minari(dataset_id: str, *, out: str | os.PathLike | None = None,
 
     minari = _minari()
     check_dataset_id(dataset_id)
+    if name is None:
+        name = dataset_id.rsplit("/", 1)[-1]
+    dataset_name(name)  # before any reading: the rule of every dataset name
     if not minari_path(dataset_id).exists():
         raise DatasetNotFoundError(
             f"No Minari dataset {dataset_id!r} under {minari_path('')} "
@@ -279,13 +282,7 @@ def import_minari(dataset_id: str, *, out: str | os.PathLike | None = None,
         raise DatasetError(f"Minari dataset {dataset_id!r} was not made from an srcp env "
                            f"(env spec: {getattr(ds.env_spec, 'id', None)}); pass --domain.")
     cls = get_domain_class(domain)
-    if name is None:
-        name = dataset_id.rsplit("/", 1)[-1]
-    if out is not None:
-        directory = Path(out).expanduser()
-    else:
-        directory = (Path(root).expanduser() if root is not None else default_root()) \
-            / domain / name
+    directory = collection_directory(domain, name, out, root)
     buffer = directory / BUFFER_DIR
     if scan_buffer(buffer) and not overwrite:
         raise DatasetError(f"{buffer} already holds episodes; pass --overwrite to replace "

@@ -24,6 +24,22 @@ def safe_name(name: str, what: str) -> str:
     return name
 
 
+#: The dataset-name rule, stated in every refusal.
+DATASET_NAME_RULE = ("a dataset name is one folder under <root>/<domain>: letters, digits and "
+                     "_ . + -, starting with a letter or digit, with no '/' and no '..'")
+
+
+def dataset_name(name: str) -> str:
+    """``name`` if it follows the dataset-name rule (one folder under the data root), else a
+    DatasetError stating the rule. The one check of every command taking a dataset name."""
+    from .errors import DatasetError
+
+    if not isinstance(name, str) or not SAFE_NAME_RE.match(name) or ".." in name:
+        raise DatasetError(f"The dataset name {name!r} cannot be part of a file name: "
+                           f"{DATASET_NAME_RULE}.")
+    return name
+
+
 def default_root() -> Path:
     """The dataset root: ``$SRCP_DATA`` when set, else ``~/.srcp/datasets``."""
     value = os.environ.get(ENV_VAR)
@@ -32,11 +48,13 @@ def default_root() -> Path:
 
 def collection_directory(domain: str, name: str, out: str | os.PathLike | None = None,
                          root: str | os.PathLike | None = None) -> Path:
-    """Where a collection writes: ``out``, else ``<root or default_root()>/<domain>/<name>``;
-    its folder name must pass :func:`safe_name`, as ``pretrain`` will require."""
+    """Where a collection (collect, download, import-minari) writes: ``out``, else
+    ``<root or default_root()>/<domain>/<name>``; ``name`` and the folder's name must pass
+    :func:`dataset_name`, as ``pretrain`` will require."""
+    dataset_name(name)
     directory = Path(out).expanduser() if out is not None else \
         (Path(root).expanduser() if root is not None else default_root()) / domain / name
-    safe_name(directory.name, "dataset")
+    dataset_name(directory.name)
     return directory
 
 
@@ -74,7 +92,8 @@ def locate(name_or_path: str | os.PathLike, domain: str, root: str | os.PathLike
 
     A path (a ``PathLike``, or a string with a ``/`` or starting with ``.`` or ``~``) may point
     at the dataset directory (holding ``buffer/``), at the buffer directory itself, or at a
-    directory of ``*.npz`` files; a plain name is always looked up under the root. Nothing is
+    directory of ``*.npz`` files; a plain name is always looked up under the root and must
+    follow :func:`dataset_name`. Nothing is
     checked for existence here. ``work_dir`` moves the derived files (frames, reward cache)
     out of the dataset directory, e.g. for a read-only download.
     """
@@ -97,6 +116,7 @@ def _locate(name_or_path, domain, root) -> DatasetLocation:
         if sub.is_dir() or not any(candidate.glob("*.npz")):
             return DatasetLocation(candidate, sub, candidate.name, (sub,))
         return DatasetLocation(candidate, candidate, candidate.name, (candidate,))
+    dataset_name(raw)
     base = Path(root).expanduser() if root is not None else default_root()
     directory = base / domain / raw
     return DatasetLocation(directory, directory / BUFFER_DIR, raw, (directory / BUFFER_DIR,))

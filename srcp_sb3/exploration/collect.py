@@ -238,7 +238,8 @@ def collect_online(domain: str, agent: str = "rnd", steps: int = 1_000_000, *,
     cls_domain = get_domain_class(domain)
     cls = resolve_online_agent(agent)
     options = dict(agent_options or {})
-    name = name or agent.replace(":", "_").replace(".", "_")
+    if name is None:  # an empty --name is refused by the name rule, not replaced
+        name = agent.replace(":", "_").replace(".", "_")
     directory = collection_directory(domain, name, out, root)
     buffer, ckpt_dir = directory / BUFFER_DIR, directory / CHECKPOINT_DIR
     task = task or cls_domain.tasks[0]
