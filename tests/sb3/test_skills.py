@@ -115,3 +115,27 @@ def test_a_dataset_smaller_than_the_inference_budget_says_so():
                       r"inference_samples=10000; z is inferred from all 200"):
         z = model.infer_skill(task="reach_top_left")
     assert z.shape == (model.z_dim,)
+
+
+def test_infer_skill_draws_its_transitions_by_its_seed():
+    """``infer_skill(task=...)`` samples by ``seed=``, else by the model's seed: the same seed
+    gives the same z, another seed other transitions and so another z."""
+    import numpy as np
+    from fakes import TINY_ALGO, TINY_POLICY, make_env
+
+    from srcp_sb3 import SRCP
+
+    for model_seed in (7, 8):
+        model = SRCP("MlpPolicy", make_env(), seed=model_seed, policy_kwargs=dict(TINY_POLICY),
+                     **TINY_ALGO)
+
+        def z(model=model, **kw):
+            return model.infer_skill(task="reach_top_left", n_samples=100, **kw)
+
+        # The same draw gives z up to ~1e-4 (lstsq's float32 noise); another draw moves it by ~1.
+        default = z()
+        np.testing.assert_allclose(z(), default, atol=1e-3)
+        np.testing.assert_allclose(z(seed=model_seed), default, atol=1e-3)
+        np.testing.assert_allclose(z(seed=3), z(seed=3), atol=1e-3)
+        for other in (3, 15 - model_seed):  # 15 - 7 = 8: the other model's seed
+            assert np.abs(z(seed=other) - default).max() > 0.1, (model_seed, other)
