@@ -4,7 +4,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 export MUJOCO_GL ?= egl
 
-.PHONY: install test test-slow lint bench demo mutation docs docs-serve clean
+.PHONY: install test test-slow test-random lint bench demo mutation docs docs-serve clean
 
 $(VENV)/.installed: pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -21,6 +21,10 @@ test: install
 # Exit code 5 means "no slow tests collected", which is not a failure.
 test-slow: install
 	$(PY) -m pytest -q -m slow || test $$? -eq 5
+
+# The property tests with fresh random examples (`make test` draws the same ones every run).
+test-random: install
+	HYPOTHESIS_PROFILE=random $(PY) -m pytest -q tests/sb3/test_properties.py
 
 lint: install
 	$(VENV)/bin/ruff check .

@@ -27,8 +27,14 @@ def check_model_file(path: Any) -> Any:
     raise FileNotFoundError(f"No model file at {' or '.join(map(str, candidates))}.")
 
 
+#: The largest |value| of a float observation ``predict`` takes: far beyond any state of the
+#: domains, and far below where the encoder's float32 overflows to NaN actions (~1e19).
+OBS_LIMIT = 1e6
+
+
 def check_observation(obs: Any, space: spaces.Box) -> None:
-    """Raise ValueError unless ``obs`` (one observation or a batch) fits ``space``."""
+    """Raise ValueError unless ``obs`` (one observation or a batch) fits ``space`` (float
+    observations also within ±:data:`OBS_LIMIT`)."""
     arr = np.asarray(obs)
     shape = tuple(space.shape)
     if arr.shape != shape and (arr.ndim != len(shape) + 1 or arr.shape[1:] != shape):
@@ -50,6 +56,11 @@ def check_observation(obs: Any, space: spaces.Box) -> None:
     if arr.size and (np.any(arr < space.low) or np.any(arr > space.high)):
         raise ValueError(f"Observations must be {expected}; got values in "
                          f"[{arr.min()}, {arr.max()}].")
+    if arr.size and not np.issubdtype(space.dtype, np.integer) and \
+            np.abs(arr).max() > OBS_LIMIT:
+        raise ValueError(f"Observations must lie in [-{OBS_LIMIT:g}, {OBS_LIMIT:g}] (larger "
+                         "values overflow the networks' float32 into NaN actions); got values "
+                         f"in [{arr.min():g}, {arr.max():g}].")
 
 
 def spaces_from_dataset(dataset: Any) -> tuple[spaces.Box, spaces.Box]:

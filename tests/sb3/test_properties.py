@@ -13,7 +13,7 @@ import pytest
 from fakes import TINY_ALGO, TINY_POLICY, make_env
 
 hypothesis = pytest.importorskip("hypothesis")
-from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import HealthCheck, example, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 import srcp_gym  # noqa: E402,F401
@@ -21,7 +21,8 @@ from srcp_sb3 import SRCP  # noqa: E402
 from srcp_sb3.cli import main  # noqa: E402
 from srcp_sb3.runs import RunConfig  # noqa: E402
 
-BOUNDED = settings(max_examples=25, deadline=None, derandomize=True,
+# Seeded or not by the profile (tests/conftest.py): seeded in `make test`.
+BOUNDED = settings(max_examples=25, deadline=None,
                    suppress_health_check=[HealthCheck.function_scoped_fixture,
                                           HealthCheck.too_slow])
 ODD_NUMBERS = st.one_of(st.integers(-5, 300), st.floats(allow_nan=True, allow_infinity=True),
@@ -63,6 +64,7 @@ ARRAYS = st.one_of(
 
 @BOUNDED
 @given(z=ARRAYS, obs=ARRAYS)
+@example(z=None, obs=np.full((4,), 1.41e20))  # once drawn: NaN actions on some CPUs
 def test_skills_and_observations_work_or_say_what_is_wrong(state_model, z, obs):
     try:
         state_model.set_skill(z)
@@ -76,7 +78,21 @@ def test_skills_and_observations_work_or_say_what_is_wrong(state_model, z, obs):
     except ValueError as exc:
         assert one_line(exc), exc
         return
-    assert np.all(np.abs(action) <= 1)
+    assert np.all(np.abs(action) <= 1)  # NaN fails this too
+
+
+def test_predict_refuses_observations_beyond_the_float32_range_it_names(state_model):
+    from srcp_sb3.srcp.identity import OBS_LIMIT
+
+    state_model.set_skill(np.ones(TINY_ALGO["z_dim"]))
+    for big in (1.41e20, -1e30, 1e39):
+        with pytest.raises(ValueError, match=r"must lie in \[-1e\+06, 1e\+06\]") as exc:
+            state_model.predict(np.full((4,), big))
+        assert one_line(exc.value)
+    for edge in (OBS_LIMIT, -OBS_LIMIT):
+        for deterministic in (True, False):
+            action, _ = state_model.predict(np.full((2, 4), edge), deterministic=deterministic)
+            assert np.all(np.abs(action) <= 1)
 
 
 @BOUNDED
@@ -92,7 +108,7 @@ def test_infer_skill_works_or_says_what_is_wrong(state_model, rewards):
     assert z.shape == (TINY_ALGO["z_dim"],) and np.all(np.isfinite(z))
 
 
-@settings(max_examples=15, deadline=None, derandomize=True,
+@settings(max_examples=15, deadline=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(flag=st.sampled_from(["--steps", "--batch-size", "--checkpoint-every", "--eval-every",
                              "--eval-episodes", "--seed"]),
