@@ -63,14 +63,12 @@ def bar_chart(table, path: Path) -> Path:
 
 
 def read_progress(run_dir: Path) -> dict[str, np.ndarray]:
-    """The SB3 CSV log of a run (resumed segments `progress.NNN.csv`, then `progress.csv`)."""
-    run_dir = Path(run_dir)
-    paths = sorted(run_dir.glob("progress.*.csv")) + [run_dir / "progress.csv"]
+    """The SB3 CSV log of a run, ``progress.csv`` (a resume continues it)."""
+    path = Path(run_dir) / "progress.csv"
     rows = []
-    for path in paths:
-        if path.exists():
-            with path.open() as f:
-                rows += list(csv.DictReader(f))
+    if path.exists():
+        with path.open() as f:
+            rows = list(csv.DictReader(f))
     cols: dict[str, list[float]] = {}
     for row in rows:
         for k, v in row.items():

@@ -1,8 +1,8 @@
 """Run folders: `srcp pretrain` (checkpointed, resumable), `srcp eval`, saliency and video.
 
 A run folder holds ``config.json``, ``checkpoints/step_*.zip`` (the latest two), the SB3 CSV
-log ``progress*.csv`` (with ``eval/<task>`` columns when ``eval_every`` is set, and
-``evaluations.npz``), the final ``model.zip`` and ``eval/*.json``.
+log ``progress.csv`` (with ``eval/<task>`` columns when ``eval_every`` is set, and
+``evaluations.npz``; a resume continues both), the final ``model.zip`` and ``eval/*.json``.
 """
 
 from __future__ import annotations
@@ -183,14 +183,6 @@ class CheckpointEvery(BaseCallback):
         return True
 
 
-def _rotate_progress(run: Path) -> None:
-    """SB3's CSV logger truncates progress.csv: keep earlier segments beside it."""
-    cur = run / "progress.csv"
-    if cur.exists() and cur.stat().st_size:
-        k = len(list(run.glob("progress.*.csv")))
-        os.replace(cur, run / f"progress.{k:03d}.csv")
-
-
 def model_steps(path: Path) -> int | None:
     """Gradient steps of a saved model, read from its zip without loading it."""
     try:
@@ -248,7 +240,7 @@ def pretrain(cfg: RunConfig, out: str | os.PathLike, resume: bool = False,
 
 def _pretrain(cfg: RunConfig, run: Path, resume: bool, progress_bar: bool, verbose: int,
               callback):
-    from stable_baselines3.common.logger import configure
+    from .common.run_log import resumable_logger
 
     cfg.validate()
     if cfg.precision == "auto":  # the run records what "auto" resolved to on this device
@@ -291,7 +283,6 @@ def _pretrain(cfg: RunConfig, run: Path, resume: bool, progress_bar: bool, verbo
     ckpts = checkpoints(run) if resume else []
     if ckpts:
         model = algo.load(ckpts[-1][1], dataset=dataset, device=cfg.device)
-        _rotate_progress(run)
     else:
         kwargs = {**method_kwargs(cfg.method), **domain_preset(cfg.domain_preset, cfg.domain),
                   "precision": cfg.precision, "compile": cfg.compile, **cfg.hyperparameters}
@@ -303,7 +294,11 @@ def _pretrain(cfg: RunConfig, run: Path, resume: bool, progress_bar: bool, verbo
             raise ValueError(f"Bad --hyperparameters or --policy-kwargs: {exc}.") from exc
     run.mkdir(parents=True, exist_ok=True)
     cfg.save(run)
-    model.set_logger(configure(str(run), ["stdout", "csv"] if verbose else ["csv"]))
+    formats = ["stdout", "csv"] if verbose else ["csv"]
+    if model.tensorboard_log:  # from --hyperparameters; continued as progress.csv is
+        formats.append("tensorboard")
+    model.set_logger(resumable_logger(run, formats, model.num_timesteps,
+                                      tensorboard_dir=model.tensorboard_log))
     remaining = cfg.steps - model.num_timesteps
     callbacks = [CheckpointEvery(run, cfg.checkpoint_every)]
     if cfg.eval_every > 0:

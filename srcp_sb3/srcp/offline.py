@@ -162,7 +162,18 @@ class OfflineAlgorithm(OffPolicyAlgorithm):
         self._total_timesteps = total_timesteps
         self._num_timesteps_at_start = self.num_timesteps
         self._last_dump_step = self.num_timesteps
-        if not self._custom_logger:
+        if self._custom_logger:
+            pass
+        elif self.tensorboard_log is not None and self.num_timesteps > 0:
+            # A continued run (a loaded checkpoint): SB3's folder, but TensorBoard drops
+            # the events a killed run logged after this step.
+            from srcp_sb3.common.run_log import resumable_logger
+
+            run_id = utils.get_latest_run_id(self.tensorboard_log, tb_log_name)
+            folder = f"{self.tensorboard_log}/{tb_log_name}_{max(run_id, 1)}"
+            formats = ["stdout", "tensorboard"] if self.verbose >= 1 else ["tensorboard"]
+            self._logger = resumable_logger(folder, formats, self.num_timesteps)
+        else:
             self._logger = utils.configure_logger(
                 self.verbose, self.tensorboard_log, tb_log_name, reset_num_timesteps
             )

@@ -167,7 +167,10 @@ def test_killed_cell_resumes(local_ray, walker_data, tmp_path):
     assert result.count("done") == 1 and result.states[0].attempts == 1
     run = out / "seed=0"
     assert [s for s, _ in checkpoints(run)] == [2, 4]  # continued, not restarted
-    assert (run / "progress.000.csv").exists()  # the first segment kept by the resume
+    from srcp_sb3.report import read_progress
+
+    logged = read_progress(run)["time/total_timesteps"]
+    assert list(logged) == sorted(set(logged)) and logged[-1] == 4  # continued, one log
     assert model_steps(run / "model.zip") == 4
     assert json.loads((run / "cell.json").read_text())["status"] == "done"
 
