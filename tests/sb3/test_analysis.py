@@ -144,3 +144,18 @@ def test_report_includes_the_analyses(tiny_run, tmp_path):
     assert (tmp_path / "rep" / "probe.png").exists()
     assert f"value_stand_{tiny_run.name}.png" in text
     assert (tmp_path / "rep" / f"budget_{tiny_run.name}.png").exists()
+
+
+def test_the_probe_split_and_init_follow_their_seed():
+    splits = {s: split_episodes(10, val_fraction=0.3, seed=s) for s in range(4)}
+    for s, (train, val) in splits.items():
+        again = split_episodes(10, val_fraction=0.3, seed=s)
+        assert np.array_equal(again[0], train) and np.array_equal(again[1], val)
+    assert len({tuple(val) for _, val in splits.values()}) > 1
+    g = torch.Generator().manual_seed(0)
+    x, y = torch.randn(40, 5, generator=g), torch.randn(40, 2, generator=g)
+
+    def first_mse(seed):
+        return fit_linear_probe(x, y, x, y, iterations=1, eval_every=1, seed=seed)["val_mse"][0]
+
+    assert first_mse(3) == first_mse(3) != first_mse(4)

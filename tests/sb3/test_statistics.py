@@ -67,3 +67,27 @@ def test_bootstrap_intervals_follow_their_seed():
     assert probability_of_improvement_ci(x, y, n_boot=200, seed=4) != first
     lo, hi = first
     assert lo <= probability_of_improvement(x, y) <= hi
+
+
+def test_bootstrap_ci_is_scipys_percentile_interval():
+    from scipy.stats import bootstrap
+
+    v = RNG.normal(0, 1, 20)
+    ours = bootstrap_ci(v, n_boot=10_000, confidence=0.9)
+    theirs = bootstrap((v,), np.mean, n_resamples=10_000, confidence_level=0.9,
+                       method="percentile", random_state=1).confidence_interval
+    # Both are 10k resamples of other draws: endpoints agree to about 0.02 (v's std is 1).
+    np.testing.assert_allclose(ours, (theirs.low, theirs.high), atol=0.05)
+
+
+def test_aggregate_intervals_and_profiles_follow_their_seed():
+    from srcp_sb3.statistics import aggregate_metrics, performance_profiles
+
+    scores = {"a": RNG.uniform(0, 1, (4, 3))}
+    cis = [aggregate_metrics(scores, reps=200, seed=s)[1]["a"] for s in (0, 0, 1)]
+    np.testing.assert_array_equal(cis[0], cis[1])
+    assert not np.array_equal(cis[0], cis[2])
+    taus = np.linspace(0, 1, 11)
+    bands = [performance_profiles(scores, taus, reps=200, seed=s)[1]["a"] for s in (0, 0, 1)]
+    np.testing.assert_array_equal(bands[0], bands[1])
+    assert not np.array_equal(bands[0], bands[2])
