@@ -92,7 +92,7 @@ class OfflineAlgorithm(OffPolicyAlgorithm):
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "_dataset", "_generator", "actor", "_scaler",
-                "_prefetcher", "_autocast"]
+                "_prefetcher", "_autocast", "_built"]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         if self.inference_only:

@@ -327,6 +327,7 @@ class SRCP(SkillMixin, IdentityMixin, OfflineAlgorithm):
 
     def _setup_model(self) -> None:
         saved = getattr(self, "saved_format", FORMAT)
+        self._built = False  # the attributes of BUILT_FROM may be set until the end
         if saved > FORMAT:
             raise ValueError(
                 f"This model was saved by srcp {getattr(self, 'saved_by', '?')} (model format "
@@ -373,6 +374,7 @@ class SRCP(SkillMixin, IdentityMixin, OfflineAlgorithm):
             self._generator.seed()
         if self._np_rng is None:
             self._np_rng = np.random.default_rng(self.seed)
+        self._built = True
 
     @classmethod
     def load(  # type: ignore[override]
@@ -525,3 +527,46 @@ def _setting_property(name: str) -> property:
 for _name in [*SETTINGS, *SWITCHES.values()]:
     setattr(SRCP, _name, _setting_property(_name))
 del _name
+
+
+#: Attributes the networks are built from (their shapes, sizes and numerics): a saved model
+#: whose value differs from its weights' would not load.
+BUILT_FROM = ("z_dim", "encoder_trunk", "observation_space", "action_space", "policy_kwargs",
+              "precision", "compile")
+
+
+class _BuiltFrom:
+    """An attribute kept in the instance dict (so save and load see it as SB3 does), which
+    cannot change once ``_setup_model`` has built the networks."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj: Any, owner: type | None = None) -> Any:
+        if obj is None:
+            return self
+        try:
+            return obj.__dict__[self.name]
+        except KeyError:
+            raise AttributeError(self.name) from None
+
+    def __set__(self, obj: Any, value: Any) -> None:
+        if obj.__dict__.get("_built") and not _same(value, obj.__dict__.get(self.name)):
+            raise AttributeError(
+                f"{self.name} is fixed once the model is built (its networks are shaped by "
+                f"it): build a new model, SRCP(...) with the {self.name} you want.")
+        obj.__dict__[self.name] = value
+
+
+def _same(a: Any, b: Any) -> bool:
+    try:
+        return bool(a == b)
+    except (TypeError, ValueError):  # arrays and the like: only the same object is the same
+        return a is b
+
+
+for _name in BUILT_FROM:
+    _attr = _BuiltFrom()
+    setattr(SRCP, _name, _attr)
+    _attr.__set_name__(SRCP, _name)
+del _name, _attr

@@ -152,3 +152,23 @@ def test_a_model_saved_without_its_optimisers_acts_the_same_and_refuses_to_train
     assert slim.infer_skill(task="reach_top_left").shape == (TINY_ALGO["z_dim"],)
     with pytest.raises(ValueError, match="saved without its optimiser states"):
         slim.learn(1)
+
+
+@pytest.mark.parametrize("name, value", [
+    ("z_dim", 3), ("encoder_trunk", False), ("policy_kwargs", {"sf_hidden_dim": 8}),
+    ("observation_space", gym.spaces.Box(-1, 1, (5,))),
+    ("action_space", gym.spaces.Box(-1, 1, (3,))),
+    ("precision", "bf16"), ("compile", True)])
+def test_what_shapes_the_networks_is_read_only_after_the_build(tmp_path, name, value):
+    """model.z_dim = 3 after a load was taken, and the saved file then failed to load."""
+    model = SRCP("MlpPolicy", make_env(), seed=0, policy_kwargs=dict(TINY_POLICY), **TINY_ALGO)
+    model.save(tmp_path / "m")
+    loaded = SRCP.load(tmp_path / "m", env=make_env())
+    for m in (model, loaded):
+        with pytest.raises(AttributeError) as info:
+            setattr(m, name, value)
+        assert str(info.value).startswith(f"{name} is fixed once the model is built")
+        assert "\n" not in str(info.value)
+        setattr(m, name, getattr(m, name))  # the same value is fine
+    loaded.save(tmp_path / "again")
+    SRCP.load(tmp_path / "again", env=make_env())
