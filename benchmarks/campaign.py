@@ -101,9 +101,37 @@ def twin_states(method: str, seed: int) -> Unit:
                 {"srcp": 1500, "hilp": 700, "fb": 600}[method], run)
 
 
+# --- the float64 step equivalence, once per CPU family --------------------------------------
+
+def equivalence_unit() -> Unit:
+    """``equivalence.py --dtype float64`` (6 cases, 3 updates) on this machine's CPU family:
+    the unit is named for its torch CPU capability, so each family adds its own file."""
+    import torch
+
+    capability = torch.backends.cpu.get_cpu_capability()
+
+    def run(work: Path) -> dict[str, Any]:
+        import equivalence
+
+        cases = []
+        for agent in equivalence.AGENTS:
+            for obs_type in equivalence.OBS_TYPES:
+                r = equivalence.run_case(agent, obs_type, equivalence.Sizes(), 3, "float64")
+                cases.append({k: r[k] for k in ("agent", "obs_type", "loss_max", "param_max",
+                                                "loss_worst", "param_worst", "passed")})
+        return {"capability": capability, "dtype": "float64", "updates": 3,
+                "loss_tol": equivalence.LOSS_TOL["float64"],
+                "param_tol": equivalence.PARAM_TOL["float64"], "cases": cases,
+                "authors_versions": r["versions"]}
+
+    return Unit("equivalence", f"float64_{capability}", "equivalence", 300, run)
+
+
 def all_units() -> list[Unit]:
-    """The queue, in order: seed by seed, so a partial campaign has every method."""
-    return [twin_states(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS]
+    """The queue, in order: this CPU family's equivalence check, then the twins seed by seed
+    (so a partial campaign has every method)."""
+    return [equivalence_unit(),
+            *(twin_states(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS)]
 
 
 # --- the queue ----------------------------------------------------------------------------

@@ -182,7 +182,27 @@ def _tasks(units: dict[str, dict[str, Any]]) -> list[str]:
     return sorted(next(iter(units.values()))["ours"])
 
 
-RENDERERS: dict[str, Callable[[], str]] = {"twin_states": render_twin_states}
+def render_equivalence() -> str:
+    """One row per agent, observation and CPU family of the float64 step check."""
+    units = load_units("equivalence")
+    if not units:
+        return "No unit has finished yet: `python benchmarks/campaign.py` runs them.\n"
+    first = next(iter(units.values()))
+    lines = [f"float64, {first['updates']} updates; pass: every loss ≤ {first['loss_tol']:g} "
+             f"and every parameter tensor ≤ {first['param_tol']:g} (relative):", "",
+             "| CPU family (torch capability) | agent | obs | max loss rel | max param rel | "
+             "result | worst parameter |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    for unit in units.values():
+        for c in unit["cases"]:
+            lines.append(f"| {unit['capability']} | {c['agent'].upper()} | {c['obs_type']} | "
+                         f"{c['loss_max']:.1e} | {c['param_max']:.1e} | "
+                         f"{'PASS' if c['passed'] else '**FAIL**'} | `{c['param_worst']}` |")
+    return "\n".join([*lines, "", machines_of(list(units.values())), "",
+                      commits_of(list(units.values())), ""])
+
+
+RENDERERS: dict[str, Callable[[], str]] = {"twin_states": render_twin_states,
+                                            "equivalence": render_equivalence}
 
 
 def render_page(text: str) -> str:

@@ -206,6 +206,14 @@ class ConsistencyPolicy(nn.Module):
         )
 
     # ----- schedule -------------------------------------------------------------
+    def _apply(self, fn, recurse: bool = True):
+        out = super()._apply(fn, recurse)
+        # A cast re-derives σ from the float64 formula: a float32 schedule cast to float64
+        # would keep its float32 rounding (1e-7 off the authors' float64 σ).
+        self._sigmas = karras_sigmas(self.n_levels, self.sigma_min, self.sigma_max, self.rho,
+                                     device=self._sigmas.device, dtype=self._sigmas.dtype)
+        return out
+
     def sigmas(
         self, device: torch.device | None = None, dtype: torch.dtype = torch.float32
     ) -> Tensor:

@@ -44,6 +44,15 @@ def test_karras_schedule():
     assert s[n].item() == pytest.approx(want, rel=1e-6)
 
 
+def test_schedule_of_a_float64_policy_is_float64_exact():
+    # A float32 schedule cast up kept its rounding (1e-7 off the float64 σ): the float64
+    # twin check against the authors' code then failed on AVX-512 CPUs.
+    pol = _policy().to(torch.float64)
+    exact = [(80 ** (1 / 7) + n / 39 * (0.002 ** (1 / 7) - 80 ** (1 / 7))) ** 7 for n in range(40)]
+    assert pol.sigmas(dtype=torch.float64).tolist() == pytest.approx(exact, rel=1e-14)
+    assert pol.to(torch.float32).sigmas().dtype == torch.float32
+
+
 def test_scalings_and_weight():
     c_skip, c_out, c_in = consistency_scalings(torch.tensor([0.002, 1.0]))
     assert c_skip[0].item() == pytest.approx(1.0) and c_out[0].item() == 0.0
