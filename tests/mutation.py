@@ -361,6 +361,27 @@ MUTATIONS = [
              'self._start_distraction(np.random.default_rng((episode_seed, 0xD15)))',
              'self._start_distraction(self.np_random)',
              'tests/environments/test_wiring_data.py -k colour'),
+    # --- what users rely on: flags over --config, seeds, our statistics against rliable's ---
+    Mutation("a --config key beats the flag given", "srcp_sb3/cli/config.py",
+             "return argparse.Namespace(**{**vars(parser.parse_args(argv)), **given})",
+             "return argparse.Namespace(**{**vars(parser.parse_args(argv)), **values})",
+             "tests/sb3/test_cli_config.py"),
+    Mutation("an append flag adds to the config's list", "srcp_sb3/cli/config.py",
+             "command.set_defaults(**dict.fromkeys(values))", "command.set_defaults(**values)",
+             "tests/sb3/test_cli_config.py"),
+    Mutation("infer_skill ignores its seed", "srcp_sb3/srcp/skills.py",
+             "rng = np.random.default_rng(self.seed if seed is None else seed)",
+             "rng = np.random.default_rng(0)", "tests/sb3/test_skills.py -k seed"),
+    Mutation("our P(improvement) compares the wrong way", "srcp_sb3/statistics.py",
+             "gt = (x[:, None, :] > y[None, :, :]).mean(axis=(0, 1))",
+             "gt = (x[:, None, :] < y[None, :, :]).mean(axis=(0, 1))",
+             "tests/sb3/test_statistics.py"),
+    Mutation("bootstrap_ci ignores its seed", "srcp_sb3/statistics.py",
+             "    rng = np.random.default_rng(seed)\n    means",
+             "    rng = np.random.default_rng(0)\n    means", "tests/sb3/test_statistics.py"),
+    Mutation("predict acts on observations that overflow to NaN", "srcp_sb3/srcp/identity.py",
+             "            np.abs(arr).max() > OBS_LIMIT:", "            False:",
+             "tests/sb3/test_properties.py -k refuses"),
 ]
 
 
