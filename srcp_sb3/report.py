@@ -141,47 +141,99 @@ def settings_table(results: Sequence[ZeroShotResult]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def aggregate_section(table, out: Path) -> list[str]:
+def episode_lengths(results: Sequence[ZeroShotResult]) -> dict[tuple[str, str], int]:
+    """The episode length of each (domain, task) row, from the results themselves (a result
+    of ``--max-episode-steps 5`` scores out of 5, not the domain's 1000); a row pooling
+    several lengths is refused."""
+    import srcp_gym
+
+    seen: dict[tuple[str, str], set[int]] = {}
+    for r in results:
+        full = srcp_gym.DOMAINS[r.domain].steps_per_episode()
+        steps = int(r.meta.get("episode_steps") or full)
+        for task in r.returns:
+            seen.setdefault((r.domain, r.label(task)), set()).add(steps)
+    mixed = {k: v for k, v in seen.items() if len(v) > 1}
+    if mixed:
+        (domain, task), lengths = sorted(mixed.items())[0]
+        both = " and ".join(map(str, sorted(lengths)))
+        raise ValueError(f"{domain} {task} pools episodes of {both} steps in one row: report "
+                         "results of one episode length together.")
+    return {k: next(iter(v)) for k, v in seen.items()}
+
+
+def _lengths_note(lengths: dict[tuple[str, str], int]) -> str:
+    per_domain = sorted({(d, n) for (d, _), n in lengths.items()})
+    return "Episode length: " + ", ".join(f"{d} {n} steps" for d, n in per_domain) + "."
+
+
+def aggregate_section(table, out: Path, lengths: dict[tuple[str, str], int]) -> list[str]:
     """IQM / mean / median / optimality gap over tasks × seeds with stratified-bootstrap
-    intervals, probability of improvement, and performance profiles (rliable)."""
+    intervals, probability of improvement, and performance profiles (rliable); one table
+    per domain (a walker and a cheetah run are not two runs of one method)."""
     try:
         import rliable  # noqa: F401
     except ImportError:
         return ["## Aggregate metrics", "",
                 "Not computed: they need rliable (`pip install 'srcp[stats]'`).", ""]
-    import srcp_gym
+    domains = sorted({d for per in table.values() for d, _ in per})
+    lines = ["## Aggregate metrics", ""]
+    for domain in domains:
+        part = {m: {k: v for k, v in per.items() if k[0] == domain} for m, per in table.items()}
+        part = {m: per for m, per in part.items() if per}
+        name = "performance_profiles.png" if len(domains) == 1 else \
+            f"performance_profiles_{domain}.png"
+        lines += ([f"### {domain}", ""] if len(domains) > 1 else []) + \
+            _aggregate_lines(part, out / name, lengths)
+    return lines
 
+
+def _aggregate_lines(table, picture: Path, lengths: dict[tuple[str, str], int]) -> list[str]:
     from .statistics import aggregate_table, normalized_scores, plot_performance_profiles
 
-    keys = {k for per in table.values() for k in per}
-    max_returns = {(d, t): float(srcp_gym.DOMAINS[d].steps_per_episode())
-                   for d, t in keys}
+    max_returns = {k: float(lengths[k]) for per in table.values() for k in per}
     try:
         scores = normalized_scores(table, max_returns)
-    except ValueError as exc:  # e.g. methods evaluated on different domains
-        return ["## Aggregate metrics", "", f"Not computed: {exc}", ""]
+    except ValueError as exc:  # e.g. methods evaluated on different tasks
+        return [f"Not computed: {exc}", ""]
+    if not all(np.isfinite(s).all() for s in scores.values()):
+        return ["Not computed: some returns are not finite (NaN or infinite).", ""]
     note = ("Scores: return ÷ the task's maximum return (episode length × 1: "
             + ", ".join(sorted({f"{d} {int(v)}" for (d, _), v in max_returns.items()})) + ").")
     if max(seeds_per_method(table).values(), default=0) < 2:
-        return ["## Aggregate metrics", "",
-                "Not computed: the intervals need more than one seed per method (each method "
+        return ["Not computed: the intervals need more than one seed per method (each method "
                 "here has one).", ""]
     reference = "srcp" if "srcp" in scores else None
-    plot_performance_profiles(scores, out / "performance_profiles.png", note)
-    return ["## Aggregate metrics", "",
-            "Over all tasks × seeds of each method, with 95% stratified-bootstrap intervals "
+    plot_performance_profiles(scores, picture, note)
+    return ["Over all tasks × seeds of each method, with 95% stratified-bootstrap intervals "
             "(rliable); optimality gap: lower is better."
             + (" P(srcp > method): rliable's probability of improvement." if reference
                else ""), "", aggregate_table(scores, reference), note, "",
-            "![performance profiles](performance_profiles.png)", ""]
+            f"![performance profiles]({picture.name})", ""]
 
 
 def _spread_note(table) -> str:
-    seeds = seeds_per_method(table)
+    """The seeds behind each method's cells, per domain: runs of two domains are not two
+    seeds of one method."""
+    seeds = {(m, d): max(len(v) for (dd, _), v in per.items() if dd == d)
+             for m, per in table.items() for d, _ in per}
+    several = len({d for _, d in seeds}) > 1
     if max(seeds.values(), default=0) > 1:
-        return ("Mean ± std over seeds (" + ", ".join(f"{m}: n = {n}" for m, n in
-                                                      sorted(seeds.items())) + ").")
+        return ("Mean ± std over seeds (" + ", ".join(
+            f"{m} on {d}: n = {n}" if several else f"{m}: n = {n}"
+            for (m, d), n in sorted(seeds.items())) + ").")
     return "One seed per method: each cell is that seed's mean return, with no spread to show."
+
+
+def _not_finite_note(table) -> str:
+    """Cells whose mean is NaN or infinite, said (and warned) rather than left as 'nan'."""
+    bad = sorted(f"{m} {d} {t}" for m, per in table.items() for (d, t), v in per.items()
+                 if not np.isfinite(np.mean(v)))
+    if not bad:
+        return ""
+    text = f"Not finite (NaN or infinite returns in the result files): {', '.join(bad)}."
+    warnings.warn(text, stacklevel=3)
+    return text
 
 
 def _difference_from_clean(clean, other) -> str:
@@ -225,6 +277,11 @@ def write_report(paths: Sequence[str | os.PathLike], out: str | os.PathLike,
     if skipped:
         warnings.warn(f"Skipped {len(skipped)} unreadable result file(s): "
                       + ", ".join(map(str, skipped)), stacklevel=2)
+    empty = [f for f, r in zip(named, results, strict=False) if not r.returns]
+    if empty:
+        raise ValueError(f"{empty[0]} holds no returns (no task was evaluated): nothing to "
+                         "report; evaluate it again with `srcp eval`.")
+    results = [r for r in results if r.returns]
     if not results:
         raise ValueError(
             f"No zero-shot results found in {[str(p) for p in paths]}; run `srcp eval` first."
@@ -234,13 +291,17 @@ def write_report(paths: Sequence[str | os.PathLike], out: str | os.PathLike,
     for r in results:
         by_distraction.setdefault(r.settings.get("distraction"), []).append(r)
     clean = by_distraction.pop(None, [])
+    lengths = episode_lengths(results)  # before any table: a mixed row is refused
     table = aggregate(clean or results)
     (out / "results.csv").write_text(to_csv(table))
     runs = sorted({f"{r.method}/{r.domain}/{r.dataset}/seed{r.seed}" for r in results})
     lines = ["# SRCP zero-shot report", "", *([preamble, ""] if preamble else []),
              f"{len(results)} result file(s) of {len(runs)} trained run(s): "
              + ", ".join(runs) + ".", "",
-             "## Returns", "", _spread_note(table), "", to_markdown(table), ""]
+             "## Returns", "", _spread_note(table), "", to_markdown(table),
+             _lengths_note(lengths), ""]
+    bad = _not_finite_note(table)
+    lines += [bad, ""] if bad else []
     for name, group in sorted(by_distraction.items()):
         distracted = aggregate(group)
         (out / f"results_{name}.csv").write_text(to_csv(distracted))
@@ -248,7 +309,7 @@ def write_report(paths: Sequence[str | os.PathLike], out: str | os.PathLike,
                   "The same models, evaluated with the distraction; z is inferred from the "
                   "clean dataset.", "", to_markdown(distracted), "",
                   _difference_from_clean(table, distracted), ""]
-    lines += aggregate_section(table, out)
+    lines += aggregate_section(table, out, lengths)
     lines += ["## Evaluation settings", "", settings_table(results), ""]
     bar_chart(table, out / "returns.png")
     lines += ["The clean returns per task and method as bars (error bars: the std over seeds, "
