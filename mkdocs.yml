@@ -90,6 +90,7 @@ nav:
       - Every method: benchmarks/methods.md
       - Pixels: benchmarks/pixels.md
       - Twins of the authors' agents: benchmarks/twin.md
+      - "Stability of φ and ψ": benchmarks/stability.md
       - Soak: benchmarks/soak.md
   - Developer guide: developer.md
   - API reference:

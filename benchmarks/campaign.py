@@ -34,6 +34,8 @@ from dataclasses import dataclass  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
+import numpy as np  # noqa: E402
+
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE / "twin"))
@@ -127,11 +129,188 @@ def equivalence_unit() -> Unit:
     return Unit("equivalence", f"float64_{capability}", "equivalence", 300, run)
 
 
+# --- (b) pixel twins with evaluation -------------------------------------------------------
+
+PIXEL_TWIN_SEEDS = (0, 1, 2)
+
+
+def _loss_curve_args(work: Path, seed: int, precision: str) -> argparse.Namespace:
+    import loss_curves
+
+    extra = ["--ours-only", "--precision", precision] if precision != "fp32" else []
+    return loss_curves.build_parser().parse_args(
+        ["--data", str(work / "twin_pixels"), "--out", str(work / "twin_pixels" / "runs"),
+         "--seeds", str(seed), *extra])
+
+
+def _cached(key: str, make: Callable[[], Any]) -> Any:
+    if key not in _DATASETS:
+        _DATASETS[key] = make()
+    return _DATASETS[key]
+
+
+def twin_pixels(seed: int, precision: str = "fp32") -> Unit:
+    """``loss_curves.py`` for one seed (both SRCPs on the same RND pixel batches, 1000 steps),
+    then both evaluated zero-shot; with ``precision="bf16"``: ours alone in bf16 on the same
+    batches (what ``precision="auto"`` picks on a CPU with native bf16)."""
+    def run(work: Path) -> dict[str, Any]:
+        import loss_curves
+
+        args = _loss_curve_args(work, seed, precision)
+        dataset = _cached("twin_pixels", lambda: loss_curves.load_data(args.data,
+                                                                       args.transitions))
+        out = Path(args.out)
+        if precision == "fp32":
+            loss_curves.run_seed(args, dataset, seed, out)
+        else:
+            loss_curves.run_ours_only(args, dataset, seed, out)
+        record = loss_curves.evaluate_seed(args, dataset, seed, out, precision=precision)
+        tag = "" if precision == "fp32" else f"_{precision}"
+        rows = {side: loss_curves.read_rows(out / f"s{seed}" / f"{side}.csv")
+                for side in (f"ours{tag}", *(("theirs",) if not tag else ()))}
+        record["losses_at"] = {side: {str(s): loss_curves._pick(r, s)
+                                      for s in loss_curves.checkpoints_of(args.steps)}
+                               for side, r in rows.items()}
+        record["train_seconds"] = {side: float(sum(row["seconds"] for row in r))
+                                   for side, r in rows.items()}
+        return {**record, "method": "srcp", "seed": seed, "steps": args.steps,
+                "batch_size": args.batch_size, "width": args.width,
+                "transitions": args.transitions,
+                "settings": {"data": f"walker rnd, {args.transitions} transitions",
+                             "obs_type": "pixels", "look": "fast"}}
+
+    name = f"srcp_s{seed}" if precision == "fp32" else f"srcp_{precision}_s{seed}"
+    return Unit("twin_pixels", name, f"twin_pixels/{precision}",
+                5400 if precision == "fp32" else 2400, run,
+                needs="native_bf16" if precision == "bf16" else None)
+
+
+# --- (c) where pixels start to learn ---------------------------------------------------------
+
+CURVE_METHODS = ("srcp", "hilp", "fb")
+CURVE_BUDGETS = (2000, 4000, 6000, 8000, 10000)
+CURVE_EPISODES = 5  # per task, at every budget
+RANDOM_EPISODES = 10
+
+
+def _rnd_pixels(work: Path) -> Any:
+    """The RND walker data of ``zero_shot_pixels.py`` (100k transitions, fast look)."""
+    import zero_shot_pixels
+
+    root = work / "pixel_curves"
+    _cached("rnd_pixels", lambda: zero_shot_pixels.prepare_data("rnd", 100_000, str(root),
+                                                                "fast"))
+    return root / "data" / "walker" / "rnd"
+
+
+def _curve_config(data: Path, method: str, seed: int, steps: int) -> Any:
+    import zero_shot_pixels
+
+    from srcp_sb3.runs import RunConfig
+
+    # zero_shot_pixels.py's sizes; checkpoints every 500 steps (< 10 min on one core).
+    return RunConfig(domain="walker", dataset=str(data), method=method, steps=steps,
+                     seed=seed, obs_type="pixels", batch_size=64, checkpoint_every=500,
+                     render_quality="fast", precision="auto", device="cpu",
+                     policy_kwargs=zero_shot_pixels.head_sizes(256))
+
+
+def pixel_random(work: Path) -> dict[str, Any]:
+    """The random-action level with the curves' evaluation, 10 episodes per task."""
+    from zero_shot_small import RandomActions
+
+    import srcp_gym
+    from srcp_sb3.evaluation import evaluate_zero_shot
+    from srcp_sb3.runs import _EnvFactory, load_run_dataset
+
+    cfg = _curve_config(_rnd_pixels(work), "srcp", 0, 0)
+    dataset = load_run_dataset(cfg)
+    result = evaluate_zero_shot(RandomActions(dataset.action_dim, 0), dataset,
+                                _EnvFactory(cfg, None), list(srcp_gym.DOMAINS["walker"].tasks),
+                                seed=0, n_episodes=RANDOM_EPISODES, n_inference=10,
+                                progress_bar=False)
+    return {"method": "random", "returns": {t: float(np.mean(v))
+                                            for t, v in result.returns.items()},
+            "episodes": result.returns, "eval_episodes": RANDOM_EPISODES}
+
+
+def pixel_step_time(work: Path) -> dict[str, Any]:
+    """ms per update at the curves' sizes, one thread, ``precision="auto"``: the plan."""
+    import torch
+
+    from srcp_sb3.methods import method_kwargs
+    from srcp_sb3.runs import algorithm_class, load_run_dataset
+
+    data = _rnd_pixels(work)
+    out: dict[str, Any] = {"threads": torch.get_num_threads(), "ms_per_step": {}}
+    for method in CURVE_METHODS:
+        cfg = _curve_config(data, method, 0, 0)
+        dataset = load_run_dataset(cfg)
+        algo, policy = algorithm_class("pixels")
+        model = algo(policy, None, dataset=dataset, batch_size=cfg.batch_size, seed=0,
+                     policy_kwargs=cfg.policy_kwargs, device="cpu", precision="auto",
+                     **method_kwargs(method))
+        rng = np.random.default_rng(0)
+        times = []
+        for i in range(13):
+            batch = model._batch_to_tensors(dataset.sample(cfg.batch_size, rng))
+            t = time.perf_counter()
+            model.train_step(batch)
+            if i >= 3:  # warm-up steps excluded
+                times.append(time.perf_counter() - t)
+        out["ms_per_step"][method] = 1000 * float(np.median(times))
+        out["precision"] = model.precision
+    out["hours_for_10k"] = {m: v * 10_000 / 3.6e6 for m, v in out["ms_per_step"].items()}
+    return out
+
+
+def pixel_curve(method: str, seed: int, budget: int) -> Unit:
+    """Pretrain ``method`` on RND walker pixels to ``budget`` steps (continuing the same run
+    folder from the previous budget), then evaluate it zero-shot, clean."""
+    def run(work: Path) -> dict[str, Any]:
+        from srcp_sb3.evaluation import ZeroShotResult
+        from srcp_sb3.runs import evaluate_run, pretrain
+
+        data = _rnd_pixels(work)
+        folder = work / "pixel_curves" / "runs" / f"{method}_s{seed}"
+        cfg = _curve_config(data, method, seed, budget)
+        t = time.perf_counter()
+        pretrain(cfg, folder, resume=(folder / "config.json").exists(), progress_bar=False,
+                 verbose=0)
+        trained = time.perf_counter() - t
+        result = ZeroShotResult.load(evaluate_run(
+            folder, n_episodes=CURVE_EPISODES, progress_bar=False, n_rounds=1))
+        return {"method": method, "seed": seed, "steps": budget,
+                "returns": {t: result.mean(t) for t in result.returns},
+                "episodes": result.returns, "eval_episodes": CURVE_EPISODES,
+                "inference_transitions": result.n_inference, "train_seconds_this_unit": trained,
+                "settings": {"data": "walker rnd, 100000 transitions", "obs_type": "pixels",
+                             "look": "fast", "batch_size": cfg.batch_size, "width": 256,
+                             "precision": _recorded_precision(folder)}}
+
+    return Unit("pixel_curves", f"{method}_s{seed}_{budget}", f"pixel_curves/{method}",
+                {"srcp": 2400, "hilp": 3000, "fb": 2400}[method], run)
+
+
+def _recorded_precision(folder: Path) -> str:
+    """The precision a run recorded (``auto`` is resolved when it starts)."""
+    return json.loads((folder / "config.json").read_text())["precision"]
+
+
 def all_units() -> list[Unit]:
-    """The queue, in order: this CPU family's equivalence check, then the twins seed by seed
-    (so a partial campaign has every method)."""
+    """The queue, in order: this CPU family's equivalence check; the state twins seed by seed
+    (so a partial campaign has every method); the pixel twins; the stability screen; the
+    pixel learning curves (budget by budget)."""
+    import stability
+
     return [equivalence_unit(),
-            *(twin_states(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS)]
+            *(twin_states(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
+            *(twin_pixels(s) for s in PIXEL_TWIN_SEEDS),
+            *(twin_pixels(s, "bf16") for s in PIXEL_TWIN_SEEDS),
+            *stability.units(Unit),
+            Unit("pixel_curves", "step_time", "pixel_curves/step_time", 900, pixel_step_time),
+            Unit("pixel_curves", "random", "pixel_curves/random", 900, pixel_random),
+            *(pixel_curve(m, 0, b) for b in CURVE_BUDGETS for m in CURVE_METHODS)]
 
 
 # --- the queue ----------------------------------------------------------------------------

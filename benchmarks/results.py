@@ -93,7 +93,11 @@ def commit_unit(path: Path, tries: int = 5) -> bool:
     rel = [str(path.resolve().relative_to(REPO))]
     edited = [p for p in PAGES if p.exists() and git("diff", "--quiet", "HEAD", "--",
                                                      str(p)).returncode != 0]
-    rendered = render_pages(skip=edited)
+    try:
+        rendered = render_pages(skip=edited)
+    except Exception as exc:  # a renderer's bug must not stop the queue or lose the unit
+        print(f"rendering failed ({exc!r}): committing {rel[0]} alone", file=sys.stderr)
+        rendered = []
     rel += [str(p.relative_to(REPO)) for p in rendered]
     for page in edited:
         print(f"{shown(page)} has uncommitted edits: not re-rendered", file=sys.stderr)
@@ -201,8 +205,168 @@ def render_equivalence() -> str:
                       commits_of(list(units.values())), ""])
 
 
-RENDERERS: dict[str, Callable[[], str]] = {"twin_states": render_twin_states,
-                                            "equivalence": render_equivalence}
+def render_twin_pixels() -> str:
+    """Per seed: both SRCPs' zero-shot returns after the same batches, the paired difference,
+    their φ and ψ losses at the last step; ours in bf16 beside ours in fp32 where run."""
+    units = load_units("twin_pixels")
+    fp32 = sorted((u for u in units.values() if u.get("precision", "fp32") == "fp32"),
+                  key=lambda u: u["seed"])
+    if not fp32:
+        return "No unit has finished yet: `python benchmarks/campaign.py` runs them.\n"
+    tasks = sorted(fp32[0]["ours"])
+    last = str(fp32[0]["steps"])
+    lines = ["| seed | ours | authors' | ours − authors' | φ ours / authors' | "
+             "ψ ours / authors' |", "| --- | --- | --- | --- | --- | --- |"]
+    for u in fp32:
+        o, t = np.mean([u["ours"][k] for k in tasks]), np.mean([u["theirs"][k] for k in tasks])
+        lo, lt = u["losses_at"]["ours"][last], u["losses_at"]["theirs"][last]
+        lines.append(f"| {u['seed']} | {o:.1f} | {t:.1f} | {o - t:+.1f} | "
+                     f"{lo['phi_loss']:.3g} / {lt['phi_loss']:.3g} | "
+                     f"{lo['sf_loss']:.3g} / {lt['sf_loss']:.3g} |")
+    ours = [np.mean([u["ours"][k] for k in tasks]) for u in fp32]
+    theirs = [np.mean([u["theirs"][k] for k in tasks]) for u in fp32]
+    diff = np.subtract(ours, theirs)
+    summary = [f"Over {len(fp32)} seed(s): ours {mean_ci(ours)}, authors' {mean_ci(theirs)}, "
+               f"paired difference {mean_ci(diff)}."]
+    bf16 = {u["seed"]: u for u in units.values() if u.get("precision") == "bf16"}
+    if bf16:
+        pairs = [(np.mean([bf16[u["seed"]]["ours"][k] for k in tasks]),
+                  np.mean([u["ours"][k] for k in tasks])) for u in fp32 if u["seed"] in bf16]
+        d = [b - f for b, f in pairs]
+        summary.append(f"Ours in bf16 on the same batches ({len(pairs)} seed(s)): "
+                       f"{mean_ci([b for b, _ in pairs])}; bf16 − fp32 {mean_ci(d)}.")
+    else:
+        summary.append("Ours in bf16 on the same batches: not run yet (its units need a CPU "
+                       "with native bf16).")
+    setting = (f"SRCP, walker RND pixels ({fp32[0]['transitions']} transitions), "
+               f"{fp32[0]['steps']} steps at batch {fp32[0]['batch_size']}, heads "
+               f"{fp32[0]['width']}, fp32; {fp32[0]['eval_episodes']} episodes per task; "
+               "average over the 4 tasks:")
+    return "\n".join([setting, "", *lines, "", *summary, "",
+                      machines_of(list(units.values())), "", commits_of(list(units.values())),
+                      ""])
+
+
+def _random_level(units: dict[str, dict[str, Any]]) -> float | None:
+    r = units.get("random")
+    return float(np.mean(list(r["returns"].values()))) if r else None
+
+
+def render_pixel_curves() -> str:
+    """Zero-shot returns on RND walker pixels by budget, against the random-action level;
+    the figure ``docs/benchmarks/pixel_curves.png``."""
+    units = load_units("pixel_curves")
+    runs = [u for k, u in units.items() if k not in ("random", "step_time")]
+    lines = []
+    if "step_time" in units:
+        st = units["step_time"]
+        lines += [f"Measured before the curves, {st['threads']} thread, precision "
+                  f"`{st['precision']}`: " + ", ".join(
+                      f"{m.upper()} {v:.0f} ms per step ({st['hours_for_10k'][m]:.1f} h for "
+                      "10,000)" for m, v in st["ms_per_step"].items()) + ".", ""]
+    rand = _random_level(units)
+    if rand is not None:
+        r = units["random"]
+        lines += [f"Random actions, the same evaluation ({r['eval_episodes']} episodes per "
+                  f"task): average {rand:.1f} (" + ", ".join(
+                      f"{t} {v:.1f}" for t, v in sorted(r["returns"].items())) + ").", ""]
+    if not runs:
+        return "\n".join(lines + ["No training unit has finished yet.", ""])
+    budgets = sorted({u["steps"] for u in runs})
+    methods = [m for m in ("srcp", "hilp", "fb", "srcp_stable")
+               if any(u["method"] == m for u in runs)]
+    table = ["| method | " + " | ".join(f"{b} steps" for b in budgets) + " |",
+             "|" + " --- |" * (len(budgets) + 1)]
+    for m in methods:
+        cells = []
+        for b in budgets:
+            u = next((u for u in runs if u["method"] == m and u["steps"] == b), None)
+            cells.append(f"{np.mean(list(u['returns'].values())):.1f}" if u else "–")
+        table.append(f"| {m.upper()} | " + " | ".join(cells) + " |")
+    _plot_pixel_curves(runs, methods, rand)
+    return "\n".join([*lines, "Average return over the 4 walker tasks, seed 0, "
+                      f"{runs[0]['eval_episodes']} episodes per task, clean:", "", *table, "",
+                      "![returns by budget](pixel_curves.png)", "",
+                      machines_of(list(units.values())), "",
+                      commits_of(list(units.values())), ""])
+
+
+def _plot_pixel_curves(runs: list[dict[str, Any]], methods: list[str],
+                       rand: float | None) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from srcp_gym.atomic import save_figure
+
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    for m in methods:
+        pts = sorted((u["steps"], np.mean(list(u["returns"].values())))
+                     for u in runs if u["method"] == m)
+        ax.plot(*zip(*pts), marker="o", label=m.upper())
+    if rand is not None:
+        ax.axhline(rand, color="grey", ls="--", label="random actions")
+    ax.set_xlabel("gradient steps (batch 64)")
+    ax.set_ylabel("average return, 4 walker tasks")
+    ax.set_title("RND walker pixels, seed 0: zero-shot return by budget", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    save_figure(fig, REPO / "docs" / "benchmarks" / "pixel_curves.png")
+    plt.close(fig)
+
+
+def render_stability_diagnosis() -> str:
+    """SRCP against w/o SE: when each diagnostic starts to grow, and the figures."""
+    units = load_units("stability")
+    diag = {k: u for k, u in units.items() if k.startswith("diagnose_")}
+    if not diag:
+        return "No unit has finished yet: `python benchmarks/campaign.py` runs them.\n"
+    import stability
+
+    out = []
+    for obs in ("states", "pixels"):
+        runs = {u["method"]: u for u in diag.values() if u["obs_type"] == obs}
+        if not runs:
+            continue
+        figure = stability.plot_diagnosis(obs, runs,
+                                                REPO / "docs" / "benchmarks"
+                                                / f"stability_{obs}.png")
+        out += [f"**{obs}** ({', '.join(sorted(runs))}; {next(iter(runs.values()))['steps']} "
+                "steps): the first step at which each quantity reaches twice its level at "
+                "step 100 and stays above it (– : never), and its value at the start / "
+                "the end:", "", *stability.onset_table(runs), "",
+                f"![diagnostics on {obs}]({figure.name})", ""]
+    return "\n".join([*out, machines_of(list(diag.values())), "",
+                      commits_of(list(diag.values())), ""])
+
+
+def render_stability_screen() -> str:
+    """The variants' zero-shot returns (walker states), mean over seeds with 95% CIs."""
+    units = load_units("stability")
+    screen = [u for k, u in units.items() if k.startswith("screen_")]
+    if not screen:
+        return "No unit has finished yet: `python benchmarks/campaign.py` runs them.\n"
+    lines = ["| variant | setting | seeds | average (95% CI) | final φ loss | final ψ loss |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    for variant in dict.fromkeys(u["variant"] for u in screen):
+        us = sorted((u for u in screen if u["variant"] == variant), key=lambda u: u["seed"])
+        avg = [np.mean(list(u["returns"].values())) for u in us]
+        phi = [u.get("final_losses", {}).get("phi_loss", float("nan")) for u in us]
+        psi = [u.get("final_losses", {}).get("sf_loss", float("nan")) for u in us]
+        setting = ", ".join(f"`{k}={v}`" for k, v in us[0]["settings"].items()) or "the default"
+        lines.append(f"| {variant} | {setting} | {len(us)} | {mean_ci(avg)} | "
+                     f"{np.nanmean(phi):.3g} | {np.nanmean(psi):.3g} |")
+    return "\n".join([f"Walker states, {screen[0]['steps']} steps, zero_shot_small.py's "
+                      "protocol:", "", *lines, "", machines_of(screen), "",
+                      commits_of(screen), ""])
+
+
+RENDERERS: dict[str, Callable[[], str]] = {
+    "twin_states": render_twin_states, "equivalence": render_equivalence,
+    "twin_pixels": render_twin_pixels, "pixel_curves": render_pixel_curves,
+    "stability_diagnosis": render_stability_diagnosis,
+    "stability_screen": render_stability_screen}
 
 
 def render_page(text: str) -> str:

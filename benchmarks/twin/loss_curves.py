@@ -219,6 +219,48 @@ def run_seed(args: argparse.Namespace, dataset: Any, seed: int, out: Path) -> di
     return result
 
 
+def evaluate_seed(args: argparse.Namespace, dataset: Any, seed: int, out: Path,
+                  n_episodes: int = 5, n_inference: int = 10_000,
+                  precision: str = "fp32") -> dict[str, Any]:
+    """Both sides of a finished twin run, zero-shot on the four walker tasks with our
+    protocol (as ``train.py`` does on states): ours as it is, theirs through their own
+    ``act`` and skill inference. With ``precision`` other than fp32: only ours of the
+    ``--ours-only`` run at that precision. Each result file is kept, so this resumes."""
+    import torch
+    from train import AuthorsPolicy, evaluate
+    from twin_client import AuthorsAgent
+
+    from srcp_sb3 import SRCP
+
+    torch.set_num_threads(1)
+    folder, step = out / f"s{seed}", args.steps
+    ckpt = folder / "checkpoints"
+    data = Path(args.data) / "data" / DOMAIN / "rnd"
+    eval_args = argparse.Namespace(max_episode_steps=None, eval_episodes=n_episodes,
+                                   inference_transitions=n_inference)
+    tag = "" if precision == "fp32" else f"-{precision}"
+    model = SRCP.load(ckpt / f"ours{tag}_{step}.zip", dataset=dataset, device="cpu")
+    model.policy.set_training_mode(False)
+    ours = evaluate(model, dataset, eval_args, data, seed, f"srcp (ours{tag})",
+                    folder / f"eval_ours{tag}.json", obs_type="pixels")
+    record = {"ours": {k: float(np.mean(v)) for k, v in ours.returns.items()},
+              "episodes": {"ours": ours.returns}, "eval_episodes": n_episodes,
+              "inference_transitions": n_inference, "precision": precision}
+    if tag:
+        return record
+    with AuthorsAgent(threads=1) as client:
+        sz = sizes(args.width, args.batch_size)
+        client.init("srcp", "pixels", dataset.observation_shape,
+                    {k: v for k, v in vars(sz).items() if k != "batch_size"},
+                    args.batch_size, seed)
+        client.load(str(ckpt / f"theirs_{step}.pt"))
+        theirs = evaluate(AuthorsPolicy(client, "srcp"), dataset, eval_args, data, seed,
+                          "srcp (authors)", folder / "eval_theirs.json", obs_type="pixels")
+    record["theirs"] = {k: float(np.mean(v)) for k, v in theirs.returns.items()}
+    record["episodes"]["theirs"] = theirs.returns
+    return record
+
+
 def run_ours_only(args: argparse.Namespace, dataset: Any, seed: int, out: Path) -> None:
     """Ours alone at ``--precision`` (e.g. bf16, as zero_shot_pixels.py trains) on the twin
     run's batches (the same sampler seed) from the same initial weights (their init, built
@@ -362,7 +404,7 @@ def table(out: Path, seeds: list[int], steps: int) -> str:
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> None:
+def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--seeds", nargs="+", type=int, default=[0])
     p.add_argument("--steps", type=int, default=1000)
@@ -378,7 +420,11 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--precision", default="bf16", choices=["fp32", "bf16"],
                    help="with --ours-only: our precision (zero_shot_pixels.py trains in bf16)")
     p.add_argument("--smoke", action="store_true", help="tiny sizes: checks the pipeline")
-    args = p.parse_args(argv)
+    return p
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = build_parser().parse_args(argv)
     if args.smoke:
         for k, v in SMOKE.items():
             setattr(args, k, v)

@@ -128,24 +128,26 @@ def their_value(metrics: dict[str, float], name: str) -> float:
     return metrics.get(name, float("nan"))
 
 
-def env_factory(args: argparse.Namespace, data: Path) -> Any:
+def env_factory(args: argparse.Namespace, data: Path, obs_type: str = "states") -> Any:
     from srcp_sb3.runs import RunConfig, _EnvFactory
 
-    cfg = RunConfig(domain=DOMAIN, dataset=str(data), obs_type="states")
+    # Pixels: the look the twins' data was rendered with.
+    cfg = RunConfig(domain=DOMAIN, dataset=str(data), obs_type=obs_type, render_quality="fast")
     return _EnvFactory(cfg, args.max_episode_steps)
 
 
 def evaluate(policy: Any, dataset: Any, args: argparse.Namespace, data: Path, seed: int,
-             method: str, path: Path) -> Any:
+             method: str, path: Path, obs_type: str = "states") -> Any:
+    """Our zero-shot protocol on the four walker tasks (the result file, if it exists)."""
     from srcp_sb3.evaluation import ZeroShotResult, evaluate_zero_shot
 
     if path.exists():
         return ZeroShotResult.load(path)
     import srcp_gym
 
-    result = evaluate_zero_shot(policy, dataset, env_factory(args, data),
+    result = evaluate_zero_shot(policy, dataset, env_factory(args, data, obs_type),
                                 list(srcp_gym.DOMAINS[DOMAIN].tasks), method=method,
-                                dataset_name="random_skill", seed=seed,
+                                dataset_name=data.name, seed=seed,
                                 n_episodes=args.eval_episodes,
                                 n_inference=args.inference_transitions, progress_bar=False)
     result.save(path)

@@ -112,3 +112,46 @@ def test_units_that_need_native_bf16_are_skipped_where_it_is_missing(monkeypatch
     assert "native bf16" in campaign.can_run(unit)
     monkeypatch.setattr(hardware, "machine", lambda: {"native_bf16_cpu": True})
     assert campaign.can_run(unit) is None
+
+
+def test_every_renderer_renders_units_of_its_benchmark(results_dir, tmp_path, monkeypatch):
+    # What each benchmark's units will hold when they land: each page's renderer must take
+    # them (a renderer that fails would only be found when the campaign commits a unit).
+    monkeypatch.setattr(results, "REPO", tmp_path)
+    (tmp_path / "docs" / "benchmarks").mkdir(parents=True)
+    tasks = ("flip", "run", "stand", "walk")
+    ret = {t: 10.0 + i for i, t in enumerate(tasks)}
+    losses = {"phi_loss": 1.0, "sf_loss": 2.0}
+    for seed in (0, 1):
+        results.write_unit("twin_pixels", f"srcp_s{seed}", {
+            "seed": seed, "steps": 1000, "batch_size": 64, "width": 256, "transitions": 30000,
+            "eval_episodes": 5, "precision": "fp32", "ours": ret, "theirs": ret,
+            "losses_at": {"ours": {"1000": losses}, "theirs": {"1000": losses}}})
+    results.write_unit("pixel_curves", "random", {"returns": ret, "eval_episodes": 10})
+    results.write_unit("pixel_curves", "step_time", {
+        "threads": 1, "precision": "fp32", "ms_per_step": {"srcp": 500.0},
+        "hours_for_10k": {"srcp": 1.4}})
+    for budget in (2000, 4000):
+        results.write_unit("pixel_curves", f"srcp_s0_{budget}", {
+            "method": "srcp", "seed": 0, "steps": budget, "returns": ret, "eval_episodes": 5})
+    steps = list(range(0, 301, 10))
+    diag = [{"step": s, **{k: 1.0 + (s > 150) * s for k in ("h_drift", "phi_norm")}}
+            for s in steps]
+    for method in ("srcp", "srcp_no_se"):
+        results.write_unit("stability", f"diagnose_states_{method}_s0", {
+            "obs_type": "states", "method": method, "seed": 0, "steps": 300,
+            "batch_size": 8, "losses": {"columns": ["step", "phi_loss", "sf_loss"],
+                                        "rows": [[s, 0.1 * (1 + s), 0.2] for s in steps]},
+            "diagnostics": diag})
+        results.write_unit("stability", f"screen_{method}_s0", {
+            "variant": method, "settings": {}, "seed": 0, "steps": 300, "returns": ret,
+            "final_losses": losses})
+    assert "paired difference 0.0 [0.0, 0.0]" in results.render_twin_pixels()
+    curves = results.render_pixel_curves()
+    assert "| SRCP | 11.5 | 11.5 |" in curves and "500 ms per step" in curves
+    assert (tmp_path / "docs" / "benchmarks" / "pixel_curves.png").stat().st_size > 0
+    diagnosis = results.render_stability_diagnosis()
+    # h_drift doubles from its step-100 level at step 160 and stays there.
+    assert "| `h_drift` | 160 |" in diagnosis
+    assert (tmp_path / "docs" / "benchmarks" / "stability_states.png").exists()
+    assert "| srcp_no_se | the default | 1 |" in results.render_stability_screen()

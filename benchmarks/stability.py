@@ -1,0 +1,267 @@
+"""Why SRCP's φ and ψ losses grow without bound, and SRCP variants that might stay bounded.
+
+Campaign units (``benchmarks/campaign.py``), one result file each under
+``benchmarks/results/stability/``:
+
+1. **Diagnosis** (``diagnose_<obs>_<method>_s0``): SRCP and SRCP w/o SE trained on walker
+   states (zero_shot_small.py's sizes, 3000 steps) and pixels (the pixel twins' sizes, 1000
+   steps); every step's φ and ψ losses, and every ``DIAG_EVERY`` steps the quantities of
+   :mod:`srcp_sb3.analysis.stability` on a fixed probe batch (the encoding's norm, variance,
+   saturation and drift, φ's norm and gap to its target, HILP's running mean, the values,
+   the TD error, the advantage weights, ψ's norm).
+2. **Screen** (``screen_<variant>_s<seed>``): each variant of :data:`VARIANTS` (one setting
+   each, off by default in SRCP) with zero_shot_small.py's protocol: walker states, 3 seeds,
+   3000 steps, z from 10,000 labelled transitions, 5 episodes per task.
+
+    python benchmarks/campaign.py --only 'stability/*'
+    python benchmarks/results.py          # the page's tables and figures from the files
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(HERE / "twin"))
+
+DIAG_EVERY = 10
+LOSSES = ("phi_loss", "sf_loss", "rep_loss", "phi_value", "phi_advantage")
+DIAGNOSE = {"states": dict(steps=3000, batch_size=256), "pixels": dict(steps=1000, batch_size=64)}
+#: One setting each; "srcp" is the authors' SRCP.
+VARIANTS: dict[str, dict[str, Any]] = {"srcp": {}}
+SCREEN_SEEDS = (0, 1, 2)
+SCREEN_STEPS = 3000
+
+
+# --- data and models ----------------------------------------------------------------------
+
+def states_data(work: Path) -> Path:
+    """zero_shot_small.py's data: 100 random-skill walker episodes (states)."""
+    from srcp_gym.datasets.collect import collect
+
+    data = work / "stability" / "data" / "walker" / "random_skill"
+    collect("walker", "random_skill", 100, out=data, progress=False)
+    return data
+
+
+def pixels_data(work: Path) -> Any:
+    """The pixel twins' data: 30,000 RND walker transitions, fast look."""
+    import loss_curves
+
+    return loss_curves.load_data(str(work / "twin_pixels"), 30_000)
+
+
+def build(obs: str, method: str, dataset: Any, seed: int) -> Any:
+    from srcp_sb3 import SRCP
+    from srcp_sb3.methods import method_kwargs
+
+    if obs == "states":
+        from zero_shot_small import SMALL_NETWORKS
+
+        kwargs = dict(SMALL_NETWORKS)
+    else:
+        import loss_curves
+
+        kwargs = loss_curves.our_policy_kwargs(256)
+    return SRCP("MlpPolicy" if obs == "states" else "CnnPolicy", None, dataset=dataset,
+                batch_size=DIAGNOSE[obs]["batch_size"], seed=seed, device="cpu",
+                precision="fp32", prefetch=False, policy_kwargs=kwargs, **method_kwargs(method))
+
+
+def diagnose(obs: str, method: str, seed: int = 0):
+    """The unit's function: train with the diagnostics; checkpoints every 500 steps."""
+    def run(work: Path) -> dict[str, Any]:
+        import torch
+
+        from srcp_gym.atomic import write_json_atomic
+        from srcp_sb3 import SRCP
+        from srcp_sb3.analysis.stability import probe_batch, representation_diagnostics
+
+        torch.set_num_threads(1)
+        if obs == "states":
+            from srcp_sb3.runs import RunConfig, load_run_dataset
+
+            dataset = load_run_dataset(RunConfig(domain="walker", dataset=str(states_data(work)),
+                                                 obs_type="states"))
+        else:
+            dataset = pixels_data(work)
+        folder = work / "stability" / f"diagnose_{obs}_{method}_s{seed}"
+        folder.mkdir(parents=True, exist_ok=True)
+        state = folder / "state.json"
+        steps, batch_size = DIAGNOSE[obs]["steps"], DIAGNOSE[obs]["batch_size"]
+        rng = np.random.default_rng(seed)
+        if state.exists():
+            saved = json.loads(state.read_text())
+            model = SRCP.load(folder / "model.zip", dataset=dataset, device="cpu")
+            rng.bit_generator.state = saved["sampler"]
+            rows, diag, start = saved["rows"], saved["diag"], saved["step"]
+        else:
+            model, rows, diag, start = build(obs, method, dataset, seed), [], [], 0
+        probe = probe_batch(model, 256)
+        previous = None
+        model.policy.set_training_mode(True)
+        kwargs = dict(p_randomgoal=model.p_randomgoal, future_discount=model.future_discount,
+                      **model.policy.objective.sample_options)
+        t0 = time.perf_counter()
+        for step in range(start + 1, steps + 1):
+            logs = model.train_step(model._batch_to_tensors(
+                dataset.sample(batch_size, rng, **kwargs)))
+            rows.append([step, *(logs.get(k, float("nan")) for k in LOSSES)])
+            if step % DIAG_EVERY == 0 or step == 1:
+                model.policy.set_training_mode(False)
+                values, previous = representation_diagnostics(model, probe, previous)
+                model.policy.set_training_mode(True)
+                diag.append({"step": step, **values})
+            if step % 500 == 0 and step < steps:
+                model._n_updates = model.num_timesteps = step
+                model.save(folder / "model.zip")
+                write_json_atomic(state, {"step": step, "sampler": rng.bit_generator.state,
+                                          "rows": rows, "diag": diag})
+        return {"obs_type": obs, "method": method, "seed": seed, "steps": steps,
+                "batch_size": batch_size, "diag_every": DIAG_EVERY,
+                "losses": {"columns": ["step", *LOSSES], "rows": rows[::5]},
+                "diagnostics": diag, "train_seconds_this_run": time.perf_counter() - t0}
+
+    return run
+
+
+def final_losses(progress: Path, last: int = 5) -> dict[str, float]:
+    """φ and ψ losses of a run's log: the mean of its last ``last`` rows."""
+    import csv
+
+    with open(progress, newline="") as f:
+        rows = list(csv.DictReader(f))
+    out = {}
+    for name in ("phi_loss", "sf_loss"):
+        col = next((c for c in rows[0] if c.split("/")[-1] == name), None) if rows else None
+        vals = [float(r[col]) for r in rows[-last:] if col and r.get(col) not in ("", None)]
+        out[name] = float(np.mean(vals)) if vals else float("nan")
+    return out
+
+
+def screen(variant: str, seed: int):
+    """zero_shot_small.py's protocol for one variant and seed."""
+    def run(work: Path) -> dict[str, Any]:
+        from zero_shot_small import train_and_evaluate
+
+        from srcp_sb3.evaluation import ZeroShotResult
+
+        data = states_data(work)
+        args = argparse.Namespace(domain="walker", steps=SCREEN_STEPS, batch_size=256,
+                                  precision="fp32", threads=1, full_networks=False,
+                                  hyperparameters=VARIANTS[variant], eval_episodes=5,
+                                  inference_transitions=10_000, max_episode_steps=None)
+        seconds, path = train_and_evaluate(args, str(data), "srcp", seed,
+                                           str(work / "stability" / "screen" / variant))
+        result = ZeroShotResult.load(path)
+        return {"variant": variant, "settings": VARIANTS[variant], "seed": seed,
+                "steps": SCREEN_STEPS, "returns": {t: result.mean(t) for t in result.returns},
+                "episodes": result.returns, "train_seconds": seconds,
+                "final_losses": final_losses(Path(path).parents[1] / "progress.csv")}
+
+    return run
+
+
+# --- the page's figures and tables (benchmarks/results.py renders them) ---------------------
+
+PANELS = (("phi_loss", "φ loss (HILP value TD)"), ("sf_loss", "ψ loss (SF TD)"),
+          ("h_drift", "encoding drift per 10 steps (rel.)"), ("h_dim_var", "encoding variance"),
+          ("h_saturated", "tanh units beyond ±0.99"), ("phi_norm", "‖φ1(h)‖"),
+          ("phi_target_gap", "‖φ1 − φ̄1‖ on the same h"), ("value", "V1(s, g)"),
+          ("td_error", "|q − V1|"), ("psi_norm", "‖ψ1(h, a, z)‖"))
+ONSET = ("phi_loss", "sf_loss", "h_drift", "h_norm", "h_dim_var", "h_saturated", "phi_norm",
+         "phi_target_gap", "running_mean_norm", "td_error", "psi_norm")
+
+
+def _series(unit: dict[str, Any], key: str) -> tuple[np.ndarray, np.ndarray]:
+    if key in unit["losses"]["columns"]:
+        i = unit["losses"]["columns"].index(key)
+        rows = np.array(unit["losses"]["rows"], float)
+        return rows[:, 0], rows[:, i]
+    d = unit["diagnostics"]
+    return (np.array([r["step"] for r in d], float),
+            np.array([r.get(key, np.nan) for r in d], float))
+
+
+def onset(x: np.ndarray, y: np.ndarray, after: int = 100, factor: float = 2.0) -> float | None:
+    """First step past ``after`` from which |y| stays above ``factor``× its level at
+    ``after`` (None: never)."""
+    y = np.abs(y)
+    ok = np.isfinite(y)
+    x, y = x[ok], y[ok]
+    ref = y[x >= after]
+    if ref.size == 0 or ref[0] == 0:
+        return None
+    above = y >= factor * ref[0]
+    for i in np.flatnonzero(x >= after):
+        if above[i:].all():
+            return float(x[i])
+    return None
+
+
+def onset_table(runs: dict[str, dict[str, Any]]) -> list[str]:
+    methods = sorted(runs)
+    lines = ["| quantity | " + " | ".join(f"{m}: onset | {m}: start → end" for m in methods)
+             + " |", "|" + " --- |" * (2 * len(methods) + 1)]
+    for key in ONSET:
+        cells = []
+        for m in methods:
+            x, y = _series(runs[m], key)
+            ok = np.isfinite(y)
+            if not ok.any():
+                cells += ["–", "–"]
+                continue
+            o = onset(x, y)
+            first = y[ok][1] if ok.sum() > 1 else y[ok][0]  # past step 1's drift NaN
+            cells += [f"{o:.0f}" if o is not None else "–", f"{first:.3g} → {y[ok][-1]:.3g}"]
+        lines.append(f"| `{key}` | " + " | ".join(cells) + " |")
+    return lines
+
+
+def plot_diagnosis(obs: str, runs: dict[str, dict[str, Any]], path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from srcp_gym.atomic import save_figure
+
+    fig, axes = plt.subplots(2, 5, figsize=(17, 6.4))
+    for ax, (key, title) in zip(axes.flat, PANELS, strict=True):
+        for m, color in zip(sorted(runs), ("tab:blue", "tab:green", "tab:red"), strict=False):
+            x, y = _series(runs[m], key)
+            ax.plot(x, y, color=color, lw=1.0, label=m)
+        v = np.concatenate([np.abs(_series(u, key)[1]) for u in runs.values()])
+        v = v[np.isfinite(v) & (v > 0)]
+        if v.size and v.max() / v.min() > 30:
+            ax.set_yscale("log")
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel("gradient step", fontsize=8)
+        ax.grid(alpha=0.3)
+    axes.flat[0].legend(fontsize=8)
+    u = next(iter(runs.values()))
+    fig.suptitle(f"SRCP vs SRCP w/o SE, walker {obs}, seed {u['seed']}, {u['steps']} steps at "
+                 f"batch {u['batch_size']}: losses and diagnostics on a fixed probe batch",
+                 fontsize=10)
+    fig.tight_layout()
+    save_figure(fig, path, dpi=80)
+    plt.close(fig)
+    return path
+
+
+def units(unit_class: Any) -> list[Any]:
+    """The stability units, in the campaign's order: the diagnosis, then the screen."""
+    out = [unit_class("stability", f"diagnose_{obs}_{m}_s0", f"stability/diagnose_{obs}",
+                      {"states": 600, "pixels": 1500}[obs], diagnose(obs, m))
+           for obs in ("states", "pixels") for m in ("srcp", "srcp_no_se")]
+    out += [unit_class("stability", f"screen_{v}_s{s}", "stability/screen", 600, screen(v, s))
+            for s in SCREEN_SEEDS for v in VARIANTS]
+    return out
