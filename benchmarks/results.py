@@ -93,12 +93,16 @@ def commit_unit(path: Path, tries: int = 5) -> bool:
     rel = [str(path.resolve().relative_to(REPO))]
     edited = [p for p in PAGES if p.exists() and git("diff", "--quiet", "HEAD", "--",
                                                      str(p)).returncode != 0]
-    try:
-        rendered = render_pages(skip=edited)
-    except Exception as exc:  # a renderer's bug must not stop the queue or lose the unit
-        print(f"rendering failed ({exc!r}): committing {rel[0]} alone", file=sys.stderr)
-        rendered = []
-    rel += [str(p.relative_to(REPO)) for p in rendered]
+    # In a fresh process: the code on disk now, not what a long campaign started with; a
+    # renderer's failure must not stop the queue or lose the unit.
+    proc = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--skip",
+                           *map(str, edited)], cwd=REPO, capture_output=True, text=True,
+                          check=False)
+    if proc.returncode != 0:
+        print(f"rendering failed: committing {rel[0]} alone\n{proc.stderr[-2000:]}",
+              file=sys.stderr)
+    rel += [line.split(": ", 1)[1] for line in proc.stdout.splitlines()
+            if line.startswith("rendered: ")]
     for page in edited:
         print(f"{shown(page)} has uncommitted edits: not re-rendered", file=sys.stderr)
     for attempt in range(tries):
@@ -373,7 +377,7 @@ def render_page(text: str) -> str:
     def replace(m: re.Match) -> str:
         name = m["name"]
         if name not in RENDERERS:
-            raise SystemExit(f"unknown results block {name!r}; known: {sorted(RENDERERS)}")
+            raise ValueError(f"unknown results block {name!r}; known: {sorted(RENDERERS)}")
         return m.group(1) + RENDERERS[name]() + m.group(4)
 
     return BLOCK.sub(replace, text)
@@ -400,8 +404,9 @@ def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--check", action="store_true",
                    help="write nothing; exit 1 if a page differs from its rendering")
+    p.add_argument("--skip", nargs="*", type=Path, default=[], help="pages to leave alone")
     args = p.parse_args(argv)
-    changed = render_pages(check=args.check)
+    changed = render_pages(check=args.check, skip=[s.resolve() for s in args.skip])
     for page in changed:
         print(f"{'differs' if args.check else 'rendered'}: {shown(page)}")
     if args.check and changed:

@@ -65,7 +65,7 @@ def test_render_fills_marked_blocks_and_refuses_unknown_ones():
     page = "text\n<!-- results: twin_states -->\nold typed table\n<!-- /results -->\nafter\n"
     rendered = results.render_page(page)
     assert "old typed table" not in rendered and rendered.endswith("<!-- /results -->\nafter\n")
-    with pytest.raises(SystemExit, match="unknown results block 'nope'"):
+    with pytest.raises(ValueError, match="unknown results block 'nope'"):
         results.render_page("<!-- results: nope -->\n<!-- /results -->\n")
 
 
