@@ -376,9 +376,12 @@ def plot(out: Path, seeds: list[int], title: str) -> Path | None:
             ax.set_yscale("log")
         ax.set_title(name)
         ax.set_xlabel("gradient step")
+        ax.set_ylabel("Q value" if name.startswith("Q") else "loss")
         ax.grid(alpha=0.3)
     axes.flat[0].legend()
-    fig.suptitle(title, fontsize=10)
+    steps = max(int(r["step"]) for ours, _ in runs.values() for r in ours)
+    fig.suptitle(f"{title}\nn = {len(runs)} seed(s), {steps} gradient steps; thin: raw, "
+                 "thick: 25-step running mean", fontsize=10)
     fig.tight_layout()
     path = out / "loss_curves.png"
     fig.savefig(path, dpi=80)

@@ -56,6 +56,11 @@ NAMES: dict[str, dict[str, str]] = {
     "fb": {"fb_loss": "fb_diag+fb_offdiag", "ortho_loss": "orth_loss", "q": "q",
            "actor_loss": "actor_loss"},
 }
+#: The panels' names, as the docs write them (the columns keep the logged keys).
+LABELS = {"rep_loss": "ICM loss (encoder)", "sf_loss": "ψ loss (SF TD)",
+          "phi_loss": "φ loss (HILP value)", "actor_loss": "actor loss", "q": "Q (actor)",
+          "bc_loss": "consistency loss (cond)", "bc_uncond_loss": "consistency loss (uncond)",
+          "fb_loss": "FB loss", "ortho_loss": "orthonormality loss"}
 SMOKE = dict(episodes=3, max_episode_steps=100, steps=6, checkpoint_every=3, batch_size=8,
              width=16, eval_episodes=1, inference_transitions=100, seeds=[0])
 
@@ -263,13 +268,16 @@ def plot_losses(out: Path, method: str, seeds: list[int]) -> Path | None:
         v = np.concatenate(values)
         if len(v) and v.min() > 0 and v.max() / v.min() > 30:
             ax.set_yscale("log")
-        ax.set_title(f"{NAMES[method][col]} ↔ {col}" if NAMES[method][col] != col else col,
-                     fontsize=9)
+        label = LABELS.get(col, col)
+        theirs = NAMES[method][col]
+        ax.set_title(label if theirs == col else f"{label} (theirs: {theirs})", fontsize=9)
         ax.set_xlabel("gradient step")
+        ax.set_ylabel("Q value" if col == "q" else "loss")
         ax.grid(alpha=0.3)
     np.atleast_1d(axes)[0].legend()
+    steps = max(int(r["step"]) for ours, _ in runs for r in ours)
     fig.suptitle(f"{method}, walker states, random-skill data: ours vs the authors', "
-                 f"{len(runs)} seed(s)", fontsize=10)
+                 f"n = {len(runs)} seed(s), {steps} gradient steps", fontsize=10)
     fig.tight_layout()
     path = out / f"loss_{method}.png"
     fig.savefig(path, dpi=80)

@@ -384,7 +384,8 @@ def not_found_message(loc: DatasetLocation, domain: str, name_or_path: str) -> s
         f"No dataset {name_or_path!r} for domain {domain!r}: no episode files (*.npz) in "
         f"{looked} ({root_note}). To make one, run `srcp collect --domain {domain} --agent "
         f"random --episodes 100` (add `--name {loc.name}` or `--out DIR`). To use ExORL's data, "
-        f"unzip ExORL's {domain}/<algo>.zip so that the files are at "
+        f"run `srcp download --domain {domain} --algo {loc.name}` (`srcp download --list` "
+        f"lists them), or unzip ExORL's {domain}/<algo>.zip so that the files are at "
         f"<root>/{domain}/<algo>/buffer/*.npz, or pass the path of a buffer directory.")
 
 

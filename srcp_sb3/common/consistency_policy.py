@@ -43,6 +43,10 @@ class CfgMix(str):
         mix.branches = branches
         return mix
 
+    def __reduce__(self):
+        # Pickle as the registry lookup: a saved model holds the name, not the function.
+        return resolve_cfg_mix, (str(self),)
+
 
 def _raw_branches(g_cond: Tensor, g_uncond: Tensor) -> tuple[Tensor, Tensor]:
     return g_cond, g_uncond

@@ -113,12 +113,15 @@ class SkillMixin:
             obs, rewards = data["next_obs"], data["reward"]
         elif rewards is None or obs is None:
             raise ValueError("infer_skill needs task=..., or rewards=... together with obs=...")
-        r = np.asarray(rewards, dtype=np.float32).reshape(-1)
+        r = np.asarray(rewards, dtype=np.float64).reshape(-1)
         arr, _ = self._as_obs_batch(obs, "obs")
         if len(arr) != len(r):
             raise ValueError(f"got {len(r)} rewards for {len(arr)} observations")
-        if len(r) == 0 or not np.all(np.isfinite(r)):
-            raise ValueError("rewards must be a non-empty array of finite values")
+        # Checked before the float32 cast, which would overflow to inf (with a warning).
+        if len(r) == 0 or not np.all(np.abs(r) <= np.finfo(np.float32).max):
+            raise ValueError("rewards must be a non-empty array of finite values within "
+                             "float32's range")
+        r = r.astype(np.float32)
         if np.ptp(r) == 0:
             # lstsq / mean(r·B) would give z = 0, the CFG null skill: a silent non-answer.
             raise ValueError(
