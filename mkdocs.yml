@@ -81,6 +81,7 @@ nav:
   - Methods and fidelity:
       - Methods: methods.md
       - Fidelity to the authors' code: fidelity.md
+      - Design reference: design.md
   - Benchmarks and results:
       - benchmarks/index.md
       - Environment throughput: benchmarks/env-throughput.md

@@ -1,7 +1,7 @@
 """Milliseconds per SRCP gradient step on pixels, against the same agent as HILP.
 
 Each (method, batch size) runs in its own subprocess so the reported peak memory is
-that configuration's own. The networks are the authors' full-size ones (DESIGN §4);
+that configuration's own. The networks are the authors' full-size ones (docs/design.md §4);
 batches come from a synthetic in-memory uint8 dataset, so the time is the update
 itself plus a cheap index gather.
 

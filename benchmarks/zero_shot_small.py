@@ -15,7 +15,7 @@ evaluated the same way, shows what no learning gets.
     python benchmarks/zero_shot_small.py --steps 20 --seeds 0 --episodes 4 --eval-episodes 1 \
         --max-episode-steps 50 --out /tmp/zs_quick        # a smoke run in a minute
 
-Everything uses the authors' hyperparameters (DESIGN §4/§5: learning rate 1e-4, τ, the loss
+Everything uses the authors' hyperparameters (docs/design.md §4/§5: learning rate 1e-4, τ, the loss
 weights) except the sizes: batch 256 instead of 512, and hidden widths of 256 instead of
 1024/512, so that a run takes minutes. Each run is a run folder under ``--out``; an
 interrupted benchmark resumes where it stopped (finished runs and evaluations are kept).

@@ -1,4 +1,4 @@
-"""Zero-shot evaluation (DESIGN.md §4): infer a skill per task, run the policy with it.
+"""Zero-shot evaluation (docs/design.md §4): infer a skill per task, run the policy with it.
 
 Two protocols: ``reward`` (z from N reward-labelled dataset transitions, afresh in each of
 ``n_rounds`` rounds; every domain) and ``goal`` (z from a goal observation; point-mass
@@ -372,7 +372,7 @@ def evaluate_goal_reaching(
     skill_update: str = "per_step",
     progress_bar: bool = True,
 ) -> ZeroShotResult:
-    """Goal reaching (DESIGN.md §4) on each task's goal observation.
+    """Goal reaching (docs/design.md §4) on each task's goal observation.
 
     ``goal_source``: ``"dataset"`` (the authors': the observation with the highest task reward
     among ``n_inference`` labelled dataset transitions) or ``"target"`` (the observation of

@@ -1,4 +1,4 @@
-"""The paper's methods as configurations of one agent (DESIGN.md §5).
+"""The paper's methods as configurations of one agent (docs/design.md §5).
 
 | method      | features / SR | encoder trained by | actor         | class      |
 | ----------- | ------------- | ------------------ | ------------- | ---------- |

@@ -193,7 +193,7 @@ def state_of(agent: Any) -> dict[str, Any]:
 
 def states_attribution_mask(obs_grad: Any, quantile: float = 0.9) -> Any:
     """Shim for states: srcp.py's mask assumes 9 pixel channels. Keep the state dimensions
-    whose |attribution| is ≥ the sample's ``quantile`` (our states mask, DESIGN §4)."""
+    whose |attribution| is ≥ the sample's ``quantile`` (our states mask, docs/design.md §4)."""
     import torch
 
     score = obs_grad.abs()

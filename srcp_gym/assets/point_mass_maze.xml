@@ -1,5 +1,5 @@
 <mujoco model="point_mass_maze">
-  <!-- URLB's four-room maze (DESIGN.md §2): dm_control's suite skybox, visual settings and
+  <!-- URLB's four-room maze (docs/design.md §2): dm_control's suite skybox, visual settings and
        materials; boundary walls are inward-facing planes ("decoration"), the two crossing
        inner walls translucent boxes ("site"). Loaded with dm_control.suite.common.ASSETS. -->
   <include file="./common/skybox.xml"/>

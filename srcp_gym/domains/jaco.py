@@ -32,7 +32,7 @@ class _FixedTargetReach(reach.Reach):
             hand=robots.make_hand(obs_settings=obs),
             prop=None,
             obs_settings=obs,
-            workspace=reach._SITE_WORKSPACE,  # noqa: SLF001 - the workspace DESIGN.md names
+            workspace=reach._SITE_WORKSPACE,  # noqa: SLF001 - the workspace docs/design.md §2 names
             control_timestep=constants.CONTROL_TIMESTEP,
         )
         self._fixed_target = np.asarray(target)

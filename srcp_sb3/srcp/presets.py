@@ -1,4 +1,4 @@
-"""The paper's methods as rows of switches (DESIGN.md §5): pure data, imported by the
+"""The paper's methods as rows of switches (docs/design.md §5): pure data, imported by the
 algorithm (to name a model's method) and by :mod:`srcp_sb3.methods` (the classes)."""
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 ψ over φ (HILP, SF-*): ``z_r = √d·normalize(lstsq(φ(f(s')), r))``; FB:
 ``z_r = √d·normalize(mean(r·B(f(s'))))``; goals: HILP ``√d·normalize(φ(g) − φ(s))``, FB
-``B(g)`` (DESIGN §4). The representation component does the maths; this is the model's API.
+``B(g)`` (docs/design.md §4). The representation component does the maths; this is the model's API.
 """
 
 from __future__ import annotations

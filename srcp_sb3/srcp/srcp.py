@@ -3,7 +3,7 @@
 ``learn(total_timesteps)`` performs one gradient step per timestep on batches drawn
 from an offline dataset (attached to the env, or passed as ``dataset=``); the env
 is never reset or stepped (:mod:`~srcp_sb3.srcp.offline`). Each step follows the paper's
-Algorithm 1 (DESIGN §4):
+Algorithm 1 (docs/design.md §4):
 
 1. sample a batch and the training skills z;
 2. encode the augmented obs, next_obs and goals;
@@ -64,7 +64,7 @@ __all__ = ["FORMAT", "SRCP", "NonFiniteLossError"]
 class SRCP(SkillMixin, IdentityMixin, OfflineAlgorithm):
     """SRCP: offline zero-shot RL from a reward-free dataset (CVPR 2026).
 
-    Defaults are the authors' released code (DESIGN §4); where the paper's text
+    Defaults are the authors' released code (docs/design.md §4); where the paper's text
     differs, the paper's value is an option (``docs/fidelity.md``).
 
     :param policy: ``"CnnPolicy"`` (pixels), ``"MlpPolicy"`` (states) or a policy class.

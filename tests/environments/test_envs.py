@@ -68,7 +68,7 @@ def test_fast_look_differs_a_little():
         obs, _ = env.reset(seed=0)
         frames.append(obs[-3:].astype(np.int16))
     diff = np.abs(frames[0] - frames[1]).mean()
-    assert 0.5 < diff < 30  # DESIGN: about 7/255 on average
+    assert 0.5 < diff < 30  # docs/design.md §2: about 7/255 on average
 
 
 @pytest.mark.parametrize("obs_type", ["pixels", "states"])

@@ -1,4 +1,4 @@
-"""Task rewards at physics states built by hand, against DESIGN.md §2 and dm_control's own code."""
+"""Task rewards at physics states built by hand, against docs/design.md §2 and dm_control."""
 
 import numpy as np
 import pytest

@@ -102,7 +102,7 @@ def test_cfg_branches():
 
 
 def test_cfg_combine_pinned_example():
-    """DESIGN §4: conditional 0.9, unconditional 1.5, ω = 3 → −0.30 (authors), +0.70 (paper)."""
+    """docs/design.md §4: cond 0.9, uncond 1.5, ω = 3 → −0.30 (authors), +0.70 (paper)."""
     cond, uncond = torch.tensor([0.9]), torch.tensor([1.5], requires_grad=True)
     raw = cfg_combine(cond, uncond, 3.0, "raw")
     torch.testing.assert_close(raw, torch.tensor([-0.3]))

@@ -1,4 +1,4 @@
-"""The authors' behaviour (DESIGN.md §4-5) where it differs from a plain reading of the paper:
+"""The authors' behaviour (docs/design.md §4-5) where it differs from a plain reading of the paper:
 evaluation mode per actor, the baselines' inference filter, FB's detaches and skill mixing,
 the cheetah variant's goal detach, evaluation rounds and the goal options."""
 

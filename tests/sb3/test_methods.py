@@ -1,4 +1,4 @@
-"""The baselines as SB3 classes: each is SRCP with its row of DESIGN §5 as defaults."""
+"""The baselines as SB3 classes: each is SRCP with its row of docs/design.md §5 as defaults."""
 
 import numpy as np
 import pytest

@@ -5,7 +5,7 @@ The task is a dense reward of the state, ``r = 1 + x − y`` ("head for the bott
 of the maze"), given to ``infer_skill(rewards=..., obs=...)`` like any labelled data.
 The env's own reach tasks are a poor fit for a short test: their reward is a small bump
 in the middle of a room, and a fixed linear skill (z·φ) is maximised at the edge of the
-data, so a barely trained agent overshoots the target (DESIGN §4: skills are linear in φ).
+data, so a barely trained agent overshoots the target (docs/design.md §4: skills are linear in φ).
 """
 
 from __future__ import annotations
