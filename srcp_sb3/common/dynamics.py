@@ -10,6 +10,7 @@ from typing import NamedTuple
 import torch
 from torch import Tensor, nn
 
+from srcp_sb3.common.precision import at_least_fp32
 from srcp_sb3.common.torch_utils import weight_init
 
 #: Weight β of the saliency-masked dynamics terms (authors': 0.5).
@@ -102,3 +103,14 @@ def representation_loss(
     inv, inv_m = i[:n].mean(), i[n:].mean()
     loss = fwd + inv + beta * (fwd_m + inv_m)
     return RepresentationLoss(loss, fwd, inv, fwd_m, inv_m)
+
+
+def std_floor_penalty(h: Tensor, floor: float) -> Tensor:
+    """``mean_j relu(floor − std_j(h))``: the encoding's per-dimension spread over the batch
+    kept above ``floor`` (VICReg's variance term). A dynamics loss alone can shrink that
+    spread, and features read from the encoding must then amplify ever smaller differences.
+    Beyond the paper: the authors' loss has no such term (``floor`` 0 adds nothing)."""
+    if floor <= 0:
+        return h.new_zeros(())
+    std = (at_least_fp32(h).var(dim=0) + 1e-4).sqrt()  # ε: a finite gradient at std 0
+    return torch.relu(floor - std).mean()

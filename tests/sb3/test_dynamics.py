@@ -61,3 +61,19 @@ def test_norm_loss_has_finite_gradient_at_zero_error():
     out = representation_loss(icm, h, h, torch.zeros(2, 1), torch.zeros(2, 2))
     out.loss.backward()
     assert out.loss.item() == 0 and torch.isfinite(h.grad).all()
+
+
+def test_std_floor_penalty_by_hand_and_its_pull():
+    from srcp_sb3.common.dynamics import std_floor_penalty
+
+    h = torch.tensor([[0.0, 1.0], [0.2, -1.0], [0.4, 1.0]], dtype=torch.float64,
+                     requires_grad=True)
+    std = torch.sqrt(torch.tensor([0.04, 4.0 / 3.0], dtype=torch.float64) + 1e-4)
+    want = torch.relu(0.5 - std).mean()
+    got = std_floor_penalty(h, 0.5)
+    assert got.item() == pytest.approx(want.item(), rel=1e-12)
+    got.backward()
+    # Only the collapsed dimension is pushed, and outwards (away from its mean 0.2).
+    assert h.grad[:, 1].abs().max() == 0
+    assert h.grad[0, 0] > 0 and h.grad[2, 0] < 0
+    assert std_floor_penalty(h, 0.0).item() == 0.0
