@@ -1,7 +1,9 @@
 """mkdocs hook: GitHub-flavoured Markdown habits that Python-Markdown reads otherwise.
 
-- ``<!-- include: PATH -->`` (or ``<!-- include: PATH:N: -->``, from line N) is replaced by
-  that file of the repository, so a page can show a README that lives beside its code; the
+- ``<!-- include: PATH -->`` (or ``<!-- include: PATH:N: -->``, from line N, or
+  ``<!-- include: PATH#NAME -->``, the lines between ``<!-- begin: NAME -->`` and
+  ``<!-- end: NAME -->``) is replaced by that file of the repository, so a page can show a
+  README that lives beside its code, or the README's example (one copy, tested); the
   pictures beside that file join the site next to the page, so its relative links work;
 - a list that starts right under a paragraph line gets the blank line Python-Markdown needs
   (GitHub renders such lists; Python-Markdown would run them into the paragraph).
@@ -12,13 +14,17 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-INCLUDE = re.compile(r"^<!-- include: (?P<path>[^\s:]+)(?::(?P<start>\d+):)? -->$", re.M)
+INCLUDE = re.compile(r"^<!-- include: (?P<path>[^\s:#]+)(?::(?P<start>\d+):|#(?P<part>[\w-]+))?"
+                     r" -->$", re.M)
 LIST_ITEM = re.compile(r"^(?:[-*+]|\d+\.) ")
 
 
 def include(markdown: str, root: Path) -> str:
     def replace(match: re.Match) -> str:
         lines = (root / match["path"]).read_text().splitlines()
+        if match["part"]:
+            begin = lines.index(f"<!-- begin: {match['part']} -->")
+            return "\n".join(lines[begin + 1:lines.index(f"<!-- end: {match['part']} -->")])
         return "\n".join(lines[int(match["start"] or 1) - 1:])
 
     return INCLUDE.sub(replace, markdown)

@@ -20,6 +20,18 @@ ROOT = Path(__file__).resolve().parent.parent
 PAGES = ["README.md", "docs/getting-started.md", "docs/environments.md", "docs/datasets.md",
          "docs/agent.md"]
 SKIP = re.compile(r"^<!--\s*skip:\s*(\S.*?)\s*-->$")
+# Pages whose examples must print this and warn of nothing: what a first run shows.
+QUIET = {"README.md": "skill for walk: 50 numbers, norm 7.07"}
+
+
+def page_text(page: str) -> str:
+    """The page as the site shows it: ``<!-- include: ... -->`` expanded (the docs hook)."""
+    sys.path.insert(0, str(ROOT / "docs"))
+    try:
+        import md_hooks
+    finally:
+        sys.path.pop(0)
+    return md_hooks.include((ROOT / page).read_text(), ROOT)
 MAX_SKIPS = 3  # per page: a skipped block is an example nobody checks
 
 
@@ -45,7 +57,7 @@ def test_block_extraction():
 
 @pytest.mark.parametrize("page", PAGES)
 def test_page_examples_run(page, tmp_path):
-    blocks = python_blocks((ROOT / page).read_text())
+    blocks = python_blocks(page_text(page))
     run = [(line, code) for line, code, skip in blocks if skip is None]
     assert run, f"{page} has no runnable python block"
     assert len(blocks) - len(run) <= MAX_SKIPS, f"{page} skips too many blocks"
@@ -66,6 +78,9 @@ def test_page_examples_run(page, tmp_path):
         proc = subprocess.run([sys.executable, str(path)], cwd=tmp_path, env=env,
                               capture_output=True, text=True, timeout=300)
         assert proc.returncode == 0, f"{page}:\n{proc.stdout[-3000:]}\n{proc.stderr[-5000:]}"
+        if page in QUIET:
+            assert QUIET[page] in proc.stdout, proc.stdout
+            assert "Warning" not in proc.stderr, proc.stderr[-3000:]
 
 
 def test_cli_reference_covers_every_subcommand():
