@@ -193,7 +193,9 @@ def _read_frames(path: Path, first_only: bool = False) -> list[np.ndarray]:
                 break
         return frames
     except Exception as exc:  # ffmpeg, PIL and numpy each raise their own
-        first = str(exc).strip().splitlines()[0][:120] if str(exc).strip() else ""
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+        if len(first) > 120:  # cut at a word, marked, not mid-word
+            first = first[:120].rsplit(" ", 1)[0] + " …"
         raise ValueError(f"{path} cannot be read as a video ({type(exc).__name__}"
                          f"{': ' + first if first else ''}): remove or replace it.") from None
 

@@ -426,6 +426,13 @@ def unpack(archive: str | os.PathLike, buffer: str | os.PathLike, episodes: int 
             "damaged (a cut connection, or a server that sent fewer bytes than the file "
             "has).") from None
     with zf:
+        if zf.infolist() and min(i.header_offset for i in zf.infolist()) > 0:
+            # The table of contents found is not the file's own (ExORL's begins at byte 0): a
+            # cut file ending in a stored .npz, whose own zip directory zipfile took instead.
+            raise CorruptArchiveError(
+                f"{archive} is cut short: its zip directory (at the end of the file) is "
+                "missing, so the download is incomplete (a cut connection, or a server that "
+                "sent fewer bytes than the file has).")
         members = archive_episodes(zf)
         if not members:
             raise CorruptArchiveError(f"{archive} holds no episodes under {BUFFER_DIR}/ "

@@ -49,6 +49,16 @@ def build_parser() -> argparse.ArgumentParser:
     return _build()[0]
 
 
+def _write_hint(args: argparse.Namespace) -> str:
+    """Where this command can write instead: only flags it has (eval has no --out)."""
+    flags = [flag for flag, dest in (("--out DIR", "out"), ("--pixels-dir DIR", "pixels_dir"),
+                                     ("--root DIR", "root")) if hasattr(args, dest)]
+    if flags:
+        return f"Choose a folder you can write to: {' or '.join(flags)}."
+    return ("It writes into the run folder it reads (--run): make that folder writable, or "
+            "copy the run somewhere you can write and pass that.")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser, commands = _build()
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -63,8 +73,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args) or 0)
     except PermissionError as exc:
         print(f"srcp {args.command}: error: cannot write {exc.filename or ''} ({exc.strerror}). "
-              "Choose a folder you can write to: --out, or for render --pixels-dir DIR.",
-              file=sys.stderr)
+              f"{_write_hint(args)}", file=sys.stderr)
         return 1
     except (ValueError, FileNotFoundError, FileExistsError, ImportError, TypeError,
             FloatingPointError, RunInUseError) as exc:  # FloatingPointError: a NaN loss

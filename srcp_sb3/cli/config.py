@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import json
 from collections.abc import Sequence
+from typing import Any
 
 from ..config_files import load_config_file
 
@@ -22,6 +24,10 @@ def apply_config(parser: argparse.ArgumentParser, command: argparse.ArgumentPars
     unknown = set(values) - set(vars(args))
     if unknown:
         parser.error(f"unknown keys in {args.config}: {sorted(unknown)}")
+    # argparse checks a default only when it is a string: each value is checked here, as
+    # its flag would be, naming the key (`{"seed": true}` was taken as seed 1).
+    actions = {a.dest: a for a in command._actions}  # argparse has no public list
+    values = {k: _checked(actions.get(k), k, v, args.config) for k, v in values.items()}
     # An append flag (`--run`) would add to the file's list: take each flag the command
     # line gives from a parse whose defaults for the file's keys are None.
     command.set_defaults(**dict.fromkeys(values))
@@ -29,3 +35,39 @@ def apply_config(parser: argparse.ArgumentParser, command: argparse.ArgumentPars
              if k in values and v is not None}
     command.set_defaults(**values)
     return argparse.Namespace(**{**vars(parser.parse_args(argv)), **given})
+
+
+_KINDS = {int: "an integer", float: "a number"}
+
+
+def _checked(action: argparse.Action | None, key: str, value: Any, path: str) -> Any:
+    """``value`` converted as its flag's ``type`` would convert its text, and within its
+    ``choices``; else a ValueError naming ``key`` and the file."""
+    if action is None or value is None:
+        return value
+    if action.nargs == 0:  # store_true and the like
+        if not isinstance(value, bool):
+            raise ValueError(f"{path}: {key} must be true or false, got {value!r}.")
+        return value
+    many = action.nargs in ("*", "+") or isinstance(action, argparse._AppendAction)
+    items = value if many and isinstance(value, list) else [value]
+    out = [_one(action, key, item, path) for item in items]
+    return out if many and isinstance(value, list) else out[0]
+
+
+def _one(action: argparse.Action, key: str, value: Any, path: str) -> Any:
+    if action.type is not None:
+        text = value if isinstance(value, str) else \
+            json.dumps(value) if isinstance(value, list | dict) else str(value)
+        try:
+            value = action.type(text)
+        except argparse.ArgumentTypeError as exc:  # its own message says what it takes
+            raise ValueError(f"{path}: {key} {exc}.") from None
+        except (ValueError, TypeError):
+            what = _KINDS.get(action.type, f"a value {getattr(action.type, '__name__', '')} "
+                                           "takes")
+            raise ValueError(f"{path}: {key} must be {what}, got {value!r}.") from None
+    if action.choices is not None and value not in action.choices:
+        raise ValueError(f"{path}: {key} must be one of {sorted(action.choices)}, got "
+                         f"{value!r}.")
+    return value

@@ -94,5 +94,6 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out or f"runs/{cfg.method}_{cfg.domain}_{Path(cfg.dataset).name}_s{cfg.seed}")
     pretrain(cfg, out, resume=args.resume, progress_bar=not args.no_progress,
              verbose=args.verbose)
-    print(f"Run saved in {out} (model.zip, checkpoints/, progress.csv).")
+    made = [name for name in ("model.zip", "checkpoints/", "progress.csv") if (out / name).exists()]
+    print(f"Run saved in {out} ({', '.join(made)}).")
     return 0

@@ -29,6 +29,7 @@ from srcp_sb3.common.encoder import PixelEncoder, StateEncoder, fused_encode, ra
 from srcp_sb3.common.saliency import SALIENCY_QUANTILE, saliency_masked_obs
 from srcp_sb3.common.successor_features import ForwardMap
 from srcp_sb3.srcp.components.actors import Actor
+from srcp_sb3.srcp.components.base import COUNT
 from srcp_sb3.srcp.components.encoder_objectives import EncoderObjective
 from srcp_sb3.srcp.components.representations import Representation
 from srcp_sb3.srcp.components.spec import ComponentSpec
@@ -106,8 +107,15 @@ class SRCPPolicy(BasePolicy):
     ) -> None:
         self.check_observation_space(observation_space)
         check_action_space(action_space)
-        if z_dim < 1:
-            raise ValueError(f"z_dim must be positive, got {z_dim}")
+        sizes = dict(z_dim=z_dim, repr_dim=repr_dim, n_filters=n_filters,
+                     n_conv_layers=n_conv_layers, encoder_hidden_dim=encoder_hidden_dim,
+                     icm_hidden_dim=icm_hidden_dim, taco_hidden_dim=taco_hidden_dim,
+                     sf_hidden_dim=sf_hidden_dim, sf_embed_dim=sf_embed_dim,
+                     phi_hidden_dim=phi_hidden_dim, backward_hidden_dim=backward_hidden_dim,
+                     actor_hidden_dim=actor_hidden_dim, actor_embed_dim=actor_embed_dim,
+                     t_dim=t_dim)
+        for name, size in sizes.items():  # before torch's "negative dimension" traceback
+            COUNT.check(name, size)
         super().__init__(
             observation_space,
             action_space,

@@ -45,7 +45,7 @@ from srcp_sb3.common.precision import (
 from srcp_sb3.common.skills import REWARD_QUANTILE
 from srcp_sb3.srcp import identity
 from srcp_sb3.srcp.components.actors import ActorConfig
-from srcp_sb3.srcp.components.base import TrainStep
+from srcp_sb3.srcp.components.base import COUNT, DISCOUNT, POSITIVE, UNIT, Range, TrainStep
 from srcp_sb3.srcp.components.basic_features import FeaturesConfig
 from srcp_sb3.srcp.components.encoder_objectives import ObjectiveConfig
 from srcp_sb3.srcp.components.representations import RepresentationConfig
@@ -213,8 +213,11 @@ class SRCP(SkillMixin, IdentityMixin, OfflineAlgorithm):
             n_noise_levels=n_noise_levels, sigma_data=sigma_data, sigma_min=sigma_min,
             sigma_max=sigma_max, rho=rho,
         )
-        if batch_size < 2:
-            raise ValueError(f"batch_size must be at least 2, got {batch_size}")
+        _check_keywords(learning_rate=learning_rate, batch_size=batch_size,
+                        p_randomgoal=p_randomgoal, future_discount=future_discount,
+                        augment_pad=augment_pad, inference_samples=inference_samples,
+                        reward_quantile=reward_quantile)
+        device = check_device(device)
         super().__init__(
             policy,
             env,
@@ -394,6 +397,7 @@ class SRCP(SkillMixin, IdentityMixin, OfflineAlgorithm):
         An env or dataset of another domain or render look than the model's is refused.
         """
         path = identity.check_model_file(path)
+        device = check_device(device)
         try:
             model = super().load(
             path,
@@ -422,8 +426,13 @@ class SRCP(SkillMixin, IdentityMixin, OfflineAlgorithm):
     ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
         """SB3 ``predict``, after checking the observations against the observation space
         (dtype, bounds, finiteness): a wrong input is an error, never a wrong action."""
-        identity.check_observation(observation, self.observation_space)
-        return super().predict(observation, state, episode_start, deterministic)
+        # Lists too, as elsewhere in SB3 (its predict itself needs an array).
+        listed = isinstance(observation, list | tuple)
+        arr = np.asarray(observation) if listed else observation
+        identity.check_observation(arr, self.observation_space)
+        if listed:  # checked in range first: the cast cannot wrap
+            arr = arr.astype(self.observation_space.dtype)
+        return super().predict(arr, state, episode_start, deterministic)
 
     # ----- one gradient step (Algorithm 1) ----------------------------------------------
     def train_step(self, batch: dict[str, Tensor]) -> dict[str, float]:
@@ -505,6 +514,35 @@ class SRCP(SkillMixin, IdentityMixin, OfflineAlgorithm):
         inputs += list(objective.extra_views(step, p).items())
         if inputs:
             h.update(zip([k for k, _ in inputs], p.encode(*(v for _, v in inputs)), strict=True))
+
+
+#: The ranges of the keywords that are not component settings (those check themselves).
+_KEYWORD_RANGES = {"learning_rate": POSITIVE, "batch_size": Range(2, integer=True),
+                   "p_randomgoal": UNIT, "future_discount": DISCOUNT,
+                   "augment_pad": Range(0, integer=True), "inference_samples": COUNT,
+                   "reward_quantile": UNIT}
+
+
+def _check_keywords(**values: Any) -> None:
+    for name, value in values.items():
+        if callable(value) or value is None or value is _DEFAULT:  # a schedule; the defaults
+            continue
+        _KEYWORD_RANGES[name].check(name, value)
+
+
+def check_device(device: torch.device | str) -> torch.device | str:
+    """``device`` if torch can run on it here: an unknown name, or CUDA without a GPU (which
+    SB3 would quietly replace by the CPU, and the run record as "cuda"), is a ValueError."""
+    if isinstance(device, str) and device == "auto":
+        return device
+    try:
+        resolved = torch.device(device)
+    except (RuntimeError, TypeError) as exc:
+        raise ValueError(f"Unknown device {device!r}: use auto, cpu, cuda or cuda:N.") from exc
+    if resolved.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"device {device!r} was asked for, but torch sees no CUDA GPU here: "
+                         "use auto or cpu.")
+    return device
 
 
 def _setting_property(name: str) -> property:

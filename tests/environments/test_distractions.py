@@ -167,3 +167,23 @@ def test_an_unreadable_video_is_named_before_any_work(videos, tmp_path):
     with pytest.raises(ValueError, match="clip.mp4 cannot be read"):  # at construction
         gym.make("SRCP/WalkerPixels-VideoEasy-v0", distraction_videos=str(videos),
                  image_size=32)
+
+
+def test_a_long_reason_for_an_unreadable_video_is_cut_at_a_word(tmp_path, monkeypatch):
+    """A reader's long message was cut at 120 characters, mid-word ("…probably inter")."""
+    from srcp_gym.distractions import _read_frames
+
+    long = ("the file could not be decoded because its header is damaged or it was written "
+            "by a codec this build does not know, probably interrupted while saving")
+    assert len(long) > 120
+
+    def fail(*args, **kwargs):
+        raise ValueError(long)
+
+    monkeypatch.setattr(np, "load", fail)
+    with pytest.raises(ValueError) as err:
+        _read_frames(tmp_path / "clip.npy")
+    reason = str(err.value).split("(ValueError: ", 1)[1].rsplit("): remove", 1)[0]
+    kept = reason.removesuffix(" …")
+    assert reason.endswith(" …") and len(kept) <= 120
+    assert long.startswith(kept + " ")  # whole words only

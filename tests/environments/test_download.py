@@ -52,6 +52,7 @@ class Server:
     def __init__(self) -> None:
         self.files: dict[str, bytes] = {}
         self.requests: list[dict[str, str]] = []
+        self.sent: list[int] = []  # body bytes written per response
         self.cut_after: int | None = None
         self.ranges = True
         state = self
@@ -81,7 +82,9 @@ class Server:
                 body = data[start:]
                 if state.cut_after is not None:
                     body, state.cut_after = body[:state.cut_after], None
+                    self.close_connection = True  # the connection drops mid-file
                 self.wfile.write(body)
+                state.sent.append(len(body))
 
             def log_message(self, *args) -> None:
                 pass
@@ -318,3 +321,35 @@ def test_cli(server, tmp_path, monkeypatch, capsys):
     assert "HTTP 404" in err and "Traceback" not in err
     assert main(["download", "--root", root]) == 1
     assert "--domain and --algo" in capsys.readouterr().err
+
+
+def test_a_range_resume_fetches_only_the_rest(server, tmp_path, archive):
+    """The server (127.0.0.1 only) honours Range and drops the connection at 40%: the
+    resumed file is byte-identical, and the bytes sent after the drop are the rest only."""
+    assert server.url.startswith("http://127.0.0.1:")
+    cut = len(archive) * 2 // 5
+    server.cut_after = cut
+    with pytest.raises(DownloadError, match="cut"):
+        download("walker", "rnd", root=tmp_path, base=server.url, progress=False, retries=0)
+    assert server.sent == [cut]
+    download("walker", "rnd", root=tmp_path, base=server.url, progress=False, keep_archive=True)
+    assert [r.get("Range") for r in server.requests] == [None, f"bytes={cut}-"]
+    assert server.sent == [cut, len(archive) - cut]  # the rest, not the whole file again
+    assert (tmp_path / "walker" / "rnd" / "rnd.zip").read_bytes() == archive
+
+
+def test_a_cut_stored_archive_is_called_cut_not_foreign(server, tmp_path, archive):
+    """An uncompressed archive cut after a whole .npz (itself a zip) opened as that .npz and
+    was blamed as "not an ExORL dataset"."""
+    stored = io.BytesIO()
+    with zipfile.ZipFile(io.BytesIO(archive)) as src, zipfile.ZipFile(stored, "w") as dst:
+        for info in src.infolist():
+            dst.writestr(info.filename, src.read(info), zipfile.ZIP_STORED)
+    data = stored.getvalue()
+    with zipfile.ZipFile(io.BytesIO(data)) as zf:
+        last = zf.infolist()[-1]  # a video after the last episode
+    server.files["/walker/rnd.zip"] = data[:last.header_offset + 40]
+    with pytest.raises(CorruptArchiveError, match="is cut short: its zip directory") as err:
+        download("walker", "rnd", root=tmp_path, base=server.url, progress=False)
+    assert "not an ExORL dataset" not in str(err.value)
+    assert listdir(tmp_path / "walker" / "rnd") == []

@@ -343,7 +343,11 @@ def test_evaluations_with_other_settings_or_tasks_keep_earlier_results(walker_da
     short = [json.loads(f.read_text()) for f in files if "len-3" in f.name]
     assert len(short) == 1 and short[0]["meta"]["episode_steps"] == 3
     assert "len-5" in first.name and short[0]["returns"].keys() == {"stand"}
-    assert main(["report", str(run), "--out", str(tmp_path / "rep")]) == 0
+    # Two lengths in one row are not pooled (issue 37): the report names them.
+    assert main(["report", str(run), "--out", str(tmp_path / "rep")]) == 1
+    assert "walker stand pools episodes of 3 and 5 steps" in capsys.readouterr().err
+    same = [str(f) for f in files if "len-3" not in f.name]
+    assert main(["report", *same, "--out", str(tmp_path / "rep")]) == 0
     text = (tmp_path / "rep" / "report.md").read_text()
     assert "## Evaluation settings" in text and "| hilp | reward | stochastic | 1 × 2 |" in text
     assert "hilp [inf40_len-5_deterministic]" in text  # settings are not averaged together

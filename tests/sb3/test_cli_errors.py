@@ -309,3 +309,96 @@ def test_render_refuses_a_dataset_name_that_pretrain_would_refuse(tmp_path, caps
                  "--no-progress"]) == 1
     assert "dataset name 'my data é' cannot be part of a file name" in capsys.readouterr().err
     assert not list(bad.glob("pixels*"))  # nothing rendered
+
+
+@pytest.mark.parametrize("config, match", [
+    ({"seed": True}, "seed must be a non-negative integer, got 'True'"),
+    ({"seed": -3}, "seed must be a non-negative integer, got '-3'"),
+    ({"episodes": [1, 2]}, "episodes must be an integer, got [1, 2]"),
+    ({"no_progress": "yes"}, "no_progress must be true or false, got 'yes'"),
+    ({"domain": "nowhere"}, "domain must be one of ["),
+])
+def test_a_bad_value_in_a_collect_config_names_its_key_and_writes_nothing(
+        tmp_path, capsys, config, match):
+    """{"seed": true} was taken as seed 1, and a bad seed left a collect.json that blocked
+    the corrected command; {"episodes": [1, 2]} gave int()'s message without the key."""
+    conf = tmp_path / "c.json"
+    conf.write_text(json.dumps(config))
+    out = tmp_path / "d"
+    assert main([*collect_args("walker", out, episodes=1, steps=5), "--config", str(conf)]) == 1
+    text = err(capsys).strip()
+    assert f"c.json: {match}" in text and "\n" not in text
+    assert not out.exists()
+    assert main(collect_args("walker", out, episodes=1, steps=5)) == 0  # the fix just works
+
+
+def test_a_good_config_still_converts_its_values(tmp_path, capsys):
+    conf = tmp_path / "c.toml"
+    conf.write_text('seed = 3\nepisodes = 1\nmax_episode_steps = "4"\n')
+    out = tmp_path / "d"
+    args = ["collect", "--domain", "walker", "--agent", "random", "--out", str(out),
+            "--workers", "0", "--no-progress", "--config", str(conf)]
+    assert main(args) == 0
+    assert json.loads((out / "collect.json").read_text())["seed"] == 3
+
+
+@pytest.mark.parametrize("flag, value, match", [
+    ("--hyperparameters", {"z_dim": "8"}, "z_dim must be an integer ≥ 1, got '8'"),
+    ("--hyperparameters", {"z_dim": 4, "learning_rate": "abc"},
+     "learning_rate must be a number > 0, got 'abc'"),
+    ("--hyperparameters", {"z_dim": 4, "sf_discount": 1.5},
+     "sf_discount must be a number with 0 < x < 1, got 1.5"),
+    ("--hyperparameters", {"z_dim": 4, "sf_discount": float("nan")},
+     "sf_discount must be a number with 0 < x < 1, got nan"),
+    ("--policy-kwargs", {"sf_hidden_dim": -8}, "sf_hidden_dim must be an integer ≥ 1, got -8"),
+    ("--device", "tpu", "Unknown device 'tpu': use auto, cpu, cuda or cuda:N"),
+])
+def test_bad_settings_are_one_line(walker_data, tmp_path, capsys, flag, value, match):
+    """They gave "'<' not supported…", 25-, 38- and 26-line tracebacks, or trained (1.5)."""
+    from test_cli import TINY
+
+    args = pretrain_args(walker_data, tmp_path / "run", 2)
+    if flag == "--policy-kwargs":
+        value = {**TINY, **value}
+    args[args.index(flag) + 1] if flag in args else args.extend([flag, ""])
+    args[args.index(flag) + 1] = value if isinstance(value, str) else json.dumps(value)
+    assert main(args) == 1
+    text = err(capsys).strip()
+    assert match in text and "\n" not in text
+    assert not (tmp_path / "run").exists()
+
+
+def test_cuda_without_a_gpu_is_refused(walker_data, tmp_path, capsys):
+    """--device cuda trained on the CPU, exited 0 and recorded "cuda"."""
+    import torch
+
+    if torch.cuda.is_available():
+        pytest.skip("this machine has a GPU")
+    args = pretrain_args(walker_data, tmp_path / "run", 2, "--device", "cuda")
+    assert main(args) == 1
+    text = err(capsys).strip()
+    assert "no CUDA GPU" in text and "\n" not in text
+    assert not (tmp_path / "run").exists()
+
+
+def test_the_hint_for_an_unwritable_folder_names_only_flags_the_command_has(
+        monkeypatch, tmp_path, capsys):
+    """eval's hint named --out, which eval does not have."""
+    import srcp_sb3.runs as runs
+
+    def refuse(*args, **kwargs):
+        raise PermissionError(13, "Permission denied", str(tmp_path / "run" / "eval"))
+
+    monkeypatch.setattr(runs, "evaluate_run", refuse)
+    assert main(["eval", "--run", str(tmp_path / "run")]) == 1
+    text = err(capsys).strip()
+    assert "cannot write" in text and "--out" not in text and "--run" in text
+    assert "\n" not in text
+
+
+def test_the_saved_message_names_only_what_was_written(walker_data, tmp_path, capsys):
+    """It named a checkpoints/ folder that a run shorter than --checkpoint-every never made."""
+    run = tmp_path / "run"
+    assert main(pretrain_args(walker_data, run, 2)) == 0  # checkpoints every 3
+    assert not (run / "checkpoints").exists()
+    assert f"Run saved in {run} (model.zip, progress.csv)." in capsys.readouterr().out

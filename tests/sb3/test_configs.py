@@ -61,3 +61,29 @@ def test_the_features_registry_row_is_the_representation():
     assert tiny(features="fb").components.representation == "fb"
     with pytest.raises(ValueError, match="features must be 'fb' or one of .*'hilp'"):
         representation_for("dreamer")
+
+
+def test_every_numeric_setting_checks_its_range_where_it_is_set():
+    """sf_discount 1.5 or NaN was accepted and trained: each config checks each of its
+    numbers once, in __post_init__, so no keyword and no load can pass a NaN."""
+    import dataclasses
+
+    spec = ComponentSpec("saliency_dynamics", "hilp", "consistency")
+    numeric = {k for k in SETTINGS if isinstance(spec.setting(k), int | float)
+               and not isinstance(spec.setting(k), bool)}
+    assert {"sf_discount", "hilp_discount", "sigma_max", "taco_window"} <= numeric
+    for name in sorted(numeric):
+        for bad in (float("nan"), float("inf"), "0.5", True):
+            with pytest.raises(ValueError, match=rf"^{name} must be "):
+                spec.replace(**{name: bad})
+    for name, bad in (("sf_discount", 1.5), ("expectile", 0.0), ("tau", 0.0),
+                      ("mix_ratio", -0.1), ("n_noise_levels", 1), ("taco_horizon", 0),
+                      ("sigma_max", 0.001)):
+        with pytest.raises(ValueError, match=rf"^{name} must be "):
+            spec.replace(**{name: bad})
+    with pytest.raises(ValueError, match="sf_q_loss_only must be true or false"):
+        dataclasses.replace(spec.representation_config, sf_q_loss_only="no")
+    for name, bad in (("p_randomgoal", 2.0), ("future_discount", 1.0), ("batch_size", 1.5),
+                      ("inference_samples", 0), ("augment_pad", -1)):
+        with pytest.raises(ValueError, match=rf"^{name} must be "):
+            tiny(**{name: bad})

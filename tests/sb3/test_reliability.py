@@ -172,3 +172,14 @@ def test_what_shapes_the_networks_is_read_only_after_the_build(tmp_path, name, v
         setattr(m, name, getattr(m, name))  # the same value is fine
     loaded.save(tmp_path / "again")
     SRCP.load(tmp_path / "again", env=make_env())
+
+
+def test_predict_takes_lists_as_sb3_does(walker_pixel_model):
+    """predict(obs.tolist()) gave an AttributeError from inside SB3."""
+    model, _ = walker_pixel_model
+    model.set_skill(np.ones(TINY_ALGO["z_dim"]))
+    obs = np.random.default_rng(0).integers(0, 256, (1, 9, 32, 32), dtype=np.uint8)
+    want = model.predict(obs, deterministic=True)[0]
+    np.testing.assert_array_equal(model.predict(obs.tolist(), deterministic=True)[0], want)
+    with pytest.raises(ValueError, match="uint8"):
+        model.predict((obs.astype(np.int64) + 300).tolist())  # out of range: refused, not wrapped

@@ -29,7 +29,16 @@ from srcp_sb3.common.consistency_policy import (
 )
 from srcp_sb3.common.ddpg_actor import NOISE_CLIP, NOISE_STD, DDPGActor, truncated_normal_action
 from srcp_sb3.common.diffusion_policy import DiffusionPolicy
-from srcp_sb3.srcp.components.base import Loss, Registry
+from srcp_sb3.srcp.components.base import (
+    COUNT,
+    FINITE,
+    NON_NEGATIVE,
+    POSITIVE,
+    Loss,
+    Range,
+    Registry,
+    check_config,
+)
 
 #: ``q(h, a, z)``: the representation's pessimistic Q with its weights frozen.
 QFunction = Callable[[Tensor, Tensor, Tensor], Tensor]
@@ -61,8 +70,13 @@ class ActorConfig:
 
     def __post_init__(self) -> None:
         resolve_cfg_mix(self.cfg_mix)  # an unknown name fails here, listing the choices
-        if self.diffusion_steps < 1:
-            raise ValueError(f"diffusion_steps must be at least 1, got {self.diffusion_steps}")
+        check_config(self, {
+            "cfg_omega": FINITE, "lambda_cond": NON_NEGATIVE, "lambda_uncond": NON_NEGATIVE,
+            "diffusion_steps": COUNT, "ddpg_noise_std": NON_NEGATIVE,
+            "ddpg_noise_clip": NON_NEGATIVE, "n_noise_levels": Range(2, integer=True),
+            "sigma_data": POSITIVE, "sigma_min": POSITIVE, "rho": POSITIVE,
+            "sigma_max": Range(self.sigma_min if isinstance(self.sigma_min, float | int)
+                               else 0.0, low_open=True)})
 
 
 class Actor(nn.Module):

@@ -1,15 +1,72 @@
-"""What every component shares: the loss record and the name registries."""
+"""What every component shares: the loss record, the name registries and the range check
+of numeric settings."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import Generic, TypeVar
+from dataclasses import dataclass, field, fields
+from typing import Any, Generic, TypeVar
 
 import torch
 from torch import Tensor
 
 T = TypeVar("T")
+
+
+@dataclass(frozen=True)
+class Range:
+    """The values a numeric setting may take: an (integer) number within ``low``/``high``,
+    each bound included unless ``open``."""
+
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
+    integer: bool = False
+
+    def text(self) -> str:
+        kind = "an integer" if self.integer else "a number"
+        if self.low is not None and self.high is not None:
+            return (f"{kind} with {self.low:g} {'<' if self.low_open else '≤'} x "
+                    f"{'<' if self.high_open else '≤'} {self.high:g}")
+        if self.low is not None:
+            return f"{kind} {'>' if self.low_open else '≥'} {self.low:g}"
+        if self.high is not None:
+            return f"{kind} {'<' if self.high_open else '≤'} {self.high:g}"
+        return f"{kind} (finite)"
+
+    def check(self, name: str, value: Any) -> None:
+        """A ValueError naming ``name`` and this range unless ``value`` is in it."""
+        number = isinstance(value, int | float) and not isinstance(value, bool) and \
+            math.isfinite(value) and (not self.integer or float(value).is_integer())
+        ok = number and not (
+            self.low is not None and (value <= self.low if self.low_open else value < self.low)
+            or self.high is not None and (value >= self.high if self.high_open
+                                          else value > self.high))
+        if not ok:
+            raise ValueError(f"{name} must be {self.text()}, got {value!r}.")
+
+
+#: Shared ranges.
+UNIT = Range(0.0, 1.0)
+DISCOUNT = Range(0.0, 1.0, low_open=True, high_open=True)
+RATE = Range(0.0, 1.0, low_open=True)
+NON_NEGATIVE = Range(0.0)
+POSITIVE = Range(0.0, low_open=True)
+FINITE = Range()
+COUNT = Range(1, integer=True)
+
+
+def check_config(config: Any, ranges: dict[str, Range]) -> None:
+    """Every field of a settings dataclass in range (``ranges``) or a bool where its default
+    is one: the one check of each setting, where it is set."""
+    for f in fields(config):
+        value = getattr(config, f.name)
+        if f.name in ranges:
+            ranges[f.name].check(f.name, value)
+        elif isinstance(f.default, bool) and not isinstance(value, bool):
+            raise ValueError(f"{f.name} must be true or false, got {value!r}.")
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,15 @@ from srcp_sb3.common.hilbert import HilbertFeatures, hilbert_feature_loss, hilbe
 from srcp_sb3.common.skills import normalize_skill
 from srcp_sb3.common.successor_features import soft_update
 from srcp_sb3.common.torch_utils import mlp, weight_init
-from srcp_sb3.srcp.components.base import Loss, Registry
+from srcp_sb3.srcp.components.base import (
+    DISCOUNT,
+    POSITIVE,
+    RATE,
+    UNIT,
+    Loss,
+    Registry,
+    check_config,
+)
 
 __all__ = [
     "BASIC_FEATURES",
@@ -57,6 +65,10 @@ class FeaturesConfig:
     phi_mean_momentum: float = 0.995
     #: The learners' learning-rate multiplier (``sf.py``'s ``lr_coef``).
     phi_lr_scale: float = 5.0
+
+    def __post_init__(self) -> None:
+        check_config(self, {"hilp_discount": DISCOUNT, "expectile": DISCOUNT, "phi_tau": RATE,
+                            "phi_mean_momentum": UNIT, "phi_lr_scale": POSITIVE})
 
 
 class BasicFeatures(nn.Module):

@@ -23,7 +23,15 @@ from srcp_sb3.common.temporal_contrastive import (
     premier_taco_loss,
     taco_loss,
 )
-from srcp_sb3.srcp.components.base import Loss, Registry, TrainStep
+from srcp_sb3.srcp.components.base import (
+    COUNT,
+    NON_NEGATIVE,
+    UNIT,
+    Loss,
+    Registry,
+    TrainStep,
+    check_config,
+)
 
 
 @dataclass(frozen=True)
@@ -38,6 +46,10 @@ class ObjectiveConfig:
     #: TACO's K, and Premier-TACO's negative window W.
     taco_horizon: int = TACO_HORIZON
     taco_window: int = PREMIER_TACO_WINDOW
+
+    def __post_init__(self) -> None:
+        check_config(self, {"saliency_beta": NON_NEGATIVE, "saliency_quantile": UNIT,
+                            "taco_horizon": COUNT, "taco_window": COUNT})
 
 
 class EncoderObjective(nn.Module):

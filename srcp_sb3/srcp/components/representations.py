@@ -35,7 +35,16 @@ from srcp_sb3.common.successor_features import (
     soft_update,
 )
 from srcp_sb3.common.torch_utils import randperm
-from srcp_sb3.srcp.components.base import Loss, Registry, TrainStep
+from srcp_sb3.srcp.components.base import (
+    DISCOUNT,
+    NON_NEGATIVE,
+    RATE,
+    UNIT,
+    Loss,
+    Registry,
+    TrainStep,
+    check_config,
+)
 from srcp_sb3.srcp.components.basic_features import BASIC_FEATURES, FeaturesConfig
 
 
@@ -57,6 +66,10 @@ class RepresentationConfig:
     phi_detach_goal: bool = False
     #: Weight of FB's orthonormality loss.
     fb_ortho_coef: float = 1.0
+
+    def __post_init__(self) -> None:
+        check_config(self, {"sf_discount": DISCOUNT, "tau": RATE, "mix_ratio": UNIT,
+                            "fb_ortho_coef": NON_NEGATIVE})
 
 
 class Representation(nn.Module):
