@@ -426,13 +426,13 @@ class SRCP(SkillMixin, IdentityMixin, OfflineAlgorithm):
     ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
         """SB3 ``predict``, after checking the observations against the observation space
         (dtype, bounds, finiteness): a wrong input is an error, never a wrong action."""
-        # Lists too, as elsewhere in SB3 (its predict itself needs an array).
         listed = isinstance(observation, list | tuple)
-        arr = np.asarray(observation) if listed else observation
-        identity.check_observation(arr, self.observation_space)
+        if listed:  # as elsewhere in SB3; its predict itself needs an array
+            observation = np.asarray(observation)
+        identity.check_observation(observation, self.observation_space)
         if listed:  # checked in range first: the cast cannot wrap
-            arr = arr.astype(self.observation_space.dtype)
-        return super().predict(arr, state, episode_start, deterministic)
+            observation = observation.astype(self.observation_space.dtype)
+        return super().predict(observation, state, episode_start, deterministic)
 
     # ----- one gradient step (Algorithm 1) ----------------------------------------------
     def train_step(self, batch: dict[str, Tensor]) -> dict[str, float]:
