@@ -35,8 +35,15 @@ sys.path.insert(0, str(HERE / "twin"))
 DIAG_EVERY = 10
 LOSSES = ("phi_loss", "sf_loss", "rep_loss", "phi_value", "phi_advantage")
 DIAGNOSE = {"states": dict(steps=3000, batch_size=256), "pixels": dict(steps=1000, batch_size=64)}
-#: One setting each; "srcp" is the authors' SRCP.
-VARIANTS: dict[str, dict[str, Any]] = {"srcp": {}}
+#: One setting each; "srcp" is the authors' SRCP. Chosen by the diagnosis: with the
+#: dynamics loss alone, the encoding's per-dimension variance over the batch shrinks
+#: (0.26 -> 0.07 in 1000 steps on states) while φ's norm and the values grow.
+VARIANTS: dict[str, dict[str, Any]] = {
+    "srcp": {},
+    "std_floor": {"encoder_std_floor": 0.5},  # keep the encoding's spread (VICReg's term)
+    "phi_tau": {"phi_tau": 0.05},  # φ's targets follow 10× faster
+    "phi_lr": {"phi_lr_scale": 1.0},  # φ at ψ's learning rate (5× slower)
+}
 SCREEN_SEEDS = (0, 1, 2)
 SCREEN_STEPS = 3000
 

@@ -159,6 +159,7 @@ class SRCP(SkillMixin, IdentityMixin, OfflineAlgorithm):
         saliency_beta: float = ObjectiveConfig.saliency_beta,
         saliency_quantile: float = ObjectiveConfig.saliency_quantile,
         squared_rep_error: bool = ObjectiveConfig.squared_rep_error,
+        encoder_std_floor: float = ObjectiveConfig.encoder_std_floor,
         cfg_omega: float = ActorConfig.cfg_omega,
         cfg_mix: str = ActorConfig.cfg_mix,
         lambda_cond: float = ActorConfig.lambda_cond,
@@ -200,7 +201,8 @@ class SRCP(SkillMixin, IdentityMixin, OfflineAlgorithm):
         self.components = ComponentSpec.from_settings(
             encoder_loss, features, actor,
             squared_rep_error=squared_rep_error, saliency_beta=saliency_beta,
-            saliency_quantile=saliency_quantile, taco_horizon=taco_horizon,
+            saliency_quantile=saliency_quantile, encoder_std_floor=encoder_std_floor,
+            taco_horizon=taco_horizon,
             taco_window=taco_window,
             sf_discount=sf_discount, tau=tau, mix_ratio=mix_ratio, sf_q_loss_only=sf_q_loss_only,
             use_dataset_discount=use_dataset_discount, phi_detach_goal=phi_detach_goal,

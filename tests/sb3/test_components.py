@@ -82,6 +82,24 @@ def test_every_encoder_objective(name):
     only_targets_move(objective)
 
 
+@pytest.mark.parametrize("name", ["dynamics", "saliency_dynamics"])
+def test_the_encoding_std_floor_adds_its_penalty_to_the_dynamics_loss_only_when_set(name):
+    from srcp_sb3.common.dynamics import std_floor_penalty
+
+    plain, floored = tiny(encoder_loss=name), tiny(encoder_loss=name, encoder_std_floor=2.0)
+    assert plain.encoder_std_floor == 0.0  # the authors' loss by default
+    for model in (plain, floored):
+        model.policy.load_state_dict(plain.policy.state_dict())
+    steps = [a_step(m) for m in (plain, floored)]  # the same seed: the same draws
+    a, b = (m.policy.objective.loss(st) for m, st in zip((plain, floored), steps))
+    assert "std_floor_penalty" not in a.logs
+    want = std_floor_penalty(steps[1].h["obs"], 2.0)
+    assert want > 0 and b.logs["std_floor_penalty"] == pytest.approx(want.item(), rel=1e-5)
+    assert b.total.item() == pytest.approx(a.total.item() + want.item(), rel=1e-5)
+    with pytest.raises(ValueError, match="encoder_std_floor"):
+        tiny(encoder_std_floor=-1.0)
+
+
 @pytest.mark.parametrize("features", ["fb", *BASIC_FEATURES.names()])
 def test_every_representation(features):
     model = tiny(features=features, encoder_loss="sr")

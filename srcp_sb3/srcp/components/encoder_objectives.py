@@ -14,7 +14,13 @@ from typing import Any, ClassVar
 
 from torch import Tensor, nn
 
-from srcp_sb3.common.dynamics import ICM, SALIENCY_BETA, icm_errors, representation_loss
+from srcp_sb3.common.dynamics import (
+    ICM,
+    SALIENCY_BETA,
+    icm_errors,
+    representation_loss,
+    std_floor_penalty,
+)
 from srcp_sb3.common.saliency import SALIENCY_QUANTILE
 from srcp_sb3.common.temporal_contrastive import (
     PREMIER_TACO_WINDOW,
@@ -46,10 +52,14 @@ class ObjectiveConfig:
     #: TACO's K, and Premier-TACO's negative window W.
     taco_horizon: int = TACO_HORIZON
     taco_window: int = PREMIER_TACO_WINDOW
+    #: Beyond the paper (0: off, the authors'): keep each dimension's spread of the encoding
+    #: over the batch above this floor in the dynamics loss (``std_floor_penalty``).
+    encoder_std_floor: float = 0.0
 
     def __post_init__(self) -> None:
         check_config(self, {"saliency_beta": NON_NEGATIVE, "saliency_quantile": UNIT,
-                            "taco_horizon": COUNT, "taco_window": COUNT})
+                            "taco_horizon": COUNT, "taco_window": COUNT,
+                            "encoder_std_floor": NON_NEGATIVE})
 
 
 class EncoderObjective(nn.Module):
@@ -123,7 +133,15 @@ class Dynamics(EncoderObjective):
     def loss(self, step: TrainStep) -> Loss | None:
         fwd, inv = icm_errors(self.icm, step.h["obs"], step.action, step.h["next"],
                               self.config.squared_rep_error)
-        return Loss(fwd + inv, {"forward_error": fwd, "inverse_error": inv})
+        return self._with_std_floor(step, Loss(fwd + inv, {"forward_error": fwd,
+                                                           "inverse_error": inv}))
+
+    def _with_std_floor(self, step: TrainStep, loss: Loss) -> Loss:
+        floor = self.config.encoder_std_floor
+        if floor <= 0:
+            return loss
+        penalty = std_floor_penalty(step.h["obs"], floor)
+        return Loss(loss.total + penalty, {**loss.logs, "std_floor_penalty": penalty})
 
 
 class SaliencyDynamics(Dynamics):
@@ -142,9 +160,9 @@ class SaliencyDynamics(Dynamics):
         rep = representation_loss(self.icm, step.h["obs"], step.h["masked"], step.action,
                                   step.h["next"], beta=c.saliency_beta,
                                   squared=c.squared_rep_error)
-        return Loss(rep.loss, {"forward_error": rep.forward, "inverse_error": rep.inverse,
-                               "forward_error_masked": rep.forward_masked,
-                               "inverse_error_masked": rep.inverse_masked})
+        return self._with_std_floor(step, Loss(rep.loss, {
+            "forward_error": rep.forward, "inverse_error": rep.inverse,
+            "forward_error_masked": rep.forward_masked, "inverse_error_masked": rep.inverse_masked}))
 
 
 class SaliencyDynamicsSR(SaliencyDynamics):
