@@ -162,7 +162,8 @@ class SaliencyDynamics(Dynamics):
                                   squared=c.squared_rep_error)
         return self._with_std_floor(step, Loss(rep.loss, {
             "forward_error": rep.forward, "inverse_error": rep.inverse,
-            "forward_error_masked": rep.forward_masked, "inverse_error_masked": rep.inverse_masked}))
+            "forward_error_masked": rep.forward_masked,
+            "inverse_error_masked": rep.inverse_masked}))
 
 
 class SaliencyDynamicsSR(SaliencyDynamics):
