@@ -265,10 +265,16 @@ def plot_diagnosis(obs: str, runs: dict[str, dict[str, Any]], path: Path) -> Pat
 
 
 def units(unit_class: Any) -> list[Any]:
-    """The stability units, in the campaign's order: the diagnosis, then the screen."""
-    out = [unit_class("stability", f"diagnose_{obs}_{m}_s0", f"stability/diagnose_{obs}",
-                      {"states": 600, "pixels": 1500}[obs], diagnose(obs, m))
-           for obs in ("states", "pixels") for m in ("srcp", "srcp_no_se")]
-    out += [unit_class("stability", f"screen_{v}_s{s}", "stability/screen", 600, screen(v, s))
-            for s in SCREEN_SEEDS for v in VARIANTS]
-    return out
+    """The stability units, in the campaign's order: the states diagnosis, the screen's
+    first seed, the pixel diagnosis, the screen's other seeds."""
+    def diag(obs: str) -> list[Any]:
+        return [unit_class("stability", f"diagnose_{obs}_{m}_s0", f"stability/diagnose_{obs}",
+                           {"states": 1200, "pixels": 1500}[obs], diagnose(obs, m))
+                for m in ("srcp", "srcp_no_se")]
+
+    def screens(seeds: tuple[int, ...]) -> list[Any]:
+        return [unit_class("stability", f"screen_{v}_s{s}", "stability/screen", 900,
+                           screen(v, s)) for s in seeds for v in VARIANTS]
+
+    return [*diag("states"), *screens(SCREEN_SEEDS[:1]), *diag("pixels"),
+            *screens(SCREEN_SEEDS[1:])]
