@@ -3,13 +3,21 @@
 from __future__ import annotations
 
 import os
+import sys
+import weakref
 
 import numpy as np
 
 RENDER_QUALITIES = ("default", "fast")
 
-# EGL/OSMesa state does not survive fork(): a child forked after its parent rendered hangs.
+# GL state does not survive fork(): a child that renders on the display its parent rendered
+# on hangs (Mesa's threads are gone). With EGL, every fork first releases the contexts and the
+# display, and each process builds its own on its next render. Other backends refuse in the
+# child (_GL_PID), with a message, instead of hanging.
 _GL_PID: int | None = None
+_LIVE: weakref.WeakSet[FrameRenderer] = weakref.WeakSet()
+_EGL_USED = False  # a context was made on the display since it was initialised
+_EGL_RELEASED = False  # the display was terminated before a fork: initialise it before use
 
 # The fast look disables what costs most on a software rasteriser.
 _FAST_FLAGS = {"shadow": False, "reflection": False}
@@ -76,11 +84,15 @@ class FrameRenderer:
         self.bind(physics)
 
     def bind(self, physics) -> None:
-        if physics is self._physics:
+        if physics is self._physics and self._camera is not None:
             return
         from dm_control.mujoco.engine import Camera
 
-        global _GL_PID
+        global _GL_PID, _EGL_RELEASED, _EGL_USED
+        if _EGL_RELEASED:
+            egl = _egl()
+            egl.EGL.eglInitialize(egl.EGL_DISPLAY, None, None)
+            _EGL_RELEASED = False
         if _GL_PID is not None and _GL_PID != os.getpid():
             raise RuntimeError(
                 "This process was forked after its parent had rendered with OpenGL, and the GL "
@@ -94,22 +106,55 @@ class FrameRenderer:
             self._camera = Camera(physics, self.height, self.width, self.camera_id)
         except Exception as exc:  # the GL stack fails in many different exception types
             raise RuntimeError(gl_help(exc)) from exc
-        _GL_PID = os.getpid()
+        if _egl() is None:
+            _GL_PID = os.getpid()
+        else:
+            _EGL_USED = True
+        _LIVE.add(self)
 
     def render(self, physics=None):
         """Return an (H, W, 3) uint8 frame of the current physics state."""
-        if physics is not None:
-            self.bind(physics)
+        if physics is not None or self._camera is None:  # None: released by a fork
+            self.bind(physics if physics is not None else self._physics)
         # dm_control returns a view of a buffer it reuses: copy, or stacked frames alias.
         return self._camera.render(render_flag_overrides=self._flags).copy()
 
     def render_segmentation(self) -> np.ndarray:
         """(H, W, 2) int32 of the last bound physics: object id (-1: none) and object type."""
+        if self._camera is None:
+            self.bind(self._physics)
         return self._camera.render(segmentation=True).copy()
 
     def close(self) -> None:
         self._camera = None
         self._physics = None
+        _LIVE.discard(self)
+
+    def _release(self) -> None:
+        """Free the GL context (the next render builds one); the physics stays bound."""
+        self._camera = None
+        if self._physics is not None and getattr(self._physics, "_contexts", None):
+            self._physics._free_rendering_contexts()
+
+
+def _egl():
+    """dm_control's EGL renderer module if this process uses EGL, else None."""
+    return sys.modules.get("dm_control._render.pyopengl.egl_renderer")
+
+
+def _release_egl_before_fork() -> None:
+    global _EGL_RELEASED, _EGL_USED
+    egl = _egl()
+    if egl is None or not _EGL_USED:
+        return
+    for renderer in list(_LIVE):
+        renderer._release()
+    egl.EGL.eglReleaseThread()
+    egl.EGL.eglTerminate(egl.EGL_DISPLAY)
+    _EGL_RELEASED, _EGL_USED = True, False
+
+
+os.register_at_fork(before=_release_egl_before_fork)
 
 
 def upload_textures(physics, texture_ids) -> None:

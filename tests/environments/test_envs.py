@@ -230,18 +230,29 @@ def test_async_vector_env():
     envs.close()
 
 
-def test_fork_after_render_is_an_error_not_a_hang():
+def test_async_vector_env_forks_after_a_render():
+    """The default start method, fork, after the parent rendered: each process builds its own
+    GL context. LP_NUM_THREADS=2 gives Mesa's software rasteriser its threads even on one
+    core: a child that rendered on its parent's display with them hung."""
     code = (
-        "import gymnasium as gym, srcp_gym\n"
+        "import numpy as np, gymnasium as gym, srcp_gym\n"
         "if __name__ == '__main__':\n"
-        "    srcp_gym.SRCPEnv('walker').reset(seed=0)\n"
-        "    gym.make_vec('SRCP/WalkerPixels-v0', num_envs=1, vectorization_mode='async',\n"
-        "                 vector_kwargs={'context': 'fork'}).reset(seed=0)\n"
+        "    env = gym.make('SRCP/WalkerPixels-v0', render_quality='fast')\n"
+        "    first, _ = env.reset(seed=0)\n"
+        "    envs = gym.make_vec('SRCP/WalkerPixels-v0', num_envs=2, "
+        "vectorization_mode='async', render_quality='fast')\n"
+        "    obs, _ = envs.reset(seed=0)\n"
+        "    for _ in range(3):\n"
+        "        obs, *_ = envs.step(envs.action_space.sample())\n"
+        "    envs.close()\n"
+        "    again, _ = env.reset(seed=0)\n"
+        "    print(obs.shape, np.array_equal(obs[0], obs[1]), np.array_equal(first, again))\n"
     )
+    env = dict(os.environ, LP_NUM_THREADS="2")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=120)
-    assert out.returncode != 0
-    assert "forkserver" in out.stderr
+                         timeout=120, env=env)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert out.stdout.split() == ["(2,", "9,", "64,", "64)", "False", "True"], out.stdout
 
 
 def test_sb3_subproc_vec_env():
