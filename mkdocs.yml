@@ -30,6 +30,7 @@ theme:
 
 hooks:
   - docs/gen_cli.py  # fills docs/cli.md from srcp_sb3.cli.build_parser
+  - docs/gen_api.py  # the SRCP keyword table of docs/api/srcp_sb3.md, from the configs
   - docs/md_hooks.py  # <!-- include: FILE -->, and GitHub-style lists
 
 markdown_extensions:
