@@ -45,7 +45,12 @@ def run_demo(out: Path, quick: bool = False, keep_checkpoints: bool = False) -> 
         make_eval_env,
         pretrain,
     )
-    from .visualization import record_episode, render_domain_grid, saliency_grid
+    from .visualization import (
+        record_episode,
+        render_distraction_pairs,
+        render_domain_grid,
+        saliency_grid,
+    )
 
     sizes = QUICK if quick else DemoSizes()
     out = Path(out)
@@ -90,9 +95,11 @@ def run_demo(out: Path, quick: bool = False, keep_checkpoints: bool = False) -> 
                   quantile=model.saliency_quantile, title="SRCP walker, skill for 'walk'")
 
     _stage("5/7 a zero-shot 'walk' episode as a gif, and the domains", t0)
-    record_episode(model, make_eval_env(cfg, "walk", max_episode_steps=sizes.episode_steps), z,
-                   out / "walk.gif", max_steps=sizes.episode_steps)
+    _, walk_return = record_episode(
+        model, make_eval_env(cfg, "walk", max_episode_steps=sizes.episode_steps), z,
+        out / "walk.gif", max_steps=sizes.episode_steps)
     render_domain_grid(out / "domains.png", quality=LOOK)
+    render_distraction_pairs(out / "color_hard.png", DOMAIN, "color_hard", quality=LOOK)
 
     _stage("6/7 linear probe: how well f(o) predicts the physics state", t0)
     from .analysis.probe import plot_probe_curves, probe_run
@@ -108,9 +115,18 @@ def run_demo(out: Path, quick: bool = False, keep_checkpoints: bool = False) -> 
                 f"episodes of {sizes.episode_steps} steps, evaluated on {sizes.eval_episodes} "
                 "episode(s) per task and seed (the paper: 500k steps at batch 512 on ExORL's "
                 "data, 50 episodes × 7 rounds). It checks that every stage runs; the numbers "
-                "say nothing about the method.")
+                "say nothing about the method. In particular, the `color_hard` table may equal "
+                "the clean one: a policy this barely trained hardly depends on what it sees, "
+                "so new colours change little; the distraction is applied all the same (the "
+                "clean and distracted frames are shown below). Equal scores here are no "
+                "evidence of robustness.")
+    gif_caption = (f"A zero-shot episode of task 'walk', skill inferred from "
+                   f"{sizes.inference_transitions} reward-labelled dataset transitions: return "
+                   f"{walk_return:.1f} over {sizes.episode_steps} steps")
     report = write_report([run], out / "report", preamble=preamble,
-                          pictures=[(out / "walk.gif", "A zero-shot 'walk' episode"),
+                          pictures=[(out / "walk.gif", gif_caption),
+                                    (out / "color_hard.png", "The distraction: the same states "
+                                     "clean (top) and under color_hard (bottom)"),
                                     (out / "domains.png", "The five domains (render look "
                                      f"{LOOK!r})")])
     _stage(f"done: {report}", t0)

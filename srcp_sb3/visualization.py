@@ -254,3 +254,46 @@ def render_domain_grid(out: Path, frames_per_domain: int = 6, seed: int = 0,
         fig.savefig(tmp, dpi=110)
     plt.close(fig)
     return out
+
+
+def render_distraction_pairs(out: Path, domain: str, distraction: str, frames: int = 5,
+                             seed: int = 0, quality: str = "default", stride: int = 10) -> Path:
+    """The same states rendered clean (top row) and under ``distraction`` (bottom row): the
+    two envs share the seed and the actions, so only the pixels differ."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    import srcp_gym
+    from srcp_gym.atomic import atomic_path
+
+    envs = {"clean": srcp_gym.SRCPEnv(domain, render_quality=quality),
+            distraction: srcp_gym.SRCPEnv(domain, render_quality=quality,
+                                          distraction=distraction)}
+    for env in envs.values():
+        env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    fig, axes = plt.subplots(2, frames, figsize=(1.6 * frames, 3.6), squeeze=False)
+    for col in range(frames):
+        for row, (name, env) in enumerate(envs.items()):
+            ax = axes[row, col]
+            ax.imshow(env.render_frame())
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if col == 0:
+                ax.set_ylabel(name, fontsize=8)
+            if row == 0:
+                ax.set_title(f"t={col * stride}", fontsize=7)
+        for _ in range(stride):
+            action = rng.uniform(-1, 1, envs["clean"].action_space.shape).astype(np.float32)
+            for env in envs.values():
+                env.step(action)
+    for env in envs.values():
+        env.close()
+    fig.suptitle(f"{domain}: the same states, clean and under {distraction}", fontsize=9)
+    fig.tight_layout()
+    with atomic_path(out, keep_suffix=True) as tmp:
+        fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    return out

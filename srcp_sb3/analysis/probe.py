@@ -173,9 +173,12 @@ def plot_probe_curves(results: Sequence[dict[str, Any]], out: str | os.PathLike)
     ax.set_xlabel("probe iterations")
     ax.set_ylabel("validation MSE (standardised physics)")
     ax.set_yscale("log")
-    from matplotlib.ticker import NullFormatter, ScalarFormatter
+    from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
 
-    ax.yaxis.set_major_formatter(ScalarFormatter())  # 11.9, not 1.19×10¹, on a narrow range
+    # Ticks at 1, 2, 3, 5 × 10^k, as plain numbers: a curve within one decade still gets
+    # several labels (the default labels only the powers of ten, often just "1.0").
+    ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 3.0, 5.0)))
+    ax.yaxis.set_major_formatter(FormatStrFormatter("%g"))
     ax.yaxis.set_minor_formatter(NullFormatter())
     ax.axhline(1.0, color="grey", ls=":", lw=1, label="predicting the mean (1)")
     domains = sorted({r["domain"] for r in results})

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -11,35 +12,37 @@ from stable_baselines3.common.callbacks import BaseCallback
 class OfflineProgressBarCallback(BaseCallback):
     """A tqdm bar of gradient steps (SB3's advances by ``n_envs`` and draws with rich, which
     shows nothing in many terminals and logs). The postfix shows each loss averaged over the
-    last ``postfix_every`` steps, as the log table averages over its interval (one step's
-    loss jumps around), and the bar's label says so."""
+    last ``postfix_every`` steps (over every step so far, before that), as the log table
+    averages over its interval (one step's loss jumps around), and the bar's label says so."""
 
     def __init__(self, postfix_every: int = 50) -> None:
         super().__init__()
         self.postfix_every = postfix_every
         self.pbar = None
+        self._window: deque[dict[str, float]] = deque()
         self._sums: dict[str, float] = {}
-        self._count = 0
 
     def _on_training_start(self) -> None:
         from tqdm.auto import tqdm
 
         total = self.locals["total_timesteps"]
         self.pbar = tqdm(total=total, initial=self.model.num_timesteps, unit="step",
-                         desc=f"pretraining (losses: mean of {self.postfix_every} steps)",
-                         dynamic_ncols=True, smoothing=0.05)
+                         desc=f"pretraining (losses: mean of the last {self.postfix_every} "
+                              "steps)", dynamic_ncols=True, smoothing=0.05)
 
     def _on_step(self) -> bool:
         self.pbar.update(1)
         losses = getattr(self.model, "last_losses", None) or {}
-        for k, v in losses.items():
-            if k.endswith("loss"):
-                self._sums[k] = self._sums.get(k, 0.0) + v
-        self._count += 1
-        if self._count >= self.postfix_every or self.n_calls == 1:
-            shown = {k: f"{v / self._count:.3g}" for k, v in self._sums.items()}
-            self.pbar.set_postfix(shown, refresh=False)
-            self._sums, self._count = {}, 0
+        step = {k: float(v) for k, v in losses.items() if k.endswith("loss")}
+        self._window.append(step)
+        for k, v in step.items():
+            self._sums[k] = self._sums.get(k, 0.0) + v
+        if len(self._window) > self.postfix_every:  # a running window: drop the oldest
+            for k, v in self._window.popleft().items():
+                self._sums[k] -= v
+        counts = {k: sum(k in s for s in self._window) for k in self._sums}
+        shown = {k: f"{v / counts[k]:.3g}" for k, v in self._sums.items() if counts[k]}
+        self.pbar.set_postfix(shown, refresh=False)
         return True
 
     def _on_training_end(self) -> None:

@@ -131,7 +131,8 @@ def test_demo_quick(tmp_path):
         assert (report.parent / png).read_bytes()[:4] == b"\x89PNG"
     assert (tmp_path / "walk.gif").exists()
     assert text.startswith("# SRCP zero-shot report\n\n**A smoke run, not a result:**")
-    assert "](walk.gif)" in text and "](domains.png)" in text
+    assert "](walk.gif)" in text and "](domains.png)" in text and "](color_hard.png)" in text
+    assert "task 'walk', skill inferred from 40 reward-labelled" in text and "return " in text
     from srcp_sb3.runs import checkpoints
 
     run = tmp_path / "runs" / "srcp_walker"

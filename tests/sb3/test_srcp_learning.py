@@ -88,9 +88,12 @@ def test_the_progress_bar_shows_the_mean_loss_of_its_window():
     cb.model = SimpleNamespace(num_timesteps=0, last_losses={})
     cb.locals = {"total_timesteps": 9}
     cb._on_training_start()
-    for value in range(1, 10):  # shown: step 1 alone, then the means of 2..5 and 6..9
+    shown = []
+    for value in range(1, 10):  # the mean so far, then of the last 4 steps
         cb.model.last_losses = {"rep_loss": float(value), "q": -value}
         cb.on_step()
-    assert cb.pbar.postfix == "rep_loss=7.5"  # q is not a loss
-    assert "mean of 4 steps" in cb.pbar.desc
+        shown.append(cb.pbar.postfix)
+    assert shown[:3] == ["rep_loss=1", "rep_loss=1.5", "rep_loss=2"]
+    assert shown[-1] == "rep_loss=7.5"  # q is not a loss
+    assert "mean of the last 4 steps" in cb.pbar.desc
     cb._on_training_end()
