@@ -1,13 +1,34 @@
 """Stable-Baselines3 side of srcp: the SRCP agent and its baselines."""
 
+from __future__ import annotations
+
+import importlib
 from importlib.metadata import PackageNotFoundError, version
+from typing import TYPE_CHECKING, Any
 
 try:  # the one version is pyproject.toml's, read from the installed distribution "srcp"
     __version__ = version("srcp")
 except PackageNotFoundError:  # a source tree that is not installed
     __version__ = "unknown"
 
-from srcp_sb3.methods import FB, HILP, METHODS, SRCPFB  # noqa: E402
-from srcp_sb3.srcp import SRCP  # noqa: E402
+# Imported on first use (PEP 562): they load torch, and `srcp --help` imports this package.
+_LAZY = {"FB": "srcp_sb3.methods", "HILP": "srcp_sb3.methods", "METHODS": "srcp_sb3.methods",
+         "SRCPFB": "srcp_sb3.methods", "SRCP": "srcp_sb3.srcp"}
+
+if TYPE_CHECKING:  # for type checkers and the API docs (griffe), which read no __getattr__
+    from srcp_sb3.methods import FB, HILP, METHODS, SRCPFB
+    from srcp_sb3.srcp import SRCP
 
 __all__ = ["FB", "HILP", "METHODS", "SRCP", "SRCPFB", "__version__"]
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _LAZY:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(_LAZY[name]), name)
+    globals()[name] = value  # once: later lookups skip __getattr__
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})

@@ -29,10 +29,12 @@ from tqdm.auto import tqdm
 from srcp_gym.atomic import atomic_path, write_json_atomic
 
 from .common.callbacks import ZeroShotEvalCallback
+from .constants import (  # noqa: F401 - re-exported; the CLI reads them from .constants
+    DEFAULT_EPISODES,
+    DEFAULT_INFERENCE_TRANSITIONS,
+    DEFAULT_ROUNDS,
+)
 
-DEFAULT_INFERENCE_TRANSITIONS = 10_000
-DEFAULT_EPISODES = 10
-DEFAULT_ROUNDS = 1  # the authors' final evaluation: 7 rounds of 50 episodes
 GOAL_MARK = " (goal)"
 GOAL_SOURCES = ("dataset", "target")
 SKILL_UPDATES = ("per_step", "per_episode")

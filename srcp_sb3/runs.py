@@ -22,6 +22,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from srcp_gym.atomic import atomic_path
 from srcp_gym.datasets.paths import dataset_name, safe_name
 
+from .constants import RunInUseError
 from .evaluation import (
     DEFAULT_EPISODES,
     DEFAULT_INFERENCE_TRANSITIONS,
@@ -193,10 +194,6 @@ def model_steps(path: Path) -> int | None:
 
 
 LOCK = ".srcp.lock"
-
-
-class RunInUseError(RuntimeError):
-    """Another process is training into the same run folder."""
 
 
 #: What a fresh run writes before its first checkpoint (removed if it fails before one).

@@ -11,7 +11,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from ..runs import RunInUseError
+from ..constants import RunInUseError
 from . import analyze, demo, envs, pretrain, report, saliency, sweep, video
 from . import eval as evaluate
 from .config import add_config_flag, apply_config

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from srcp_gym.datasets.cli import SEED_HELP, non_negative_int
 
-from ..evaluation import DEFAULT_EPISODES, DEFAULT_ROUNDS
+from ..constants import DEFAULT_EPISODES, DEFAULT_ROUNDS
 
 
 def add_parser(subparsers) -> dict[str, argparse.ArgumentParser]:

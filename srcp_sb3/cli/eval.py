@@ -6,7 +6,7 @@ import argparse
 
 from srcp_gym.datasets.cli import non_negative_int
 
-from ..evaluation import DEFAULT_EPISODES, DEFAULT_INFERENCE_TRANSITIONS, DEFAULT_ROUNDS
+from ..constants import DEFAULT_EPISODES, DEFAULT_INFERENCE_TRANSITIONS, DEFAULT_ROUNDS
 
 # = srcp_gym.DISTRACTIONS, written out: importing srcp_gym loads MuJoCo and GL.
 DISTRACTIONS = ("color_easy", "color_hard", "video_easy", "video_hard")

@@ -8,9 +8,8 @@ from pathlib import Path
 
 from srcp_gym.datasets.cli import SEED_HELP, non_negative_int
 
-from ..common.precision import PRECISION_CHOICES
-from ..evaluation import DEFAULT_INFERENCE_TRANSITIONS
-from ..methods import DOMAIN_PRESETS, METHODS
+from ..constants import DEFAULT_INFERENCE_TRANSITIONS, PRECISION_CHOICES
+from ..srcp.presets import DOMAIN_PRESETS, METHODS  # a leaf: `..methods` would load torch
 
 
 def json_object(text: str) -> dict:

@@ -23,10 +23,8 @@ import torch
 from torch import Tensor, nn
 
 from srcp_sb3.common.hardware import native_bf16
+from srcp_sb3.constants import PRECISION_CHOICES, PRECISIONS  # noqa: F401 - CLI reads .constants
 
-PRECISIONS = ("fp32", "bf16", "fp16")
-#: What ``precision=`` accepts: a precision, or ``"auto"`` (resolved by :func:`resolve_precision`).
-PRECISION_CHOICES = (*PRECISIONS, "auto")
 _DTYPES = {"bf16": torch.bfloat16, "fp16": torch.float16}
 _warned: set[str] = set()
 

@@ -1,11 +1,25 @@
 """SRCP as a Stable-Baselines3 algorithm (layout as in sb3-contrib)."""
 
-from srcp_sb3.srcp.components.actors import ACTORS
-from srcp_sb3.srcp.components.basic_features import BASIC_FEATURES
-from srcp_sb3.srcp.components.encoder_objectives import ENCODER_OBJECTIVES
-from srcp_sb3.srcp.components.representations import REPRESENTATIONS
-from srcp_sb3.srcp.policies import CnnPolicy, MlpPolicy, SRCPPolicy
-from srcp_sb3.srcp.srcp import SRCP, NonFiniteLossError
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+# Imported on first use (PEP 562): they load torch, and the CLI's parsers read the leaf
+# `presets` module of this package.
+_LAZY = {"ACTORS": "actors", "BASIC_FEATURES": "basic_features",
+         "ENCODER_OBJECTIVES": "encoder_objectives", "REPRESENTATIONS": "representations"}
+_LAZY = {name: f"srcp_sb3.srcp.components.{module}" for name, module in _LAZY.items()}
+_LAZY.update(dict.fromkeys(("CnnPolicy", "MlpPolicy", "SRCPPolicy"), "srcp_sb3.srcp.policies"))
+_LAZY.update(dict.fromkeys(("SRCP", "NonFiniteLossError"), "srcp_sb3.srcp.srcp"))
+
+if TYPE_CHECKING:  # for type checkers and the API docs (griffe), which read no __getattr__
+    from srcp_sb3.srcp.components.actors import ACTORS
+    from srcp_sb3.srcp.components.basic_features import BASIC_FEATURES
+    from srcp_sb3.srcp.components.encoder_objectives import ENCODER_OBJECTIVES
+    from srcp_sb3.srcp.components.representations import REPRESENTATIONS
+    from srcp_sb3.srcp.policies import CnnPolicy, MlpPolicy, SRCPPolicy
+    from srcp_sb3.srcp.srcp import SRCP, NonFiniteLossError
 
 __all__ = [
     "ACTORS",
@@ -18,3 +32,15 @@ __all__ = [
     "NonFiniteLossError",
     "SRCPPolicy",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _LAZY:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(_LAZY[name]), name)
+    globals()[name] = value  # once: later lookups skip __getattr__
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})

@@ -8,7 +8,7 @@
 from __future__ import annotations
 
 import warnings
-from typing import Any, TypeVar
+from typing import Any, Literal, TypeVar
 
 import numpy as np
 import torch
@@ -84,7 +84,7 @@ class SkillMixin:
         rewards: Any = None,
         obs: Any = None,
         n_samples: int | None = None,
-        quantile: float | None = _DEFAULT,
+        quantile: float | Literal["model"] | None = "model",
         seed: int | None = None,
     ) -> np.ndarray:
         """Zero-shot skill z_r for a reward, shape ``(z_dim,)``.
@@ -94,7 +94,8 @@ class SkillMixin:
         ``rewards=`` with ``obs=``, the observations the rewards were received in (the
         transitions' next observations).
         ψ over φ (HILP, SF-*): ``√d·normalize(lstsq(φ(f(obs)), r))`` over rewards ≥ the
-        ``quantile`` (default ``reward_quantile``); FB: ``√d·normalize(mean(r·B(f(obs))))``.
+        ``quantile`` (``"model"``, the default: the model's ``reward_quantile``; ``None``: every
+        reward); FB: ``√d·normalize(mean(r·B(f(obs))))``.
         ``seed`` seeds the dataset draw (default: the model's seed).
         """
         if task is not None:
@@ -132,8 +133,11 @@ class SkillMixin:
         # The regression runs on the CPU: CUDA's lstsq needs full-rank, tall systems.
         phi = self.basic_features(arr).cpu()
         r_t = torch.as_tensor(r)
-        q = self.reward_quantile if quantile is _DEFAULT else quantile
-        z = self.policy.representation.infer_skill(phi, r_t, q)
+        if isinstance(quantile, str):
+            if quantile != "model":
+                raise ValueError(f"quantile must be a number, None or 'model', got {quantile!r}")
+            quantile = self.reward_quantile
+        z = self.policy.representation.infer_skill(phi, r_t, quantile)
         return z.cpu().numpy().astype(np.float32)
 
     def skill_for_goal(self, goal_obs: Any, obs: Any = None) -> np.ndarray:

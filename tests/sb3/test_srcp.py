@@ -332,6 +332,14 @@ def test_infer_skill_paths_agree():
     np.testing.assert_allclose(z_task, z_rew, atol=2e-3)
     z_all = model.infer_skill(rewards=data["reward"], obs=data["next_obs"], quantile=None)
     assert z_all.shape == (8,)
+    # "model" (the default, shown as such in the signature) is the model's reward_quantile.
+    z_model = model.infer_skill(rewards=data["reward"], obs=data["next_obs"], quantile="model")
+    z_q = model.infer_skill(rewards=data["reward"], obs=data["next_obs"],
+                            quantile=model.reward_quantile)
+    np.testing.assert_allclose(z_model, z_rew, atol=2e-3)
+    np.testing.assert_allclose(z_q, z_rew, atol=2e-3)
+    with pytest.raises(ValueError, match="'model'"):
+        model.infer_skill(rewards=data["reward"], obs=data["next_obs"], quantile="0.9")
     with pytest.raises(ValueError):
         model.infer_skill()
     with pytest.raises(ValueError):
