@@ -337,9 +337,10 @@ def render_stability_diagnosis() -> str:
                                                 REPO / "docs" / "benchmarks"
                                                 / f"stability_{obs}.png")
         out += [f"**{obs}** ({', '.join(sorted(runs))}; {next(iter(runs.values()))['steps']} "
-                "steps): the first step at which each quantity reaches twice its level at "
-                "step 100 and stays above it (– : never), and its value at the start / "
-                "the end:", "", *stability.onset_table(runs), "",
+                "steps): when each quantity leaves its level at step 100 for good (↑ N: "
+                "from step N it stays above twice that level; ↓ N: below half of it; – : "
+                "never), and its value at the first diagnostic (step 10) and at the end:",
+                "", *stability.onset_table(runs), "",
                 f"![diagnostics on {obs}]({figure.name})", ""]
     return "\n".join([*out, machines_of(list(diag.values())), "",
                       commits_of(list(diag.values())), ""])

@@ -198,26 +198,29 @@ def _series(unit: dict[str, Any], key: str) -> tuple[np.ndarray, np.ndarray]:
             np.array([r.get(key, np.nan) for r in d], float))
 
 
-def onset(x: np.ndarray, y: np.ndarray, after: int = 100, factor: float = 2.0) -> float | None:
-    """First step past ``after`` from which |y| stays above ``factor``× its level at
-    ``after`` (None: never)."""
+def onset(x: np.ndarray, y: np.ndarray, after: int = 100, factor: float = 2.0) -> str:
+    """When |y| leaves its level at step ``after`` for good: the first later step from which
+    it stays above ``factor``× that level (``"↑ N"``) or below 1/``factor`` of it
+    (``"↓ N"``); ``"–"``: never."""
     y = np.abs(y)
     ok = np.isfinite(y)
     x, y = x[ok], y[ok]
     ref = y[x >= after]
     if ref.size == 0 or ref[0] == 0:
-        return None
-    above = y >= factor * ref[0]
+        return "–"
     for i in np.flatnonzero(x >= after):
-        if above[i:].all():
-            return float(x[i])
-    return None
+        if (y[i:] >= factor * ref[0]).all():
+            return f"↑ {x[i]:.0f}"
+        if (y[i:] <= ref[0] / factor).all():
+            return f"↓ {x[i]:.0f}"
+    return "–"
 
 
 def onset_table(runs: dict[str, dict[str, Any]]) -> list[str]:
     methods = sorted(runs)
-    lines = ["| quantity | " + " | ".join(f"{m}: onset | {m}: start → end" for m in methods)
-             + " |", "|" + " --- |" * (2 * len(methods) + 1)]
+    lines = ["| quantity | " + " | ".join(f"{m}: leaves its step-100 level | {m}: start → end"
+                                         for m in methods) + " |",
+             "|" + " --- |" * (2 * len(methods) + 1)]
     for key in ONSET:
         cells = []
         for m in methods:
@@ -226,9 +229,8 @@ def onset_table(runs: dict[str, dict[str, Any]]) -> list[str]:
             if not ok.any():
                 cells += ["–", "–"]
                 continue
-            o = onset(x, y)
             first = y[ok][1] if ok.sum() > 1 else y[ok][0]  # past step 1's drift NaN
-            cells += [f"{o:.0f}" if o is not None else "–", f"{first:.3g} → {y[ok][-1]:.3g}"]
+            cells += [onset(x, y), f"{first:.3g} → {y[ok][-1]:.3g}"]
         lines.append(f"| `{key}` | " + " | ".join(cells) + " |")
     return lines
 

@@ -152,6 +152,18 @@ def test_every_renderer_renders_units_of_its_benchmark(results_dir, tmp_path, mo
     assert (tmp_path / "docs" / "benchmarks" / "pixel_curves.png").stat().st_size > 0
     diagnosis = results.render_stability_diagnosis()
     # h_drift doubles from its step-100 level at step 160 and stays there.
-    assert "| `h_drift` | 160 |" in diagnosis
+    assert "| `h_drift` | ↑ 160 |" in diagnosis
     assert (tmp_path / "docs" / "benchmarks" / "stability_states.png").exists()
     assert "| srcp_no_se | the default | 1 |" in results.render_stability_screen()
+
+
+def test_onset_says_which_way_and_when_a_quantity_leaves_its_level_for_good():
+    import stability
+
+    x = np.arange(0, 1001, 10.0)
+    falling = np.where(x < 400, 1.0, 0.3)
+    rising = np.where(x < 700, 1.0, 5.0)
+    bouncing = np.where((x > 300) & (x < 500), 5.0, 1.0)  # back to its level: never
+    assert stability.onset(x, falling) == "↓ 400"
+    assert stability.onset(x, rising) == "↑ 700"
+    assert stability.onset(x, bouncing) == "–"
