@@ -184,7 +184,8 @@ PANELS = (("phi_loss", "φ loss (HILP value TD)"), ("sf_loss", "ψ loss (SF TD)"
           ("h_saturated", "tanh units beyond ±0.99"), ("phi_norm", "‖φ1(h)‖"),
           ("phi_target_gap", "‖φ1 − φ̄1‖ on the same h"), ("value", "V1(s, g)"),
           ("td_error", "|q − V1|"), ("psi_norm", "‖ψ1(h, a, z)‖"))
-ONSET = ("phi_loss", "sf_loss", "h_drift", "h_norm", "h_dim_var", "h_saturated", "phi_norm",
+ONSET = ("phi_loss", "sf_loss", "h_drift", "h_norm", "h_dim_var", "h_saturated", "value",
+         "phi_norm",
          "phi_target_gap", "running_mean_norm", "td_error", "psi_norm")
 
 
