@@ -31,8 +31,8 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 RESULTS = HERE / "results"
 #: The files whose marked blocks are rendered.
-PAGES = [REPO / "benchmarks" / "twin" / "README.md", REPO / "docs" / "benchmarks" / "pixels.md",
-         REPO / "docs" / "benchmarks" / "stability.md"]
+PAGES = [REPO / "README.md", REPO / "benchmarks" / "twin" / "README.md",
+         REPO / "docs" / "benchmarks" / "pixels.md", REPO / "docs" / "benchmarks" / "stability.md"]
 BLOCK = re.compile(r"(<!-- results: (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /results -->)",
                    re.S)
 
@@ -117,12 +117,13 @@ def commit_unit(path: Path, tries: int = 5) -> bool:
 # --- statistics and shared pieces of the renderers ---------------------------------------
 
 def mean_ci(values: Any) -> str:
-    """``mean [lo, hi]``: the mean and its 95% percentile bootstrap interval."""
+    """``mean [lo, hi]``: the mean and its 95% percentile bootstrap interval (one value: no
+    interval; the caller states n)."""
     from srcp_sb3.statistics import bootstrap_ci
 
     v = np.asarray(values, float)
     if v.size < 2:
-        return f"{v.mean():.1f} (n = 1, no interval)"
+        return f"{v.mean():.1f}"
     lo, hi = bootstrap_ci(v)
     return f"{v.mean():.1f} [{lo:.1f}, {hi:.1f}]"
 
@@ -367,7 +368,49 @@ def render_stability_screen() -> str:
                       commits_of(screen), ""])
 
 
+def render_readme_summary() -> str:
+    """The README's rows for the campaign's results so far, each with its n and page."""
+    rows = ["| campaign result | so far | page |", "| --- | --- | --- |"]
+    eq = load_units("equivalence")
+    if eq:
+        worst = {cap: max(max(c["loss_max"], c["param_max"]) for c in u["cases"])
+                 for cap, u in ((u["capability"], u) for u in eq.values())}
+        passed = all(c["passed"] for u in eq.values() for c in u["cases"])
+        rows.append("| float64 step equivalence with the authors' agents (6 cases, 3 updates) | "
+                    + ("all pass" if passed else "**some fail**") + "; largest relative "
+                    "difference " + ", ".join(f"{v:.1e} on {k}" for k, v in worst.items())
+                    + f" (n = {len(eq)} CPU famil{'y' if len(eq) == 1 else 'ies'}) | "
+                    "[twins](docs/benchmarks/twin.md) |")
+    twins = load_units("twin_states")
+    for method in TWIN_METHODS:
+        done = [u for u in twins.values() if u["method"] == method]
+        if not done:
+            continue
+        tasks = sorted(done[0]["ours"])
+        diff = [np.mean([u["ours"][t] - u["theirs"][t] for t in tasks]) for u in done]
+        ours = [np.mean([u["ours"][t] for t in tasks]) for u in done]
+        theirs = [np.mean([u["theirs"][t] for t in tasks]) for u in done]
+        rows.append(f"| {method.upper()} trained beside the authors' on the same batches "
+                    f"(walker states, {done[0]['steps']} steps) | ours {mean_ci(ours)}, "
+                    f"theirs {mean_ci(theirs)}, paired difference {mean_ci(diff)} "
+                    f"(n = {len(done)} seed{'s' * (len(done) > 1)}) | "
+                    "[twins](docs/benchmarks/twin.md) |")
+    pixel = load_units("twin_pixels")
+    rows.append(f"| SRCP pixel twins with evaluation | {len(pixel)} of 3 seeds | "
+                "[twins](docs/benchmarks/twin.md) |")
+    curves = [k for k in load_units("pixel_curves") if k not in ("random", "step_time")]
+    rows.append(f"| Pixel learning curves (SRCP, HILP, FB to 10k steps) | {len(curves)} of 15 "
+                "budgets | [pixels](docs/benchmarks/pixels.md) |")
+    stab = load_units("stability")
+    rows.append(f"| φ/ψ stability: diagnosis and variants | "
+                f"{sum(k.startswith('diagnose_') for k in stab)} of 4 diagnoses, "
+                f"{sum(k.startswith('screen_') for k in stab)} screen runs | "
+                "[stability](docs/benchmarks/stability.md) |")
+    return "\n".join(rows) + "\n"
+
+
 RENDERERS: dict[str, Callable[[], str]] = {
+    "readme_summary": render_readme_summary,
     "twin_states": render_twin_states, "equivalence": render_equivalence,
     "twin_pixels": render_twin_pixels, "pixel_curves": render_pixel_curves,
     "stability_diagnosis": render_stability_diagnosis,

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-import importlib
 from importlib.metadata import PackageNotFoundError, version
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from srcp_sb3._lazy import lazy_attributes
 
 try:  # the one version is pyproject.toml's, read from the installed distribution "srcp"
     __version__ = version("srcp")
@@ -22,13 +23,4 @@ if TYPE_CHECKING:  # for type checkers and the API docs (griffe), which read no 
 __all__ = ["FB", "HILP", "METHODS", "SRCP", "SRCPFB", "__version__"]
 
 
-def __getattr__(name: str) -> Any:
-    if name not in _LAZY:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(_LAZY[name]), name)
-    globals()[name] = value  # once: later lookups skip __getattr__
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *__all__})
+__getattr__, __dir__ = lazy_attributes(globals(), _LAZY, __all__)
