@@ -1,0 +1,63 @@
+"""The φ/ψ stability diagnostics: what they log, and that logging them changes no training."""
+
+import csv
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).parent))
+from fakes import TINY_ALGO, TINY_POLICY, tiny_state_dataset  # noqa: E402
+
+from srcp_sb3 import SRCP  # noqa: E402
+from srcp_sb3.analysis.stability import (  # noqa: E402
+    COLUMNS,
+    StabilityDiagnostics,
+    probe_batch,
+    representation_diagnostics,
+)
+
+DATA = tiny_state_dataset()
+
+
+def tiny(**kw) -> SRCP:
+    torch.manual_seed(0)
+    return SRCP("MlpPolicy", None, dataset=DATA, prefetch=False,
+                **{**TINY_ALGO, "seed": 0, "policy_kwargs": dict(TINY_POLICY), **kw})
+
+
+def test_the_callback_logs_every_quantity_and_leaves_training_as_it_was(tmp_path):
+    plain, logged = tiny(), tiny()
+    plain.learn(6, progress_bar=False)
+    path = tmp_path / "diag.csv"
+    logged.learn(6, callback=StabilityDiagnostics(path, every=2, probe_size=32),
+                 progress_bar=False)
+    # Its probe draws and passes touch no training state.
+    for (name, a), b in zip(plain.policy.named_parameters(), logged.policy.parameters(),
+                            strict=True):
+        assert torch.equal(a, b), name
+    for (name, a), b in zip(plain.policy.named_buffers(), logged.policy.buffers(), strict=True):
+        assert torch.equal(a, b), name
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["step"]) for r in rows] == [2, 4, 6]
+    assert list(rows[0]) == ["step", *COLUMNS]
+    for key in COLUMNS:  # a HILP-feature SRCP has every one, drift from the second row on
+        values = [float(r[key]) for r in rows[1:]]
+        assert np.all(np.isfinite(values)), key
+
+
+def test_diagnostics_by_hand_on_a_fixed_probe():
+    model = tiny()
+    probe = probe_batch(model, 32)
+    values, h = representation_diagnostics(model, probe)
+    with torch.no_grad():
+        want = model.policy.encoder(probe["obs"])
+    assert torch.equal(h, want)
+    assert values["h_norm"] == torch.linalg.vector_norm(want, dim=-1).mean().item()
+    assert values["h_dim_var"] == want.var(dim=0).mean().item()
+    assert np.isnan(values["h_drift"])  # nothing to compare with yet
+    again, _ = representation_diagnostics(model, probe, previous_h=h)
+    assert again["h_drift"] == 0.0  # the same weights, the same probe
+    assert values["adv_weight"] == 0.5  # the authors' expectile 0.5 weighs every sample alike
