@@ -116,13 +116,17 @@ def commit_unit(path: Path, tries: int = 5) -> bool:
 
 # --- statistics and shared pieces of the renderers ---------------------------------------
 
+#: Fewest values for a bootstrap interval: of two values it is just their range.
+MIN_CI = 3
+
+
 def mean_ci(values: Any) -> str:
-    """``mean [lo, hi]``: the mean and its 95% percentile bootstrap interval (one value: no
-    interval; the caller states n)."""
+    """``mean [lo, hi]``: the mean and its 95% percentile bootstrap interval; below
+    :data:`MIN_CI` values only the mean (the caller states n)."""
     from srcp_sb3.statistics import bootstrap_ci
 
     v = np.asarray(values, float)
-    if v.size < 2:
+    if v.size < MIN_CI:
         return f"{v.mean():.1f}"
     lo, hi = bootstrap_ci(v)
     return f"{v.mean():.1f} [{lo:.1f}, {hi:.1f}]"
@@ -166,12 +170,12 @@ def render_twin_states() -> str:
         ours = np.array([np.mean([u["ours"][t] for t in tasks]) for u in done])
         theirs = np.array([np.mean([u["theirs"][t] for t in tasks]) for u in done])
         diff = ours - theirs
-        if len(done) > 1:
+        if len(done) >= MIN_CI:
             lo, hi = bootstrap_ci(diff)
             paired = f"{diff.mean():+.1f} [{lo:+.1f}, {hi:+.1f}]"
             zero = "yes" if lo <= 0 <= hi else "**no**"
         else:
-            paired, zero = f"{diff.mean():+.1f} (n = 1)", "n/a"
+            paired, zero = f"{diff.mean():+.1f}", f"n = {len(done)}: no interval yet"
         lines.append(f"| {method.upper()} | {', '.join(str(u['seed']) for u in done)} | "
                      f"{mean_ci(ours)} | {mean_ci(theirs)} | {paired} | {zero} |")
         cells = [f"{np.mean([u['ours'][t] for u in done]):.1f} / "

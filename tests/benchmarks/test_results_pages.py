@@ -57,6 +57,12 @@ def test_twin_table_gives_paired_difference_and_whether_its_ci_holds_zero(result
     assert "+10.0 [+10.0, +10.0]" in fb and fb.endswith("**no** |")
     assert "0, 1, 2" in fb
     assert srcp.endswith("| yes |")
+    # Two seeds: a bootstrap "interval" would be their range, so none is given.
+    for path in (results_dir / "twin_states").glob("*_s2.json"):
+        path.unlink()
+    fb = next(line for line in results.render_twin_states().splitlines()
+              if line.startswith("| FB |"))
+    assert "| +10.0 | n = 2: no interval yet |" in fb
     # Unpaired, FB's sides overlap: the mean of ours is inside the authors' interval's span.
     assert f"{np.mean([61.5, 91.5, 31.5]):.1f} [" in fb
 
@@ -122,7 +128,7 @@ def test_every_renderer_renders_units_of_its_benchmark(results_dir, tmp_path, mo
     tasks = ("flip", "run", "stand", "walk")
     ret = {t: 10.0 + i for i, t in enumerate(tasks)}
     losses = {"phi_loss": 1.0, "sf_loss": 2.0}
-    for seed in (0, 1):
+    for seed in (0, 1, 2):
         results.write_unit("twin_pixels", f"srcp_s{seed}", {
             "seed": seed, "steps": 1000, "batch_size": 64, "width": 256, "transitions": 30000,
             "eval_episodes": 5, "precision": "fp32", "ours": ret, "theirs": ret,
