@@ -57,14 +57,14 @@ def test_twin_table_gives_paired_difference_and_whether_its_ci_holds_zero(result
     assert "+10.0 [+10.0, +10.0]" in fb and fb.endswith("**no** |")
     assert "0, 1, 2" in fb
     assert srcp.endswith("| yes |")
+    # Unpaired, FB's sides overlap: the mean of ours is inside the authors' interval's span.
+    assert f"{np.mean([61.5, 91.5, 31.5]):.1f} [" in fb
     # Two seeds: a bootstrap "interval" would be their range, so none is given.
     for path in (results_dir / "twin_states").glob("*_s2.json"):
         path.unlink()
     fb = next(line for line in results.render_twin_states().splitlines()
               if line.startswith("| FB |"))
     assert "| +10.0 | n = 2: no interval yet |" in fb
-    # Unpaired, FB's sides overlap: the mean of ours is inside the authors' interval's span.
-    assert f"{np.mean([61.5, 91.5, 31.5]):.1f} [" in fb
 
 
 def test_render_fills_marked_blocks_and_refuses_unknown_ones():
