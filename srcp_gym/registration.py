@@ -7,7 +7,7 @@ from __future__ import annotations
 import gymnasium as gym
 
 from .distractions import DISTRACTIONS
-from .domains import DOMAINS
+from .domain_specs import SPECS
 
 NAMESPACE = "SRCP"
 ENTRY_POINT = "srcp_gym.registration:make_env"
@@ -57,47 +57,47 @@ def distraction_env_id(domain: str, distraction: str) -> str:
 
 
 def distraction_env_ids() -> list[str]:
-    return [distraction_env_id(domain, name) for domain in DOMAINS for name in DISTRACTIONS]
+    return [distraction_env_id(domain, name) for domain in SPECS for name in DISTRACTIONS]
 
 
 def all_env_ids() -> list[str]:
     ids = []
-    for domain, cls in DOMAINS.items():
+    for domain, spec in SPECS.items():
         for obs_type in ("pixels", "states"):
             ids.append(env_id(domain, None, obs_type))
-            ids.extend(env_id(domain, task, obs_type) for task in cls.tasks)
+            ids.extend(env_id(domain, task, obs_type) for task in spec.tasks)
     return ids
 
 
 def dataset_env_ids() -> list[str]:
-    return [dataset_env_id(domain, name, obs_type) for domain in DOMAINS
+    return [dataset_env_id(domain, name, obs_type) for domain in SPECS
             for obs_type in ("pixels", "states") for name in DATASET_NAMES]
 
 
 def register_envs() -> None:
-    for domain, cls in DOMAINS.items():
+    for domain, spec in SPECS.items():
         # On the spec, as Gymnasium's own envs do, so wrappers and SB3's evaluate_policy see
         # it (the env also truncates there itself, for direct construction).
-        limit = {"max_episode_steps": cls.steps_per_episode()}
+        limit = {"max_episode_steps": spec.steps_per_episode}
         for obs_type in ("pixels", "states"):
             base = {"domain": domain, "obs_type": obs_type, "render_quality": "default"}
-            for task in (None, *cls.tasks):
+            for task in (None, *spec.tasks):
                 eid = env_id(domain, task, obs_type)
                 if eid not in gym.registry:
                     gym.register(id=eid, entry_point=ENTRY_POINT,
-                                 kwargs={**base, "task": task or cls.tasks[0]},
+                                 kwargs={**base, "task": task or spec.tasks[0]},
                                  disable_env_checker=True, **limit)
             for name in DATASET_NAMES:
                 eid = dataset_env_id(domain, name, obs_type)
                 if eid not in gym.registry:
                     gym.register(id=eid, entry_point=ENTRY_POINT,
-                                 kwargs={**base, "task": cls.tasks[0], "dataset": name},
+                                 kwargs={**base, "task": spec.tasks[0], "dataset": name},
                                  disable_env_checker=True, **limit)
         for name in DISTRACTIONS:
             eid = distraction_env_id(domain, name)
             if eid not in gym.registry:
                 gym.register(id=eid, entry_point=ENTRY_POINT,
                              kwargs={"domain": domain, "obs_type": "pixels",
-                                     "render_quality": "default", "task": cls.tasks[0],
+                                     "render_quality": "default", "task": spec.tasks[0],
                                      "distraction": name},
                              disable_env_checker=True, **limit)

@@ -33,6 +33,16 @@ def ensure_gl_backend() -> None:
         os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
 
+def load_gl_backend() -> None:
+    """Import dm_control's MuJoCo bindings (which load the GL backend) before any domain
+    does, turning a broken GL stack into one message that says what to install."""
+    ensure_gl_backend()
+    try:
+        import dm_control.mujoco  # noqa: F401
+    except (ImportError, AttributeError, RuntimeError) as exc:
+        raise RuntimeError(gl_help(exc)) from exc
+
+
 def check_render_quality(quality: str) -> str:
     if quality not in RENDER_QUALITIES:
         raise ValueError(

@@ -5,7 +5,7 @@ from __future__ import annotations
 from importlib.metadata import PackageNotFoundError, version
 from typing import TYPE_CHECKING
 
-from srcp_sb3._lazy import lazy_attributes
+from srcp_gym._lazy import lazy_attributes
 
 try:  # the one version is pyproject.toml's, read from the installed distribution "srcp"
     __version__ = version("srcp")

@@ -13,21 +13,50 @@ Typical use::
 The dataset root is ``$SRCP_DATA`` or ``~/.srcp/datasets``; a path can always be given.
 """
 
-from .agents import AGENTS, RandomAgent, RandomSkillAgent, make_agent, register_agent
-from .collect import CollectReport, collect
-from .dataset import OfflineDataset, StackedFrames, load_dataset, not_found_message
-from .errors import (
-    CorruptEpisodeError,
-    CorruptEpisodeWarning,
-    DatasetError,
-    DatasetMismatchError,
-    DatasetNotFoundError,
-    FramesNotRenderedError,
-)
-from .exorl import read_episode, scan_buffer, write_episode
-from .frames import FrameStore, RenderReport, default_settings, render_frames
-from .paths import dataset_name, default_root, locate
-from .wrapper import OfflineDatasetWrapper
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from .._lazy import lazy_attributes
+
+# Imported on first use (PEP 562): the CLI's parsers import this package, and its modules load
+# numpy, dm_control or Ray.
+_LAZY = {
+    **dict.fromkeys(("AGENTS", "RandomAgent", "RandomSkillAgent", "make_agent", "register_agent"),
+                    "agents"),
+    **dict.fromkeys(("CollectReport", "collect"), "collect"),
+    **dict.fromkeys(("OfflineDataset", "StackedFrames", "load_dataset", "not_found_message"),
+                    "dataset"),
+    **dict.fromkeys(("CorruptEpisodeError", "CorruptEpisodeWarning", "DatasetError",
+                     "DatasetMismatchError", "DatasetNotFoundError", "FramesNotRenderedError"),
+                    "errors"),
+    **dict.fromkeys(("read_episode", "scan_buffer", "write_episode"), "exorl"),
+    **dict.fromkeys(("FrameStore", "RenderReport", "default_settings", "render_frames"),
+                    "frames"),
+    **dict.fromkeys(("dataset_name", "default_root", "locate"), "paths"),
+    "OfflineDatasetWrapper": "wrapper",
+}
+_LAZY = {name: f"srcp_gym.datasets.{module}" for name, module in _LAZY.items()}
+
+if TYPE_CHECKING:  # for type checkers and the API docs (griffe), which read no __getattr__
+    from .agents import AGENTS, RandomAgent, RandomSkillAgent, make_agent, register_agent
+    from .collect import CollectReport, collect
+    from .dataset import OfflineDataset, StackedFrames, load_dataset
+    from .dataset import not_found_message as not_found_message  # not in __all__
+    from .errors import (
+        CorruptEpisodeError,
+        CorruptEpisodeWarning,
+        DatasetError,
+        DatasetMismatchError,
+        DatasetNotFoundError,
+        FramesNotRenderedError,
+    )
+    from .exorl import read_episode, write_episode
+    from .exorl import scan_buffer as scan_buffer
+    from .frames import FrameStore, RenderReport, default_settings, render_frames
+    from .paths import dataset_name as dataset_name
+    from .paths import default_root, locate
+    from .wrapper import OfflineDatasetWrapper
 
 
 def render_dataset(name_or_path, domain: str, *, root=None, render_settings=None,
@@ -39,6 +68,12 @@ def render_dataset(name_or_path, domain: str, *, root=None, render_settings=None
     """Render (or finish rendering) the frames of a dataset given by name or path
     (``work_dir``: write the frames there instead of beside the buffer; ``ray``: on a Ray
     cluster, see :func:`render_frames`)."""
+    from .dataset import not_found_message
+    from .errors import DatasetNotFoundError
+    from .exorl import scan_buffer
+    from .frames import default_settings, render_frames
+    from .paths import dataset_name, locate
+
     loc = locate(name_or_path, domain, root, work_dir)
     dataset_name(loc.directory.name)  # the rule collect and pretrain apply
     settings = render_settings or default_settings(domain, image_size, camera_id,
@@ -58,3 +93,5 @@ __all__ = [
     "load_dataset", "locate", "make_agent", "read_episode", "register_agent", "render_dataset",
     "render_frames", "write_episode",
 ]
+
+__getattr__, __dir__ = lazy_attributes(globals(), _LAZY, __all__)

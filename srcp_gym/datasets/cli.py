@@ -49,7 +49,7 @@ class _OnlineAgentNames:
 def add_subcommands(subparsers) -> None:
     """Add ``collect``, ``render``, ``download``, ``export-minari`` and ``import-minari`` to
     an ``argparse`` sub-parser group (each sets ``func``, called with the parsed namespace)."""
-    from ..domains import DOMAINS
+    from ..domain_specs import SPECS as DOMAINS  # the names only: no dm_control for --help
     from .agents import AGENTS
 
     c = subparsers.add_parser(

@@ -5,13 +5,18 @@ from __future__ import annotations
 import functools
 import hashlib
 
-from .base import Domain
-from .cheetah import Cheetah
-from .jaco import Jaco
-from .point_mass_maze import PointMassMaze
-from .quadruped import Quadruped
-from .walker import Walker
+from ..rendering import load_gl_backend
 
+load_gl_backend()  # before the domain modules import dm_control
+
+from .base import Domain  # noqa: E402
+from .cheetah import Cheetah  # noqa: E402
+from .jaco import Jaco  # noqa: E402
+from .point_mass_maze import PointMassMaze  # noqa: E402
+from .quadruped import Quadruped  # noqa: E402
+from .walker import Walker  # noqa: E402
+
+# In the order of srcp_gym.domain_specs.SPECS (a test checks it).
 DOMAINS: dict[str, type[Domain]] = {
     d.name: d for d in (Walker, Quadruped, Cheetah, Jaco, PointMassMaze)
 }

@@ -8,6 +8,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from ..domain_specs import SPECS
+
 
 @contextlib.contextmanager
 def quiet_absl():
@@ -45,11 +47,12 @@ class Domain:
     """
 
     name: str = ""
-    tasks: tuple[str, ...] = ()
     camera_id: int | str = 0
+    goal_radius: float | None = None  # set by domains with goal states (goal-reaching tasks)
+    # Each subclass reads these from SPECS[name], the table registration reads too.
+    tasks: tuple[str, ...] = ()
     time_limit: float = 0.0
     control_timestep: float = 0.0
-    goal_radius: float | None = None  # set by domains with goal states (goal-reaching tasks)
 
     def __init__(self, task: str):
         if task not in self.tasks:
@@ -97,7 +100,7 @@ class Domain:
     @classmethod
     def steps_per_episode(cls) -> int:
         """Control steps of one episode, from the class (no physics is built)."""
-        return round(cls.time_limit / cls.control_timestep)
+        return SPECS[cls.name].steps_per_episode
 
     @property
     def episode_steps(self) -> int:

@@ -7,6 +7,7 @@ from collections import OrderedDict
 from dm_control.suite import cheetah as suite_cheetah
 from lxml import etree
 
+from ..domain_specs import SPECS
 from .base import Domain, at_least, quiet_absl
 
 WALK_SPEED, RUN_SPEED = 2.0, 10.0
@@ -15,10 +16,8 @@ GROUND_SIZE = 200
 
 class Cheetah(Domain):
     name = "cheetah"
-    tasks = ("walk", "walk_backward", "run", "run_backward")
+    tasks, time_limit, control_timestep = SPECS[name]
     camera_id = 0
-    time_limit = 10.0
-    control_timestep = 0.01
 
     @classmethod
     def model_source(cls, task: str):

@@ -7,17 +7,16 @@ from collections import OrderedDict
 import numpy as np
 from dm_control import composer
 from dm_control.manipulation import reach
-from dm_control.manipulation.shared import arenas, cameras, constants, observations, robots
+from dm_control.manipulation.shared import arenas, cameras, observations, robots
 from dm_control.utils import rewards
 
+from ..domain_specs import SPECS
 from .base import Domain
 
-TARGETS = {
-    "reach_top_left": (-0.09, 0.09, 0.001),
-    "reach_top_right": (0.09, 0.09, 0.001),
-    "reach_bottom_left": (-0.09, -0.09, 0.001),
-    "reach_bottom_right": (0.09, -0.09, 0.001),
-}
+# Keyed by the task names of SPECS (top left, top right, bottom left, bottom right).
+TARGETS = dict(zip(SPECS["jaco"].tasks, [(-0.09, 0.09, 0.001), (0.09, 0.09, 0.001),
+                                         (-0.09, -0.09, 0.001), (0.09, -0.09, 0.001)],
+                   strict=True))
 TARGET_RADIUS = 0.05
 
 
@@ -33,7 +32,7 @@ class _FixedTargetReach(reach.Reach):
             prop=None,
             obs_settings=obs,
             workspace=reach._SITE_WORKSPACE,  # noqa: SLF001 - the workspace docs/design.md §2 names
-            control_timestep=constants.CONTROL_TIMESTEP,
+            control_timestep=SPECS["jaco"].control_timestep,
         )
         self._fixed_target = np.asarray(target)
         # Camera observables would render every step; the env renders its own frames.
@@ -53,10 +52,8 @@ class _FixedTargetReach(reach.Reach):
 
 class Jaco(Domain):
     name = "jaco"
-    tasks = tuple(TARGETS)
+    tasks, time_limit, control_timestep = SPECS[name]
     camera_id = cameras.FRONT_CLOSE.name
-    time_limit = 10.0
-    control_timestep = constants.CONTROL_TIMESTEP
 
     @classmethod
     def model_source(cls, task: str):

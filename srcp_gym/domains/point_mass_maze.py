@@ -11,15 +11,14 @@ from dm_control import mujoco
 from dm_control.suite import common
 from dm_control.utils import rewards
 
+from ..domain_specs import SPECS
 from .base import Domain
 
 ASSET = Path(__file__).resolve().parent.parent / "assets" / "point_mass_maze.xml"
-TARGETS = {
-    "reach_top_left": (-0.15, 0.15, 0.01),
-    "reach_top_right": (0.15, 0.15, 0.01),
-    "reach_bottom_left": (-0.15, -0.15, 0.01),
-    "reach_bottom_right": (0.15, -0.15, 0.01),
-}
+# Keyed by the task names of SPECS (top left, top right, bottom left, bottom right).
+TARGETS = dict(zip(SPECS["point_mass_maze"].tasks, [(-0.15, 0.15, 0.01), (0.15, 0.15, 0.01),
+                                                    (-0.15, -0.15, 0.01), (0.15, -0.15, 0.01)],
+                   strict=True))
 TARGET_SIZE = 0.015
 START_X, START_Y = (-0.29, -0.15), (0.15, 0.29)
 
@@ -32,10 +31,8 @@ def reach_reward(dist: float, control: np.ndarray) -> float:
 
 class PointMassMaze(Domain):
     name = "point_mass_maze"
-    tasks = tuple(TARGETS)
+    tasks, time_limit, control_timestep = SPECS[name]
     camera_id = 0
-    time_limit = 20.0
-    control_timestep = 0.02
     goal_radius = TARGET_SIZE
 
     @classmethod

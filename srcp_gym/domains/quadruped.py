@@ -8,9 +8,10 @@ import numpy as np
 from dm_control.suite import common
 from dm_control.suite import quadruped as suite_quadruped
 
+from ..domain_specs import SPECS
 from .base import Domain, at_least
 
-TIME_LIMIT = 20.0
+TIME_LIMIT = SPECS["quadruped"].time_limit
 WALK_SPEED, RUN_SPEED = 0.5, 5.0
 JUMP_HEIGHT = 1.0
 # The suite sizes the floor by how far the task travels in an episode.
@@ -28,10 +29,8 @@ def upright_reward(physics) -> float:
 
 class Quadruped(Domain):
     name = "quadruped"
-    tasks = ("stand", "walk", "run", "jump")
+    tasks, time_limit, control_timestep = SPECS[name]
     camera_id = 2
-    time_limit = TIME_LIMIT
-    control_timestep = 0.02
 
     @classmethod
     def model_source(cls, task: str):

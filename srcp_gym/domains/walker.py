@@ -7,6 +7,7 @@ from collections import OrderedDict
 from dm_control.suite import walker as suite_walker
 from dm_control.suite.utils import randomizers
 
+from ..domain_specs import SPECS
 from .base import Domain, at_least
 
 STAND_HEIGHT = 1.2
@@ -21,10 +22,8 @@ def stand_reward(physics) -> float:
 
 class Walker(Domain):
     name = "walker"
-    tasks = ("stand", "walk", "run", "flip")
+    tasks, time_limit, control_timestep = SPECS[name]
     camera_id = 0
-    time_limit = 25.0
-    control_timestep = 0.025
 
     @classmethod
     def model_source(cls, task: str):

@@ -5,11 +5,9 @@ from __future__ import annotations
 import argparse
 
 from srcp_gym.datasets.cli import non_negative_int
+from srcp_gym.distractions import DISTRACTIONS
 
 from ..constants import DEFAULT_EPISODES, DEFAULT_INFERENCE_TRANSITIONS, DEFAULT_ROUNDS
-
-# = srcp_gym.DISTRACTIONS, written out: importing srcp_gym loads MuJoCo and GL.
-DISTRACTIONS = ("color_easy", "color_hard", "video_easy", "video_hard")
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:

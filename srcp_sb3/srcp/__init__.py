@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from srcp_sb3._lazy import lazy_attributes
+from srcp_gym._lazy import lazy_attributes
 
 # Imported on first use (PEP 562): they load torch, and the CLI's parsers read the leaf
 # `presets` module of this package.

@@ -25,6 +25,34 @@ def test_ids_cover_every_domain_and_task():
         assert eid in ALL_IDS and eid in gym.registry
 
 
+def test_the_spec_table_is_what_the_domains_and_dm_control_say():
+    """Registration reads srcp_gym.domain_specs, the domain classes read the same rows, and
+    jaco's control timestep is dm_control's manipulation constant."""
+    from dm_control.manipulation.shared import constants
+
+    from srcp_gym.domain_specs import SPECS
+
+    assert list(srcp_gym.DOMAINS) == list(SPECS)
+    for name, cls in srcp_gym.DOMAINS.items():
+        assert (cls.tasks, cls.time_limit, cls.control_timestep) == tuple(SPECS[name])
+        assert gym.spec(srcp_gym.env_id(name)).max_episode_steps == cls.steps_per_episode()
+    assert SPECS["jaco"].control_timestep == constants.CONTROL_TIMESTEP
+
+
+def test_import_registers_the_ids_without_dm_control():
+    """`import srcp_gym` registers every id from the light table; dm_control loads (with its
+    GL check) only when an env is made."""
+    code = ("import os, sys; os.environ.pop('MUJOCO_GL', None); import gymnasium, srcp_gym; "
+            "assert os.environ['MUJOCO_GL'] == 'egl'; "
+            "assert not {'dm_control', 'mujoco'} & set(sys.modules), 'loaded dm_control'; "
+            "assert all(i in gymnasium.registry for i in srcp_gym.all_env_ids()); "
+            "gymnasium.make('SRCP/WalkerStates-v0').reset(seed=0); "
+            "assert 'dm_control' in sys.modules")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+
+
 @pytest.mark.parametrize("env_id", ALL_IDS)
 def test_checkers_pass(env_id):
     env = gym.make(env_id, max_episode_steps=20).unwrapped

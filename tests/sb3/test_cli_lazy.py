@@ -1,4 +1,5 @@
-"""`srcp --help` and every subcommand's `--help` answer without loading torch (issue 38)."""
+"""`srcp --help` and every subcommand's `--help` answer without loading torch, SB3 or
+dm_control/MuJoCo (issue 38)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import pytest
 
 from srcp_sb3.cli import build_parser
 
-HEAVY = ("torch", "stable_baselines3")
+HEAVY = ("torch", "stable_baselines3", "dm_control", "mujoco")
 
 # Runs the CLI as the console script does, in a fresh interpreter, then reports what it loaded.
 _PROBE = """
@@ -51,7 +52,7 @@ def test_the_parser_lists_the_commands():
 
 
 @pytest.mark.parametrize("args", [(), *COMMANDS], ids=lambda c: " ".join(c) or "srcp")
-def test_help_loads_no_torch(args):
+def test_help_loads_no_torch_or_dm_control(args):
     result = _help(args)
     assert result["code"] == 0
     assert result["loaded"] == [], f"srcp {' '.join(args)} --help imported {result['loaded']}"

@@ -1,5 +1,6 @@
-"""PEP 562 attributes for packages whose public names load on first use (they pull in torch,
-and `srcp --help` imports the packages)."""
+"""PEP 562 attributes for packages whose public names load on first use (they pull in torch or
+dm_control, and `srcp --help` imports the packages). Here, not in srcp_sb3, so srcp_gym and
+srcp_sb3 share it without srcp_gym importing srcp_sb3."""
 
 from __future__ import annotations
 
