@@ -428,14 +428,24 @@ def main(argv: list[str] | None = None) -> None:
     if args.list:
         return
     print(f"campaign on {pin(args.cpus)}, work in {args.work}", flush=True)
+    failed: list[str] = []
     for unit in units:
         why = can_run(unit)
         if why:
             print(f"skip: {unit.key}: {why}", flush=True)
             continue
         print(f"start: {unit.key}", flush=True)
-        run_unit(args.work, unit, args.commit)
+        try:
+            run_unit(args.work, unit, args.commit)
+        except Exception:  # one unit's bug must not stop the queue; it stays pending
+            import traceback
+
+            failed.append(unit.key)
+            print(f"FAILED: {unit.key} (stays pending; its work is kept)\n"
+                  f"{traceback.format_exc()}", flush=True)
         print_queue(args.work, pending(args.only))
+    if failed:
+        raise SystemExit(f"{len(failed)} unit(s) failed: {', '.join(failed)}")
 
 
 if __name__ == "__main__":

@@ -110,6 +110,20 @@ def test_queue_skips_finished_units_and_keeps_a_cut_off_unit_pending(results_dir
     assert record["value"] == "c" and record["unit_seconds"] >= 0
 
 
+def test_a_failing_unit_stays_pending_and_the_queue_goes_on(results_dir, tmp_path,
+                                                            monkeypatch):
+    def broken(work):
+        raise RuntimeError("a bug in one benchmark")
+
+    units = [campaign.Unit("fake", "bad", "fake/kind", 1.0, broken),
+             campaign.Unit("fake", "good", "fake/kind", 1.0, lambda w: {"value": 1})]
+    monkeypatch.setattr(campaign, "all_units", lambda: units)
+    monkeypatch.setattr(campaign, "pin", lambda cpus: "test")
+    with pytest.raises(SystemExit, match="1 unit.*failed: fake/bad"):
+        campaign.main(["--work", str(tmp_path / "work")])
+    assert [u.name for u in campaign.pending()] == ["bad"]
+
+
 def test_units_that_need_native_bf16_are_skipped_where_it_is_missing(monkeypatch):
     import srcp_sb3.common.hardware as hardware
 
