@@ -79,7 +79,7 @@ def test_report_without_a_shared_task_says_so(tmp_path):
 
     files = [ZeroShotResult(method=m, domain=d, dataset="rnd", seed=0, obs_type="states",
                             n_inference=100, returns={t: [1.0]}).save(tmp_path / f"{m}.json")
-             for m, d, t in (("srcp", "walker", "walk"), ("hilp", "cheetah", "run"))]
+             for m, d, t in (("srcp", "walker", "walk"), ("hilp", "walker", "run"))]
     text = write_report(files, tmp_path / "rep").read_text()
     assert "Not computed: No task is shared by every method" in text
 

@@ -50,6 +50,7 @@ TABLE = {
     "saliency_beta": (2.0, "srcp", {}, STEP),
     "saliency_quantile": (0.5, "srcp", {}, STEP),
     "squared_rep_error": (True, "srcp", {}, STEP),
+    "encoder_std_floor": (1.0, "srcp", {}, STEP),
     "cfg_omega": (1.0, "srcp", {}, STEP),
     # Branches must leave [-1, 1] for the two mixes to differ: a large last actor layer.
     "cfg_mix": ("clamped", "srcp", {"actor_output_scale": 100.0}, STEP),
