@@ -241,9 +241,13 @@ class SRCPPolicy(BasePolicy):
         if torch.is_tensor(z):
             z = z.detach().cpu().numpy()
         try:
-            t = torch.as_tensor(np.asarray(z, dtype=np.float32))
+            a = np.asarray(z, dtype=np.float64)
         except (TypeError, ValueError) as e:
             raise ValueError(f"the skill must be a real array, got {type(z).__name__}") from e
+        if np.abs(a[np.isfinite(a)]).max(initial=0.0) > np.finfo(np.float32).max:
+            # Checked before the cast, which would warn and make them inf.
+            raise ValueError("the skill has values beyond float32's range (±3.4e38)")
+        t = torch.as_tensor(a.astype(np.float32))
         expected = f"({self.z_dim},)" + (f" or ({n_envs}, {self.z_dim})" if n_envs else "")
         ok_1d = t.ndim == 1 and t.shape[0] == self.z_dim
         rows_ok = t.ndim == 2 and (n_envs is None or t.shape[0] in (1, n_envs))

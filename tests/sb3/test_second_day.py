@@ -45,6 +45,19 @@ def test_rewards_beyond_float32_are_refused_without_an_overflow_warning():
                 model.infer_skill(rewards=np.full(4, big), obs=obs)
 
 
+def test_skills_beyond_float32_are_refused_without_an_overflow_warning():
+    model = SRCP("MlpPolicy", make_env(), seed=0, policy_kwargs=dict(TINY_POLICY), **TINY_ALGO)
+    z = np.ones(model.z_dim)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for big in (1e39, -1e300):
+            with pytest.raises(ValueError, match="float32's range"):
+                model.set_skill(np.where(np.arange(model.z_dim) == 0, big, z))
+        with pytest.raises(ValueError, match="NaN or inf"):
+            model.set_skill(np.where(np.arange(model.z_dim) == 0, np.inf, z))
+    model.set_skill(z)  # a finite skill still goes through
+
+
 def test_the_missing_dataset_message_names_srcp_download(tmp_path):
     from srcp_gym.datasets import DatasetNotFoundError, load_dataset
 
