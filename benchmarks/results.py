@@ -116,6 +116,20 @@ def commit_unit(path: Path, tries: int = 5) -> bool:
 
 # --- statistics and shared pieces of the renderers ---------------------------------------
 
+#: Set by :func:`render_pages`: whether renderers draw their figures (not with ``--check``),
+#: and the figures drawn, so that a landing unit commits them with its pages.
+_DRAW = {"on": True}
+FIGURES: list[Path] = []
+
+
+def figure_path(name: str) -> Path | None:
+    """Where a renderer draws figure ``name`` (``docs/benchmarks/``); None: draw nothing."""
+    if not _DRAW["on"]:
+        return None
+    path = REPO / "docs" / "benchmarks" / name
+    FIGURES.append(path)
+    return path
+
 #: Fewest values for a bootstrap interval: of two values it is just their range.
 MIN_CI = 3
 
@@ -292,7 +306,9 @@ def render_pixel_curves() -> str:
             u = next((u for u in runs if u["method"] == m and u["steps"] == b), None)
             cells.append(f"{np.mean(list(u['returns'].values())):.1f}" if u else "–")
         table.append(f"| {m.upper()} | " + " | ".join(cells) + " |")
-    _plot_pixel_curves(runs, methods, rand)
+    path = figure_path("pixel_curves.png")
+    if path is not None:
+        _plot_pixel_curves(runs, methods, rand, path)
     return "\n".join([*lines, "Average return over the 4 walker tasks, seed 0, "
                       f"{runs[0]['eval_episodes']} episodes per task, clean:", "", *table, "",
                       "![returns by budget](pixel_curves.png)", "",
@@ -301,7 +317,7 @@ def render_pixel_curves() -> str:
 
 
 def _plot_pixel_curves(runs: list[dict[str, Any]], methods: list[str],
-                       rand: float | None) -> None:
+                       rand: float | None, path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -321,7 +337,7 @@ def _plot_pixel_curves(runs: list[dict[str, Any]], methods: list[str],
     ax.set_title("RND walker pixels, seed 0: zero-shot return by budget", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    save_figure(fig, REPO / "docs" / "benchmarks" / "pixel_curves.png")
+    save_figure(fig, path)
     plt.close(fig)
 
 
@@ -338,15 +354,16 @@ def render_stability_diagnosis() -> str:
         runs = {u["method"]: u for u in diag.values() if u["obs_type"] == obs}
         if not runs:
             continue
-        figure = stability.plot_diagnosis(obs, runs,
-                                                REPO / "docs" / "benchmarks"
-                                                / f"stability_{obs}.png")
+        name = f"stability_{obs}.png"
+        path = figure_path(name)
+        if path is not None:
+            stability.plot_diagnosis(obs, runs, path)
         out += [f"**{obs}** ({', '.join(sorted(runs))}; {next(iter(runs.values()))['steps']} "
                 "steps): when each quantity leaves its level at step 100 for good (↑ N: "
                 "from step N it stays above twice that level; ↓ N: below half of it; – : "
                 "never), and its value at the first diagnostic (step 10) and at the end:",
                 "", *stability.onset_table(runs), "",
-                f"![diagnostics on {obs}]({figure.name})", ""]
+                f"![diagnostics on {obs}]({name})", ""]
     return "\n".join([*out, machines_of(list(diag.values())), "",
                       commits_of(list(diag.values())), ""])
 
@@ -436,15 +453,19 @@ def render_pages(check: bool = False, skip: list[Path] = ()) -> list[Path]:
     from srcp_gym.atomic import write_text_atomic
 
     changed = []
-    for page in PAGES:
-        if not page.exists() or page in skip:
-            continue
-        old = page.read_text()
-        new = render_page(old)
-        if new != old:
-            changed.append(page)
-            if not check:
-                write_text_atomic(page, new)
+    _DRAW["on"] = not check
+    try:
+        for page in PAGES:
+            if not page.exists() or page in skip:
+                continue
+            old = page.read_text()
+            new = render_page(old)
+            if new != old:
+                changed.append(page)
+                if not check:
+                    write_text_atomic(page, new)
+    finally:
+        _DRAW["on"] = True
     return changed
 
 
@@ -457,6 +478,8 @@ def main(argv: list[str] | None = None) -> None:
     changed = render_pages(check=args.check, skip=[s.resolve() for s in args.skip])
     for page in changed:
         print(f"{'differs' if args.check else 'rendered'}: {shown(page)}")
+    for figure in dict.fromkeys(FIGURES):  # commit_unit adds them with the pages
+        print(f"rendered: {shown(figure)}")
     if args.check and changed:
         raise SystemExit("pages differ from benchmarks/results/: run "
                          "`python benchmarks/results.py` and commit them")
