@@ -93,9 +93,11 @@ def twin_states(method: str, seed: int) -> Unit:
         dataset, data = _DATASETS["twin_states"]
         record = train.run_cell(args, dataset, data, method, seed, Path(args.out))
         folder = Path(args.out) / "runs" / f"{method}_s{seed}"
-        episodes = {side: json.loads((folder / f"eval_{side}.json").read_text())["returns"]
-                    for side in ("ours", "theirs")}
-        return {**record, "episodes": episodes,
+        evals = {side: json.loads((folder / f"eval_{side}.json").read_text())
+                 for side in ("ours", "theirs")}
+        # The inferred skills too: whether the sides differ in inference or in acting.
+        return {**record, "episodes": {k: e["returns"] for k, e in evals.items()},
+                "skills": {k: e["meta"]["skills"] for k, e in evals.items()},
                 "settings": {"data": f"walker random_skill, {args.episodes} episodes",
                              "precision": "fp32", "obs_type": "states"}}
 
