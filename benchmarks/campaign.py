@@ -75,9 +75,8 @@ def _twin_states_args(work: Path) -> argparse.Namespace:
     import train
 
     # train.py's defaults are the benchmark; checkpoints every 250 steps (< 2 min of SRCP).
-    args = train.build_parser().parse_args(
+    return train.build_parser().parse_args(
         ["--out", str(work / "twin_states"), "--checkpoint-every", "250"])
-    return args
 
 
 _DATASETS: dict[str, Any] = {}
@@ -88,9 +87,7 @@ def twin_states(method: str, seed: int) -> Unit:
         import train
 
         args = _twin_states_args(work)
-        if "twin_states" not in _DATASETS:
-            _DATASETS["twin_states"] = train.prepare(args)
-        dataset, data = _DATASETS["twin_states"]
+        dataset, data = _cached("twin_states", lambda: train.prepare(args))
         record = train.run_cell(args, dataset, data, method, seed, Path(args.out))
         folder = Path(args.out) / "runs" / f"{method}_s{seed}"
         evals = {side: json.loads((folder / f"eval_{side}.json").read_text())

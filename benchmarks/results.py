@@ -337,8 +337,7 @@ def _plot_pixel_curves(runs: list[dict[str, Any]], methods: list[str],
     ax.set_title("RND walker pixels, seed 0: zero-shot return by budget", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    save_figure(fig, path)
-    plt.close(fig)
+    save_figure(fig, path)  # closes it
 
 
 def render_stability_diagnosis() -> str:

@@ -262,8 +262,7 @@ def plot_diagnosis(obs: str, runs: dict[str, dict[str, Any]], path: Path) -> Pat
                  f"batch {u['batch_size']}: losses and diagnostics on a fixed probe batch",
                  fontsize=10)
     fig.tight_layout()
-    save_figure(fig, path, dpi=80)
-    plt.close(fig)
+    save_figure(fig, path, dpi=80)  # closes it
     return path
 
 

@@ -266,7 +266,7 @@ def render_distraction_pairs(out: Path, domain: str, distraction: str, frames: i
     import matplotlib.pyplot as plt
 
     import srcp_gym
-    from srcp_gym.atomic import atomic_path
+    from srcp_gym.atomic import save_figure
 
     envs = {"clean": srcp_gym.SRCPEnv(domain, render_quality=quality),
             distraction: srcp_gym.SRCPEnv(domain, render_quality=quality,
@@ -293,7 +293,5 @@ def render_distraction_pairs(out: Path, domain: str, distraction: str, frames: i
         env.close()
     fig.suptitle(f"{domain}: the same states, clean and under {distraction}", fontsize=9)
     fig.tight_layout()
-    with atomic_path(out, keep_suffix=True) as tmp:
-        fig.savefig(tmp, dpi=110)
-    plt.close(fig)
+    save_figure(fig, out)
     return out
