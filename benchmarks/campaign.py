@@ -102,6 +102,44 @@ def twin_states(method: str, seed: int) -> Unit:
                 {"srcp": 1500, "hilp": 700, "fb": 600}[method], run)
 
 
+def twin_cross(method: str, seed: int) -> Unit:
+    """A finished twin cell's 2 × 2: each side's code with each side's trained weights."""
+    def run(work: Path) -> dict[str, Any]:
+        import train
+
+        args = _twin_states_args(work)
+        dataset, data = _cached("twin_states", lambda: train.prepare(args))
+        record = train.cross_evaluate(args, dataset, data, method, seed, Path(args.out))
+        return {**record, "settings": {"data": f"walker random_skill, {args.episodes} "
+                                               "episodes", "precision": "fp32",
+                                       "obs_type": "states"}}
+
+    return Unit("twin_cross", f"{method}_s{seed}", f"twin_cross/{method}",
+                {"srcp": 600, "hilp": 300, "fb": 300}[method], run)
+
+
+#: The control cells' random streams: seed + this (the same batches and initial weights).
+STREAM_OFFSET = 100
+
+
+def twin_control(method: str, seed: int) -> Unit:
+    """Ours alone on a twin cell's batches and initial weights with another random stream:
+    the spread that the random draws alone put into a paired difference."""
+    def run(work: Path) -> dict[str, Any]:
+        import train
+
+        args = _twin_states_args(work)
+        dataset, data = _cached("twin_states", lambda: train.prepare(args))
+        record = train.run_cell(args, dataset, data, method, seed, Path(args.out),
+                                stream_seed=seed + STREAM_OFFSET)
+        return {**record, "settings": {"data": f"walker random_skill, {args.episodes} "
+                                               "episodes", "precision": "fp32",
+                                       "obs_type": "states"}}
+
+    return Unit("twin_control", f"{method}_s{seed}", f"twin_control/{method}",
+                {"srcp": 700, "hilp": 300, "fb": 250}[method], run)
+
+
 # --- the float64 step equivalence, once per CPU family --------------------------------------
 
 def equivalence_unit() -> Unit:
@@ -298,12 +336,14 @@ def _recorded_precision(folder: Path) -> str:
 
 def all_units() -> list[Unit]:
     """The queue, in order: this CPU family's equivalence check; the state twins seed by seed
-    (so a partial campaign has every method); the pixel twins; the stability screen; the
-    pixel learning curves (budget by budget)."""
+    (so a partial campaign has every method), their cross-evaluations and control cells;
+    the pixel twins; the stability screen; the pixel learning curves (budget by budget)."""
     import stability
 
     return [equivalence_unit(),
             *(twin_states(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
+            *(twin_cross(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
+            *(twin_control(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *(twin_pixels(s) for s in PIXEL_TWIN_SEEDS),
             *(twin_pixels(s, "bf16") for s in PIXEL_TWIN_SEEDS),
             *stability.units(Unit),

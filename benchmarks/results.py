@@ -205,6 +205,67 @@ def render_twin_states() -> str:
                       ""])
 
 
+def _avg(returns: dict[str, float]) -> float:
+    return float(np.mean(list(returns.values())))
+
+
+def _cosine(a: Any, b: Any) -> float:
+    a, b = np.ravel(a), np.ravel(b)
+    return float(a @ b / (np.linalg.norm(a) * np.linalg.norm(b)))
+
+
+def _diff_cell(values: list[float]) -> str:
+    v = np.asarray(values, float)
+    if v.size < MIN_CI:
+        return f"{v.mean():+.1f} (n = {v.size})" if v.size else "—"
+    from srcp_sb3.statistics import bootstrap_ci
+
+    lo, hi = bootstrap_ci(v)
+    return f"{v.mean():+.1f} [{lo:+.1f}, {hi:+.1f}] (n = {v.size})"
+
+
+def render_twin_why() -> str:
+    """Where a paired gap comes from: each side's code with each side's trained weights
+    (``twin_cross``), and ours retrained with another random stream (``twin_control``)."""
+    twins, cross, control = (load_units(b) for b in ("twin_states", "twin_cross",
+                                                     "twin_control"))
+    if not cross and not control:
+        return "No unit has finished yet: `python benchmarks/campaign.py` runs them.\n"
+    lines = ["| method | ours − authors' as trained | same weights: our code − theirs | "
+             "skill cosine, same weights (min) | our code: our weights − theirs | "
+             "ours − ours with another stream |", "|" + " --- |" * 6]
+    for method in TWIN_METHODS:
+        keys = sorted(k for k in twins if twins[k]["method"] == method)
+        if not keys:
+            continue
+        gap = [_avg(twins[k]["ours"]) - _avg(twins[k]["theirs"]) for k in keys]
+        code, weights, cosines = [], [], []
+        for k in (k for k in keys if k in cross):
+            c = {name: _avg(v["returns"]) for name, v in cross[k]["cells"].items()}
+            code += [c["ours_code_theirs_weights"] - c["theirs_code_theirs_weights"],
+                     c["ours_code_ours_weights"] - c["theirs_code_ours_weights"]]
+            weights.append(c["ours_code_ours_weights"] - c["ours_code_theirs_weights"])
+            skills = {name: v["skills"] for name, v in cross[k]["cells"].items()}
+            for w in ("ours", "theirs"):
+                cosines += [_cosine(skills[f"ours_code_{w}_weights"][t],
+                                    skills[f"theirs_code_{w}_weights"][t])
+                            for t in skills[f"ours_code_{w}_weights"]]
+        stream = [_avg(control[k]["ours"]) - _avg(twins[k]["ours"]) for k in keys
+                  if k in control]
+        lines.append(f"| {method.upper()} | {_diff_cell(gap)} | "
+                     + (f"{np.mean(code):+.2f} (max abs {np.max(np.abs(code)):.2f}, "
+                        f"n = {len(code)})" if code else "—")
+                     + f" | {f'{min(cosines):.4f}' if cosines else '—'} | "
+                     f"{_diff_cell(weights)} | {_diff_cell(stream)} |")
+    units = list(cross.values()) + list(control.values())
+    return "\n".join([
+        "Average return over the 4 walker tasks, differences per seed: mean [95% bootstrap "
+        "CI]. *Same weights* evaluates one trained network with each side's evaluation code "
+        "(skill inference and acting), for both sides' networks; *another stream* retrains "
+        "ours on the same batches from the same initial weights with only its random draws "
+        "changed:", "", *lines, "", machines_of(units), "", commits_of(units), ""])
+
+
 def _tasks(units: dict[str, dict[str, Any]]) -> list[str]:
     return sorted(next(iter(units.values()))["ours"])
 
@@ -431,7 +492,8 @@ def render_readme_summary() -> str:
 
 RENDERERS: dict[str, Callable[[], str]] = {
     "readme_summary": render_readme_summary,
-    "twin_states": render_twin_states, "equivalence": render_equivalence,
+    "twin_states": render_twin_states, "twin_why": render_twin_why,
+    "equivalence": render_equivalence,
     "twin_pixels": render_twin_pixels, "pixel_curves": render_pixel_curves,
     "stability_diagnosis": render_stability_diagnosis,
     "stability_screen": render_stability_screen}

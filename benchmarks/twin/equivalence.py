@@ -149,6 +149,15 @@ def to_ours(key: str, value: torch.Tensor, sizes: Sizes) -> torch.Tensor:
     return torch.cat([obs, obs_z, x, tz], dim=1)
 
 
+def to_theirs(key: str, value: torch.Tensor, sizes: Sizes) -> torch.Tensor:
+    """The inverse of :func:`to_ours` (our tensor in their layout)."""
+    if key != PERMUTED:
+        return value
+    a, t, e = ACTION_DIM, sizes.z_dim, sizes.feature_dim
+    obs, obs_z, x, tz = value.split([e, e, a, t], dim=1)
+    return torch.cat([x, tz, obs, obs_z], dim=1)
+
+
 def check_map(mapping: dict[str, str | None], theirs: dict[str, torch.Tensor],
               ours: dict[str, torch.Tensor], sizes: Sizes) -> None:
     """Every tensor of both sides covered once, shapes equal: else a ValueError."""

@@ -34,6 +34,7 @@ import argparse
 import json
 import re
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -160,8 +161,12 @@ def evaluate(policy: Any, dataset: Any, args: argparse.Namespace, data: Path, se
 
 
 def run_cell(args: argparse.Namespace, dataset: Any, data: Path, method: str, seed: int,
-             out: Path) -> dict[str, Any]:
-    """Train both twins (resumable), evaluate both; the cell's record."""
+             out: Path, stream_seed: int | None = None) -> dict[str, Any]:
+    """Train both twins (resumable), evaluate both; the cell's record.
+
+    With ``stream_seed``, the control cell: ours alone on the same batches from the same
+    initial weights, its own random draws seeded with ``stream_seed`` instead of ``seed``.
+    Its difference from ``seed``'s own cell is what another random stream alone makes."""
     import torch
     from twin_client import AuthorsAgent, lockstep_update
 
@@ -170,7 +175,9 @@ def run_cell(args: argparse.Namespace, dataset: Any, data: Path, method: str, se
     from srcp_sb3.common.hardware import machine
 
     torch.set_num_threads(1)
-    folder = out / "runs" / f"{method}_s{seed}"
+    control = stream_seed is not None
+    folder = out / "runs" / (f"{method}_s{seed}_stream{stream_seed}" if control
+                             else f"{method}_s{seed}")
     done_file = folder / "result.json"
     if done_file.exists():
         return json.loads(done_file.read_text())
@@ -188,10 +195,12 @@ def run_cell(args: argparse.Namespace, dataset: Any, data: Path, method: str, se
         rng = np.random.default_rng(seed)
         if start:
             model = SRCP.load(ckpt / f"ours_{start}.zip", dataset=dataset, device="cpu")
-            theirs.load(str(ckpt / f"theirs_{start}.pt"))
+            if not control:
+                theirs.load(str(ckpt / f"theirs_{start}.pt"))
             rng.bit_generator.state = progress["sampler"]
         else:
-            model = build_ours(method, dataset, args, seed)
+            model = build_ours(method, dataset, args, seed if stream_seed is None
+                               else stream_seed)
             load_their_init(model, method, init, sz)
         model.policy.set_training_mode(True)
         ours_rows, their_rows = (read_rows(folder / f"{s}.csv", start) for s in ("ours", "theirs"))
@@ -200,45 +209,136 @@ def run_cell(args: argparse.Namespace, dataset: Any, data: Path, method: str, se
                       **model.policy.objective.sample_options)
         for step in range(start + 1, args.steps + 1):
             batch = dataset.sample(args.batch_size, rng, **kwargs)
-            logs, metrics, t_ours, t_both = lockstep_update(theirs, model, batch, step)
+            if control:
+                t = time.perf_counter()
+                logs, metrics = model.train_step(model._batch_to_tensors(batch)), {}
+                t_ours = t_both = time.perf_counter() - t
+            else:
+                logs, metrics, t_ours, t_both = lockstep_update(theirs, model, batch, step)
             seconds["ours"] += t_ours
             seconds["both"] += t_both
             ours_rows.append({"step": step, **{k: logs.get(k, float("nan")) for k in names},
                               "seconds": t_ours})
-            their_rows.append({"step": step, **{k: their_value(metrics, v)
-                                                for k, v in names.items()}, "seconds": t_both})
+            if not control:
+                their_rows.append({"step": step, **{k: their_value(metrics, v)
+                                                    for k, v in names.items()},
+                                   "seconds": t_both})
             if step % args.checkpoint_every == 0 or step == args.steps:
                 model._n_updates = model.num_timesteps = step
                 model.save(ckpt / f"ours_{step}.zip")
-                theirs.save(str(ckpt / f"theirs_{step}.pt"))
+                if not control:
+                    theirs.save(str(ckpt / f"theirs_{step}.pt"))
                 write_rows(folder / "ours.csv", ours_rows, list(names))
-                write_rows(folder / "theirs.csv", their_rows, list(names))
+                if not control:
+                    write_rows(folder / "theirs.csv", their_rows, list(names))
                 write_json_atomic(state_file, {"step": step, "sampler": rng.bit_generator.state,
                                                "seconds": seconds})
                 for old in ckpt.iterdir():
                     m = re.fullmatch(r"(ours|theirs)_(\d+)\.(zip|pt)", old.name)
                     if m and int(m.group(2)) < step:
                         old.unlink()
-                print(f"{method} s{seed} step {step}: {seconds['both'] / max(step - 0, 1):.3f} "
+                print(f"{folder.name} step {step}: {seconds['both'] / max(step - 0, 1):.3f} "
                       "s/step (both)", flush=True)
         model.policy.set_training_mode(False)
         ours_eval = evaluate(model, dataset, args, data, seed, f"{method} (ours)",
                              folder / "eval_ours.json")
-        their_eval = evaluate(AuthorsPolicy(theirs, method), dataset, args, data, seed,
-                              f"{method} (authors)", folder / "eval_theirs.json")
+        their_eval = None if control else evaluate(
+            AuthorsPolicy(theirs, method), dataset, args, data, seed, f"{method} (authors)",
+            folder / "eval_theirs.json")
         versions = theirs.versions
     record = {"method": method, "seed": seed, "steps": args.steps,
               "batch_size": args.batch_size, "width": args.width,
               "train_seconds": seconds,
               "ours": {k: float(np.mean(v)) for k, v in ours_eval.returns.items()},
-              "theirs": {k: float(np.mean(v)) for k, v in their_eval.returns.items()},
+              **({"stream_seed": stream_seed} if control else
+                 {"theirs": {k: float(np.mean(v)) for k, v in their_eval.returns.items()}}),
               "eval_episodes": args.eval_episodes,
               "inference_transitions": args.inference_transitions,
               "authors_versions": versions, "machine": machine()}
     write_json_atomic(done_file, record)
-    print(f"{method} s{seed}: ours {np.mean(list(record['ours'].values())):.1f}, "
-          f"authors {np.mean(list(record['theirs'].values())):.1f}", flush=True)
+    print(f"{folder.name}: ours {np.mean(list(record['ours'].values())):.1f}"
+          + ("" if control else
+             f", authors {np.mean(list(record['theirs'].values())):.1f}"), flush=True)
     return record
+
+
+#: The 2 × 2 of a finished cell: (whose code evaluates, whose trained weights) -> its file.
+CROSS = {("ours", "ours"): "eval_ours.json", ("theirs", "theirs"): "eval_theirs.json",
+         ("ours", "theirs"): "eval_ours_code_their_weights.json",
+         ("theirs", "ours"): "eval_their_code_our_weights.json"}
+
+
+def their_checkpoint_weights(path: Path) -> dict[str, np.ndarray]:
+    """A checkpoint of the worker's (``theirs_<step>.pt``) as ``net.key`` -> array."""
+    import torch
+
+    state = torch.load(path, map_location="cpu", weights_only=False)
+    return {f"{net}.{k}": v.numpy() for net, sd in state["networks"].items()
+            for k, v in sd.items()}
+
+
+def write_their_checkpoint(model: Any, method: str, template: Path, path: Path,
+                           sz: Any) -> None:
+    """``template`` (one of their checkpoints) with every mapped tensor replaced by ours:
+    their code then acts and infers with our trained weights."""
+    import torch
+    from equivalence import key_map, our_params, to_theirs
+
+    state = torch.load(template, map_location="cpu", weights_only=False)
+    ours = our_params(model)
+    for net, sd in state["networks"].items():
+        mapping = key_map([f"{net}.{k}" for k in sd], method)
+        for k in sd:
+            target = mapping[f"{net}.{k}"]
+            if target is not None:
+                sd[k] = to_theirs(f"{net}.{k}", ours[target], sz).to(sd[k].dtype).clone()
+    torch.save(state, path)
+
+
+def cross_evaluate(args: argparse.Namespace, dataset: Any, data: Path, method: str, seed: int,
+                   out: Path) -> dict[str, Any]:
+    """Each side's code with the other side's trained weights, evaluated as in ``run_cell``
+    (same seed, same settings): separates a gap made by evaluation (skill inference and
+    acting) from one made by training. Needs the cell's final checkpoints; resumable."""
+    from twin_client import AuthorsAgent
+
+    from srcp_sb3 import SRCP
+    from srcp_sb3.evaluation import ZeroShotResult
+
+    folder = out / "runs" / f"{method}_s{seed}"
+    ckpt = folder / "checkpoints"
+    ours_ckpt, their_ckpt = ckpt / f"ours_{args.steps}.zip", ckpt / f"theirs_{args.steps}.pt"
+    if not (folder / "result.json").exists() or not their_ckpt.exists():
+        raise FileNotFoundError(f"{folder}: no finished twin cell with step-{args.steps} "
+                                "checkpoints; run train.py for it first")
+    sz = sizes(args.width, args.batch_size)
+    model = SRCP.load(ours_ckpt, dataset=dataset, device="cpu")
+    model.policy.set_training_mode(False)
+    path = folder / CROSS["theirs", "ours"]
+    if not path.exists():
+        with AuthorsAgent(threads=1) as theirs:
+            their_sizes = {k: v for k, v in vars(sz).items() if k != "batch_size"}
+            theirs.init(method, "states", dataset.observation_shape, their_sizes,
+                        args.batch_size, seed)
+            mixed = ckpt / "theirs_with_our_weights.pt"
+            write_their_checkpoint(model, method, their_ckpt, mixed, sz)
+            theirs.load(str(mixed))
+            evaluate(AuthorsPolicy(theirs, method), dataset, args, data, seed,
+                     f"{method} (authors' code, our weights)", path)
+            mixed.unlink()
+    load_their_init(model, method, their_checkpoint_weights(their_ckpt), sz)
+    model.policy.set_training_mode(False)
+    evaluate(model, dataset, args, data, seed, f"{method} (our code, authors' weights)",
+             folder / CROSS["ours", "theirs"])
+    cells = {}
+    for (code, weights), name in CROSS.items():
+        r = ZeroShotResult.load(folder / name)
+        cells[f"{code}_code_{weights}_weights"] = {
+            "returns": {k: float(np.mean(v)) for k, v in r.returns.items()},
+            "skills": r.meta["skills"]}
+    return {"method": method, "seed": seed, "steps": args.steps, "cells": cells,
+            "eval_episodes": args.eval_episodes,
+            "inference_transitions": args.inference_transitions}
 
 
 def plot_losses(out: Path, method: str, seeds: list[int]) -> Path | None:
