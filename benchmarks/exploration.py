@@ -26,7 +26,6 @@ import json
 import os
 import sys
 import time
-from argparse import Namespace
 from pathlib import Path
 
 import numpy as np
@@ -92,13 +91,14 @@ def downstream(args, out: Path, pool) -> list:
     """(domain, data, method, seed, seconds, result path, tasks without reward) per run."""
     cells = [(d, data, m, s) for d in args.domains for data in args.downstream_data
              for m in args.methods for s in args.seeds]
+    from zero_shot_small import build_parser
+
     futures = {}
     for domain, data, method, seed in cells:
-        ns = Namespace(domain=domain, steps=args.train_steps, batch_size=args.batch_size,
-                       threads=1, precision="fp32", hyperparameters=None, full_networks=False,
-                       eval_episodes=args.eval_episodes,
-                       inference_transitions=args.inference_transitions,
-                       max_episode_steps=None)
+        ns = build_parser().parse_args(
+            ["--domain", domain, "--steps", str(args.train_steps),
+             "--batch-size", str(args.batch_size), "--eval-episodes", str(args.eval_episodes),
+             "--inference-transitions", str(args.inference_transitions)])
         folder = out / "zero_shot" / domain / data
         futures[(domain, data, method, seed)] = pool.submit(
             train_cell, ns, str(out / "data" / domain / data), method, seed, str(folder))

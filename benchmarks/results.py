@@ -449,6 +449,36 @@ def render_stability_screen() -> str:
                       commits_of(screen), ""])
 
 
+def render_stability_confirm() -> str:
+    """The confirmation: per budget, each arm's mean over seeds with its CI, its final φ and
+    ψ losses, and P(best variant > arm) (the first arm is the screen's best variant)."""
+    from srcp_sb3.statistics import compare
+
+    units = load_units("stability")
+    confirm = [u for k, u in units.items() if k.startswith("confirm_")]
+    if not confirm:
+        return ("No confirmation unit has finished yet: they are queued once the screen is "
+                "complete (`python benchmarks/campaign.py --list`).\n")
+    parts = []
+    for steps in sorted({u["steps"] for u in confirm}):
+        at = [u for u in confirm if u["steps"] == steps]
+        arms = list(dict.fromkeys(u["arm"] for u in sorted(at, key=lambda u: u["seed"])))
+        tasks = sorted(at[0]["returns"])
+        scores = {a: np.array([[u["returns"][t] for t in tasks] for u in at if u["arm"] == a])
+                  for a in arms}
+        losses = ["| arm | final φ loss | final ψ loss |", "| --- | --- | --- |"]
+        for a in arms:
+            fl = [u.get("final_losses", {}) for u in at if u["arm"] == a]
+            losses.append(f"| {a} | {np.nanmean([f.get('phi_loss', np.nan) for f in fl]):.3g} "
+                          f"| {np.nanmean([f.get('sf_loss', np.nan) for f in fl]):.3g} |")
+        variant = next((a for a in arms if a not in TWIN_METHODS), arms[0])
+        parts += [f"**{steps} steps**:", "", compare(scores, variant).rstrip(), "",
+                  *losses, ""]
+    return "\n".join(["Walker states, zero_shot_small.py's protocol; the variant(s) chosen by "
+                      "the screen against SRCP, HILP and FB, trained in the same runs:", "",
+                      *parts, machines_of(confirm), "", commits_of(confirm), ""])
+
+
 def render_readme_summary() -> str:
     """The README's rows for the campaign's results so far, each with its n and page."""
     rows = ["| campaign result | so far | page |", "| --- | --- | --- |"]
@@ -496,7 +526,8 @@ RENDERERS: dict[str, Callable[[], str]] = {
     "equivalence": render_equivalence,
     "twin_pixels": render_twin_pixels, "pixel_curves": render_pixel_curves,
     "stability_diagnosis": render_stability_diagnosis,
-    "stability_screen": render_stability_screen}
+    "stability_screen": render_stability_screen,
+    "stability_confirm": render_stability_confirm}
 
 
 def render_page(text: str) -> str:

@@ -12,6 +12,10 @@ Campaign units (``benchmarks/campaign.py``), one result file each under
 2. **Screen** (``screen_<variant>_s<seed>``): each variant of :data:`VARIANTS` (one setting
    each, off by default in SRCP) with zero_shot_small.py's protocol: walker states, 3 seeds,
    3000 steps, z from 10,000 labelled transitions, 5 episodes per task.
+3. **Confirmation** (``confirm_<arm>_s<seed>_<steps>``), listed once the screen is complete:
+   the best one or two variants (those whose screen mean beats SRCP's) against SRCP, HILP and
+   FB, 5 seeds, the same protocol at 3000 and 8000 steps (one run folder per arm and seed,
+   continued from 3000 to 8000).
 
     python benchmarks/campaign.py --only 'stability/*'
     python benchmarks/results.py          # the page's tables and figures from the files
@@ -46,6 +50,12 @@ VARIANTS: dict[str, dict[str, Any]] = {
 }
 SCREEN_SEEDS = (0, 1, 2)
 SCREEN_STEPS = 3000
+#: The confirmation: the screen's best variants (at most two that beat SRCP on the
+#: screen's mean) against SRCP, HILP and FB, 5 seeds, each run evaluated at both budgets.
+CONFIRM_SEEDS = (0, 1, 2, 3, 4)
+CONFIRM_BUDGETS = (3000, 8000)
+CONFIRM_BASELINES = ("srcp", "hilp", "fb")
+CHECKPOINT_EVERY = 250  # ~5 min of SRCP on one core
 
 
 # --- data and models ----------------------------------------------------------------------
@@ -154,6 +164,18 @@ def final_losses(progress: Path, last: int = 5) -> dict[str, float]:
     return out
 
 
+def protocol_args(arm: str, steps: int) -> argparse.Namespace:
+    """zero_shot_small.py's protocol (its defaults: walker, batch 256, fp32, one thread,
+    5 episodes per task, z from 10,000 transitions) for ``arm``: a variant of
+    :data:`VARIANTS` or a baseline method; checkpoints every :data:`CHECKPOINT_EVERY`."""
+    from zero_shot_small import build_parser
+
+    args = build_parser().parse_args(["--steps", str(steps),
+                                      "--checkpoint-every", str(CHECKPOINT_EVERY)])
+    args.hyperparameters = VARIANTS.get(arm, {})
+    return args
+
+
 def screen(variant: str, seed: int):
     """zero_shot_small.py's protocol for one variant and seed."""
     def run(work: Path) -> dict[str, Any]:
@@ -162,10 +184,7 @@ def screen(variant: str, seed: int):
         from srcp_sb3.evaluation import ZeroShotResult
 
         data = states_data(work)
-        args = argparse.Namespace(domain="walker", steps=SCREEN_STEPS, batch_size=256,
-                                  precision="fp32", threads=1, full_networks=False,
-                                  hyperparameters=VARIANTS[variant], eval_episodes=5,
-                                  inference_transitions=10_000, max_episode_steps=None)
+        args = protocol_args(variant, SCREEN_STEPS)
         seconds, path = train_and_evaluate(args, str(data), "srcp", seed,
                                            str(work / "stability" / "screen" / variant))
         result = ZeroShotResult.load(path)
@@ -173,6 +192,60 @@ def screen(variant: str, seed: int):
                 "steps": SCREEN_STEPS, "returns": {t: result.mean(t) for t in result.returns},
                 "episodes": result.returns, "train_seconds": seconds,
                 "final_losses": final_losses(Path(path).parents[1] / "progress.csv")}
+
+    return run
+
+
+def screen_means() -> dict[str, float] | None:
+    """Each variant's mean 4-task return over the screen's seeds; None until every screen
+    unit has its file."""
+    import results
+
+    units = results.load_units("stability")
+    means = {}
+    for variant in VARIANTS:
+        done = [units.get(f"screen_{variant}_s{s}") for s in SCREEN_SEEDS]
+        if any(u is None for u in done):
+            return None
+        means[variant] = float(np.mean([np.mean(list(u["returns"].values())) for u in done]))
+    return means
+
+
+def confirm_arms() -> list[str] | None:
+    """The confirmation's arms: the (at most two) variants whose screen mean beats SRCP's,
+    best first, then the baselines; None while the screen is incomplete."""
+    means = screen_means()
+    if means is None:
+        return None
+    better = sorted((v for v in VARIANTS if v != "srcp" and means[v] > means["srcp"]),
+                    key=lambda v: -means[v])[:2]
+    return [*better, *CONFIRM_BASELINES]
+
+
+def confirm(arm: str, seed: int, budget: int):
+    """One arm and seed trained to ``budget`` (continuing its run folder from the smaller
+    budget), then evaluated with zero_shot_small.py's protocol."""
+    def run(work: Path) -> dict[str, Any]:
+        from zero_shot_small import run_config
+
+        from srcp_sb3.evaluation import ZeroShotResult
+        from srcp_sb3.runs import evaluate_run, pretrain
+
+        args = protocol_args(arm, budget)
+        method = "srcp" if arm in VARIANTS else arm
+        folder = work / "stability" / "confirm" / f"{arm}_s{seed}"
+        cfg = run_config(args, str(states_data(work)), method, seed)
+        t = time.perf_counter()
+        pretrain(cfg, folder, resume=(folder / "config.json").exists(), progress_bar=False,
+                 verbose=0)
+        trained = time.perf_counter() - t
+        result = ZeroShotResult.load(evaluate_run(
+            folder, n_episodes=args.eval_episodes, n_inference=args.inference_transitions,
+            progress_bar=False))
+        return {"arm": arm, "method": method, "settings": VARIANTS.get(arm, {}), "seed": seed,
+                "steps": budget, "returns": {t: result.mean(t) for t in result.returns},
+                "episodes": result.returns, "train_seconds_this_unit": trained,
+                "final_losses": final_losses(folder / "progress.csv")}
 
     return run
 
@@ -278,5 +351,9 @@ def units(unit_class: Any) -> list[Any]:
         return [unit_class("stability", f"screen_{v}_s{s}", "stability/screen", 900,
                            screen(v, s)) for s in seeds for v in VARIANTS]
 
+    arms = confirm_arms() or []  # listed once the screen is complete
+    confirms = [unit_class("stability", f"confirm_{a}_s{s}_{b}", f"stability/confirm_{b}",
+                           {3000: 3600, 8000: 6000}[b], confirm(a, s, b))
+                for b in CONFIRM_BUDGETS for s in CONFIRM_SEEDS for a in arms]
     return [*diag("states"), *screens(SCREEN_SEEDS[:1]), *diag("pixels"),
-            *screens(SCREEN_SEEDS[1:])]
+            *screens(SCREEN_SEEDS[1:]), *confirms]

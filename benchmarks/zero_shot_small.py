@@ -77,6 +77,19 @@ def random_reference(cfg, seeds, n_episodes, max_episode_steps, out: Path):
     return results
 
 
+def run_config(args, data: str, method: str, seed: int):
+    """The benchmark's RunConfig for one method and seed (``args`` as main's parser)."""
+    from srcp_sb3.runs import RunConfig
+
+    return RunConfig(domain=args.domain, dataset=data, method=method,
+                     steps=args.steps, seed=seed, obs_type="states",
+                     batch_size=args.batch_size,
+                     checkpoint_every=args.checkpoint_every or max(1, args.steps // 3),
+                     device="cpu", precision=args.precision,
+                     hyperparameters=dict(args.hyperparameters or {}),
+                     policy_kwargs={} if args.full_networks else dict(SMALL_NETWORKS))
+
+
 def train_run(args, data: str, method: str, seed: int, out: str) -> tuple[float, Path]:
     """One run folder, pretrained (resumable); (training seconds, run folder)."""
     import torch
@@ -85,12 +98,7 @@ def train_run(args, data: str, method: str, seed: int, out: str) -> tuple[float,
 
     torch.set_num_threads(args.threads)
     run = Path(out) / "runs" / f"{method}_s{seed}"
-    cfg = RunConfig(domain=args.domain, dataset=data, method=method,
-                    steps=args.steps, seed=seed, obs_type="states",
-                    batch_size=args.batch_size, checkpoint_every=max(1, args.steps // 3),
-                    device="cpu", precision=args.precision,
-                    hyperparameters=dict(args.hyperparameters or {}),
-                    policy_kwargs={} if args.full_networks else dict(SMALL_NETWORKS))
+    cfg = run_config(args, data, method, seed)
     timing = run / "train_time.json"
     if (run / "config.json").exists() and RunConfig.load(run).steps != args.steps:
         raise SystemExit(f"{run} was trained for {RunConfig.load(run).steps} steps, not "
@@ -125,7 +133,8 @@ def _tasks(domain: str):
     return srcp_gym.DOMAINS[domain].tasks
 
 
-def main() -> None:
+def build_parser() -> argparse.ArgumentParser:
+    """The benchmark's options; its defaults are the protocol other benchmarks reuse."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--domain", default="walker")
     parser.add_argument("--methods", nargs="+", default=["srcp", "hilp", "fb"])
@@ -135,6 +144,8 @@ def main() -> None:
                         help="shorter episodes (dataset and evaluation), for smoke runs")
     parser.add_argument("--steps", type=int, default=3000, help="gradient steps per run")
     parser.add_argument("--batch-size", type=int, default=256)
+    parser.add_argument("--checkpoint-every", type=int, default=None,
+                        help="steps between checkpoints (default: a third of --steps)")
     parser.add_argument("--eval-episodes", type=int, default=5)
     parser.add_argument("--inference-transitions", type=int, default=10_000)
     parser.add_argument("--full-networks", action="store_true",
@@ -148,7 +159,11 @@ def main() -> None:
                         help="training precision (the bf16 quality gate)")
     parser.add_argument("--out", default=None,
                         help="output folder (default bench_runs/zero_shot_small_<steps>)")
-    args = parser.parse_args()
+    return parser
+
+
+def main() -> None:
+    args = build_parser().parse_args()
 
     from concurrent.futures import ProcessPoolExecutor
     from multiprocessing import get_context

@@ -187,3 +187,59 @@ def test_onset_says_which_way_and_when_a_quantity_leaves_its_level_for_good():
     assert stability.onset(x, falling) == "↓ 400"
     assert stability.onset(x, rising) == "↑ 700"
     assert stability.onset(x, bouncing) == "–"
+
+
+def test_twin_why_separates_evaluation_code_from_training(results_dir):
+    # The same networks score the same under both codes (code effect 0, skills equal); the
+    # gap is in the weights; another random stream moves ours by +2 on every seed.
+    tasks = ("flip", "run", "stand", "walk")
+    z = [[1.0, 0.0], [0.6, 0.8]]
+    for seed, base in enumerate([50.0, 80.0, 20.0]):
+        results.write_unit("twin_states", f"fb_s{seed}", _twin_unit("fb", seed, base - 5, base))
+        cells = {f"{code}_code_{w}_weights": {
+            "returns": {t: (base - 5 if w == "ours" else base) + i for i, t in enumerate(tasks)},
+            "skills": {t: z for t in tasks}} for code in ("ours", "theirs")
+            for w in ("ours", "theirs")}
+        results.write_unit("twin_cross", f"fb_s{seed}", {"method": "fb", "seed": seed,
+                                                         "cells": cells})
+        results.write_unit("twin_control", f"fb_s{seed}", {
+            "method": "fb", "seed": seed, "stream_seed": seed + 100,
+            "ours": {t: base - 3 + i for i, t in enumerate(tasks)}})
+    row = next(line for line in results.render_twin_why().splitlines()
+               if line.startswith("| FB |"))
+    gap, code, cosine, weights, stream = (c.strip() for c in row.strip("|").split("|")[1:])
+    assert gap == "-5.0 [-5.0, -5.0] (n = 3)" and weights == gap
+    assert code.startswith("+0.00 (max abs 0.00, n = 6)")
+    assert cosine == "1.0000"
+    assert stream == "+2.0 [+2.0, +2.0] (n = 3)"
+
+
+def test_confirmation_takes_the_variants_that_beat_srcp_on_the_screen(results_dir):
+    import stability
+
+    tasks = ("flip", "run", "stand", "walk")
+    means = {"srcp": 50.0, "std_floor": 60.0, "phi_tau": 40.0, "phi_lr": 55.0}
+    for variant, m in means.items():
+        for seed in stability.SCREEN_SEEDS:
+            if variant == "phi_lr" and seed == 2:
+                continue  # the screen is incomplete: nothing is confirmed yet
+            results.write_unit("stability", f"screen_{variant}_s{seed}", {
+                "variant": variant, "settings": stability.VARIANTS[variant], "seed": seed,
+                "steps": 3000, "returns": {t: m for t in tasks}})
+    assert stability.confirm_arms() is None
+    results.write_unit("stability", "screen_phi_lr_s2", {
+        "variant": "phi_lr", "settings": {}, "seed": 2, "steps": 3000,
+        "returns": {t: 55.0 for t in tasks}})
+    assert stability.confirm_arms() == ["std_floor", "phi_lr", "srcp", "hilp", "fb"]
+    names = [u.name for u in stability.units(campaign.Unit) if u.name.startswith("confirm_")]
+    assert names[:5] == [f"confirm_{a}_s0_3000" for a in stability.confirm_arms()]
+    assert names[-1] == "confirm_fb_s4_8000" and len(names) == 5 * 5 * 2
+    for arm, value in (("std_floor", 70.0), ("srcp", 50.0)):
+        for seed in (0, 1, 2):
+            results.write_unit("stability", f"confirm_{arm}_s{seed}_3000", {
+                "arm": arm, "method": "srcp", "seed": seed, "steps": 3000,
+                "returns": {t: value + seed for t in tasks},
+                "final_losses": {"phi_loss": 1.0, "sf_loss": 2.0}})
+    text = results.render_stability_confirm()
+    assert "**3000 steps**" in text and "P(std_floor > method)" in text
+    assert "| srcp | 51.0 (50.0–52.0) | 3 | 1.00 (1.00–1.00) |" in text

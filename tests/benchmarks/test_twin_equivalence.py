@@ -45,3 +45,49 @@ def test_three_updates_match_the_authors(equivalence, agent, obs_type):
     r = equivalence.run_case(agent, obs_type, sizes, n_updates=3, dtype="float64")
     assert r["loss_max"] <= equivalence.LOSS_TOL["float64"], r["loss_worst"]
     assert r["param_max"] <= equivalence.PARAM_TOL["float64"], r["param_worst"]
+
+
+@pytest.fixture(scope="module")
+def train():
+    sys.path.insert(0, str(TWIN))
+    try:
+        import train as module
+    finally:
+        sys.path.remove(str(TWIN))
+    return module
+
+
+def test_control_cell_changes_only_the_random_stream_and_cross_eval_maps_weights(train,
+                                                                               tmp_path):
+    import numpy as np
+
+    from srcp_sb3.evaluation import ZeroShotResult
+
+    args = train.build_parser().parse_args(["--smoke", "--out", str(tmp_path)])
+    for k, v in train.SMOKE.items():
+        setattr(args, k, v)
+    dataset, data = train.prepare(args)
+    cell = train.run_cell(args, dataset, data, "fb", 0, tmp_path)
+    same = train.run_cell(args, dataset, data, "fb", 0, tmp_path, stream_seed=0)
+    other = train.run_cell(args, dataset, data, "fb", 0, tmp_path, stream_seed=7)
+    rows = {name: [{k: v for k, v in r.items() if k != "seconds"}
+                   for r in train.read_rows(tmp_path / "runs" / name / "ours.csv")]
+            for name in ("fb_s0", "fb_s0_stream0", "fb_s0_stream7")}
+    # Our side of a twin cell is ours alone with the cell's stream: the authors' agent
+    # beside it changes nothing; another stream changes the losses from the first update.
+    assert rows["fb_s0"] == rows["fb_s0_stream0"] and same["ours"] == cell["ours"]
+    assert rows["fb_s0_stream7"][0]["fb_loss"] != rows["fb_s0"][0]["fb_loss"]
+    assert "theirs" not in other and other["stream_seed"] == 7
+    record = train.cross_evaluate(args, dataset, data, "fb", 0, tmp_path)
+    cells = record["cells"]
+    assert set(cells) == {f"{c}_code_{w}_weights" for c in ("ours", "theirs")
+                          for w in ("ours", "theirs")}
+    # The same trained network infers the same skill under either side's code (FB's is
+    # deterministic): the weights crossed over intact, both ways.
+    for w in ("ours", "theirs"):
+        for task, z in cells[f"ours_code_{w}_weights"]["skills"].items():
+            np.testing.assert_allclose(z, cells[f"theirs_code_{w}_weights"]["skills"][task],
+                                       rtol=1e-4, atol=1e-5)
+    ours = ZeroShotResult.load(tmp_path / "runs" / "fb_s0" / "eval_ours.json")
+    assert cells["ours_code_ours_weights"]["returns"] == {
+        t: float(np.mean(v)) for t, v in ours.returns.items()}
