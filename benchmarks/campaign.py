@@ -140,6 +140,28 @@ def twin_control(method: str, seed: int) -> Unit:
                 {"srcp": 700, "hilp": 300, "fb": 250}[method], run)
 
 
+def twin_timing(method: str, seed: int) -> Unit:
+    """Ours alone on a twin cell's batches, weights and random stream, with the feature
+    learners' targets moved as the authors' code moves them: that deviation's share."""
+    def run(work: Path) -> dict[str, Any]:
+        import train
+
+        args = _twin_states_args(work)
+        dataset, data = _cached("twin_states", lambda: train.prepare(args))
+        record = train.run_cell(args, dataset, data, method, seed, Path(args.out),
+                                authors_timing=True)
+        return {**record, "settings": {"data": f"walker random_skill, {args.episodes} "
+                                               "episodes", "precision": "fp32",
+                                       "obs_type": "states"}}
+
+    return Unit("twin_timing", f"{method}_s{seed}", f"twin_timing/{method}",
+                {"srcp": 700, "hilp": 300}[method], run)
+
+
+#: The methods whose feature learner has targets (FB's targets move after its step in both).
+TIMED_METHODS = ("srcp", "hilp")
+
+
 # --- the float64 step equivalence, once per CPU family --------------------------------------
 
 def equivalence_unit() -> Unit:
@@ -336,7 +358,8 @@ def _recorded_precision(folder: Path) -> str:
 
 def all_units() -> list[Unit]:
     """The queue, in order: this CPU family's equivalence check; the state twins seed by seed
-    (so a partial campaign has every method), their cross-evaluations and control cells;
+    (so a partial campaign has every method), their cross-evaluations and control cells
+    (another stream; the authors' target timing);
     the pixel twins; the stability screen; the pixel learning curves (budget by budget)."""
     import stability
 
@@ -344,6 +367,7 @@ def all_units() -> list[Unit]:
             *(twin_states(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *(twin_cross(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *(twin_control(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
+            *(twin_timing(m, s) for s in TWIN_SEEDS for m in TIMED_METHODS),
             *(twin_pixels(s) for s in PIXEL_TWIN_SEEDS),
             *(twin_pixels(s, "bf16") for s in PIXEL_TWIN_SEEDS),
             *stability.units(Unit),

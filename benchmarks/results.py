@@ -227,13 +227,14 @@ def _diff_cell(values: list[float]) -> str:
 def render_twin_why() -> str:
     """Where a paired gap comes from: each side's code with each side's trained weights
     (``twin_cross``), and ours retrained with another random stream (``twin_control``)."""
-    twins, cross, control = (load_units(b) for b in ("twin_states", "twin_cross",
-                                                     "twin_control"))
+    twins, cross, control, timed = (load_units(b) for b in (
+        "twin_states", "twin_cross", "twin_control", "twin_timing"))
     if not cross and not control:
         return "No unit has finished yet: `python benchmarks/campaign.py` runs them.\n"
     lines = ["| method | ours − authors' as trained | same weights: our code − theirs | "
              "skill cosine, same weights (min) | our code: our weights − theirs | "
-             "ours − ours with another stream |", "|" + " --- |" * 6]
+             "ours − ours with another stream | ours with the authors' target timing − "
+             "ours / − authors' |", "|" + " --- |" * 7]
     for method in TWIN_METHODS:
         keys = sorted(k for k in twins if twins[k]["method"] == method)
         if not keys:
@@ -252,18 +253,24 @@ def render_twin_why() -> str:
                             for t in skills[f"ours_code_{w}_weights"]]
         stream = [_avg(control[k]["ours"]) - _avg(twins[k]["ours"]) for k in keys
                   if k in control]
+        timed_keys = [k for k in keys if k in timed]
+        timing = " / ".join(_diff_cell([_avg(timed[k]["ours"]) - _avg(twins[k][side])
+                                        for k in timed_keys])
+                            for side in ("ours", "theirs")) if timed_keys else "—"
         lines.append(f"| {method.upper()} | {_diff_cell(gap)} | "
                      + (f"{np.mean(code):+.2f} (max abs {np.max(np.abs(code)):.2f}, "
                         f"n = {len(code)})" if code else "—")
                      + f" | {f'{min(cosines):.4f}' if cosines else '—'} | "
-                     f"{_diff_cell(weights)} | {_diff_cell(stream)} |")
-    units = list(cross.values()) + list(control.values())
+                     f"{_diff_cell(weights)} | {_diff_cell(stream)} | {timing} |")
+    units = [*cross.values(), *control.values(), *timed.values()]
     return "\n".join([
         "Average return over the 4 walker tasks, differences per seed: mean [95% bootstrap "
         "CI]. *Same weights* evaluates one trained network with each side's evaluation code "
         "(skill inference and acting), for both sides' networks; *another stream* retrains "
         "ours on the same batches from the same initial weights with only its random draws "
-        "changed:", "", *lines, "", machines_of(units), "", commits_of(units), ""])
+        "changed; *the authors' target timing* retrains ours with the same draws, its HILP "
+        "φ targets moved before the optimiser step as the authors' code moves them (FB has "
+        "no such targets):", "", *lines, "", machines_of(units), "", commits_of(units), ""])
 
 
 def _tasks(units: dict[str, dict[str, Any]]) -> list[str]:

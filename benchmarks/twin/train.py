@@ -35,6 +35,7 @@ import json
 import re
 import sys
 import time
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Any
 
@@ -161,13 +162,17 @@ def evaluate(policy: Any, dataset: Any, args: argparse.Namespace, data: Path, se
 
 
 def run_cell(args: argparse.Namespace, dataset: Any, data: Path, method: str, seed: int,
-             out: Path, stream_seed: int | None = None) -> dict[str, Any]:
+             out: Path, stream_seed: int | None = None,
+             authors_timing: bool = False) -> dict[str, Any]:
     """Train both twins (resumable), evaluate both; the cell's record.
 
-    With ``stream_seed``, the control cell: ours alone on the same batches from the same
-    initial weights, its own random draws seeded with ``stream_seed`` instead of ``seed``.
-    Its difference from ``seed``'s own cell is what another random stream alone makes."""
+    Control cells train ours alone on the same batches from the same initial weights:
+    with ``stream_seed``, its own random draws seeded with ``stream_seed`` instead of
+    ``seed`` (what another random stream alone makes); with ``authors_timing``, the same
+    draws but the feature learners' targets moved as the authors' code moves them
+    (equivalence.authors_behaviour; docs/fidelity.md), to measure that deviation alone."""
     import torch
+    from equivalence import authors_behaviour
     from twin_client import AuthorsAgent, lockstep_update
 
     from srcp_gym.atomic import write_json_atomic
@@ -175,9 +180,11 @@ def run_cell(args: argparse.Namespace, dataset: Any, data: Path, method: str, se
     from srcp_sb3.common.hardware import machine
 
     torch.set_num_threads(1)
-    control = stream_seed is not None
-    folder = out / "runs" / (f"{method}_s{seed}_stream{stream_seed}" if control
-                             else f"{method}_s{seed}")
+    control = stream_seed is not None or authors_timing
+    stream = seed if stream_seed is None else stream_seed
+    folder = out / "runs" / (f"{method}_s{seed}"
+                             + (f"_stream{stream_seed}" if stream_seed is not None else "")
+                             + ("_authors_timing" if authors_timing else ""))
     done_file = folder / "result.json"
     if done_file.exists():
         return json.loads(done_file.read_text())
@@ -199,46 +206,47 @@ def run_cell(args: argparse.Namespace, dataset: Any, data: Path, method: str, se
                 theirs.load(str(ckpt / f"theirs_{start}.pt"))
             rng.bit_generator.state = progress["sampler"]
         else:
-            model = build_ours(method, dataset, args, seed if stream_seed is None
-                               else stream_seed)
+            model = build_ours(method, dataset, args, stream)
             load_their_init(model, method, init, sz)
         model.policy.set_training_mode(True)
+        timing = authors_behaviour(model, method) if authors_timing else nullcontext([])
         ours_rows, their_rows = (read_rows(folder / f"{s}.csv", start) for s in ("ours", "theirs"))
         seconds = dict(progress.get("seconds", {"ours": 0.0, "both": 0.0}))
         kwargs = dict(p_randomgoal=model.p_randomgoal, future_discount=model.future_discount,
                       **model.policy.objective.sample_options)
-        for step in range(start + 1, args.steps + 1):
-            batch = dataset.sample(args.batch_size, rng, **kwargs)
-            if control:
-                t = time.perf_counter()
-                logs, metrics = model.train_step(model._batch_to_tensors(batch)), {}
-                t_ours = t_both = time.perf_counter() - t
-            else:
-                logs, metrics, t_ours, t_both = lockstep_update(theirs, model, batch, step)
-            seconds["ours"] += t_ours
-            seconds["both"] += t_both
-            ours_rows.append({"step": step, **{k: logs.get(k, float("nan")) for k in names},
-                              "seconds": t_ours})
-            if not control:
-                their_rows.append({"step": step, **{k: their_value(metrics, v)
-                                                    for k, v in names.items()},
-                                   "seconds": t_both})
-            if step % args.checkpoint_every == 0 or step == args.steps:
-                model._n_updates = model.num_timesteps = step
-                model.save(ckpt / f"ours_{step}.zip")
+        with timing as switched:
+            for step in range(start + 1, args.steps + 1):
+                batch = dataset.sample(args.batch_size, rng, **kwargs)
+                if control:
+                    t = time.perf_counter()
+                    logs, metrics = model.train_step(model._batch_to_tensors(batch)), {}
+                    t_ours = t_both = time.perf_counter() - t
+                else:
+                    logs, metrics, t_ours, t_both = lockstep_update(theirs, model, batch, step)
+                seconds["ours"] += t_ours
+                seconds["both"] += t_both
+                ours_rows.append({"step": step, **{k: logs.get(k, float("nan")) for k in names},
+                                  "seconds": t_ours})
                 if not control:
-                    theirs.save(str(ckpt / f"theirs_{step}.pt"))
-                write_rows(folder / "ours.csv", ours_rows, list(names))
-                if not control:
-                    write_rows(folder / "theirs.csv", their_rows, list(names))
-                write_json_atomic(state_file, {"step": step, "sampler": rng.bit_generator.state,
-                                               "seconds": seconds})
-                for old in ckpt.iterdir():
-                    m = re.fullmatch(r"(ours|theirs)_(\d+)\.(zip|pt)", old.name)
-                    if m and int(m.group(2)) < step:
-                        old.unlink()
-                print(f"{folder.name} step {step}: {seconds['both'] / max(step - 0, 1):.3f} "
-                      "s/step (both)", flush=True)
+                    their_rows.append({"step": step, **{k: their_value(metrics, v)
+                                                        for k, v in names.items()},
+                                       "seconds": t_both})
+                if step % args.checkpoint_every == 0 or step == args.steps:
+                    model._n_updates = model.num_timesteps = step
+                    model.save(ckpt / f"ours_{step}.zip")
+                    if not control:
+                        theirs.save(str(ckpt / f"theirs_{step}.pt"))
+                    write_rows(folder / "ours.csv", ours_rows, list(names))
+                    if not control:
+                        write_rows(folder / "theirs.csv", their_rows, list(names))
+                    write_json_atomic(state_file, {"step": step, "sampler": rng.bit_generator.state,
+                                                   "seconds": seconds})
+                    for old in ckpt.iterdir():
+                        m = re.fullmatch(r"(ours|theirs)_(\d+)\.(zip|pt)", old.name)
+                        if m and int(m.group(2)) < step:
+                            old.unlink()
+                    print(f"{folder.name} step {step}: {seconds['both'] / max(step - 0, 1):.3f} "
+                          "s/step (both)", flush=True)
         model.policy.set_training_mode(False)
         ours_eval = evaluate(model, dataset, args, data, seed, f"{method} (ours)",
                              folder / "eval_ours.json")
@@ -250,7 +258,7 @@ def run_cell(args: argparse.Namespace, dataset: Any, data: Path, method: str, se
               "batch_size": args.batch_size, "width": args.width,
               "train_seconds": seconds,
               "ours": {k: float(np.mean(v)) for k, v in ours_eval.returns.items()},
-              **({"stream_seed": stream_seed} if control else
+              **({"stream_seed": stream, "authors_timing": switched} if control else
                  {"theirs": {k: float(np.mean(v)) for k, v in their_eval.returns.items()}}),
               "eval_episodes": args.eval_episodes,
               "inference_transitions": args.inference_transitions,

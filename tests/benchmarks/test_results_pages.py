@@ -205,13 +205,18 @@ def test_twin_why_separates_evaluation_code_from_training(results_dir):
         results.write_unit("twin_control", f"fb_s{seed}", {
             "method": "fb", "seed": seed, "stream_seed": seed + 100,
             "ours": {t: base - 3 + i for i, t in enumerate(tasks)}})
+        if seed < 2:  # the deviation's share: moving the targets as theirs closes the gap
+            results.write_unit("twin_timing", f"fb_s{seed}", {
+                "method": "fb", "seed": seed, "ours": {t: base + i for i, t in enumerate(tasks)}})
     row = next(line for line in results.render_twin_why().splitlines()
                if line.startswith("| FB |"))
-    gap, code, cosine, weights, stream = (c.strip() for c in row.strip("|").split("|")[1:])
+    gap, code, cosine, weights, stream, timing = (c.strip()
+                                                  for c in row.strip("|").split("|")[1:])
     assert gap == "-5.0 [-5.0, -5.0] (n = 3)" and weights == gap
     assert code.startswith("+0.00 (max abs 0.00, n = 6)")
     assert cosine == "1.0000"
     assert stream == "+2.0 [+2.0, +2.0] (n = 3)"
+    assert timing == "+5.0 (n = 2) / +0.0 (n = 2)"
 
 
 def test_confirmation_takes_the_variants_that_beat_srcp_on_the_screen(results_dir):
