@@ -91,3 +91,19 @@ def test_control_cell_changes_only_the_random_stream_and_cross_eval_maps_weights
     ours = ZeroShotResult.load(tmp_path / "runs" / "fb_s0" / "eval_ours.json")
     assert cells["ours_code_ours_weights"]["returns"] == {
         t: float(np.mean(v)) for t, v in ours.returns.items()}
+
+
+def test_timing_control_moves_hilp_targets_as_the_authors_do(train, tmp_path):
+    args = train.build_parser().parse_args(["--smoke", "--out", str(tmp_path)])
+    for k, v in train.SMOKE.items():
+        setattr(args, k, v)
+    dataset, data = train.prepare(args)
+    train.run_cell(args, dataset, data, "hilp", 0, tmp_path, stream_seed=0)
+    timed = train.run_cell(args, dataset, data, "hilp", 0, tmp_path, authors_timing=True)
+    assert timed["stream_seed"] == 0 and "targets move before the step" in timed[
+        "authors_timing"][0]
+    plain, moved = (train.read_rows(tmp_path / "runs" / f"hilp_s0_{name}" / "ours.csv")
+                    for name in ("stream0", "authors_timing"))
+    # Update 1 reads the initial targets either way; from update 2 on, φ's targets differ.
+    assert plain[0]["phi_loss"] == moved[0]["phi_loss"]
+    assert plain[1]["phi_loss"] != moved[1]["phi_loss"]
