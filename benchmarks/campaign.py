@@ -248,6 +248,7 @@ def twin_pixels(seed: int, precision: str = "fp32") -> Unit:
 
 CURVE_METHODS = ("srcp", "hilp", "fb")
 CURVE_BUDGETS = (2000, 4000, 6000, 8000, 10000)
+CURVE_HOURS = 2.0  # about this much training per method on one core; the budgets stop there
 CURVE_EPISODES = 5  # per task, at every budget
 RANDOM_EPISODES = 10
 
@@ -351,6 +352,21 @@ def pixel_curve(method: str, seed: int, budget: int) -> Unit:
                 {"srcp": 2400, "hilp": 3000, "fb": 2400}[method], run)
 
 
+def planned_budgets(ms_per_step: float | None) -> tuple[int, ...]:
+    """The curve's budgets that about :data:`CURVE_HOURS` of training on one core reaches
+    (25% slack; always the first); every budget until the step time is measured."""
+    if ms_per_step is None:
+        return CURVE_BUDGETS
+    reach = 1.25 * CURVE_HOURS * 3.6e6 / ms_per_step
+    return tuple(b for i, b in enumerate(CURVE_BUDGETS) if i == 0 or b <= reach)
+
+
+def curve_plan() -> dict[str, tuple[int, ...]]:
+    """Per method, its planned budgets (from the ``pixel_curves/step_time`` unit, if any)."""
+    ms = results.load_units("pixel_curves").get("step_time", {}).get("ms_per_step", {})
+    return {m: planned_budgets(ms.get(m)) for m in CURVE_METHODS}
+
+
 def _recorded_precision(folder: Path) -> str:
     """The precision a run recorded (``auto`` is resolved when it starts)."""
     return json.loads((folder / "config.json").read_text())["precision"]
@@ -363,6 +379,7 @@ def all_units() -> list[Unit]:
     the pixel twins; the stability screen; the pixel learning curves (budget by budget)."""
     import stability
 
+    plan = curve_plan()
     return [equivalence_unit(),
             *(twin_states(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *(twin_cross(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
@@ -373,7 +390,8 @@ def all_units() -> list[Unit]:
             *stability.units(Unit),
             Unit("pixel_curves", "step_time", "pixel_curves/step_time", 900, pixel_step_time),
             Unit("pixel_curves", "random", "pixel_curves/random", 900, pixel_random),
-            *(pixel_curve(m, 0, b) for b in CURVE_BUDGETS for m in CURVE_METHODS)]
+            *(pixel_curve(m, 0, b) for b in CURVE_BUDGETS for m in CURVE_METHODS
+              if b in plan[m])]
 
 
 # --- the queue ----------------------------------------------------------------------------

@@ -355,6 +355,17 @@ def render_pixel_curves() -> str:
                   f"`{st['precision']}`: " + ", ".join(
                       f"{m.upper()} {v:.0f} ms per step ({st['hours_for_10k'][m]:.1f} h for "
                       "10,000)" for m, v in st["ms_per_step"].items()) + ".", ""]
+        from campaign import CURVE_BUDGETS, CURVE_HOURS, planned_budgets
+
+        cut = {m: planned_budgets(v)[-1] for m, v in st["ms_per_step"].items()
+               if planned_budgets(v)[-1] < CURVE_BUDGETS[-1]}
+        lines += [f"The plan from it: about {CURVE_HOURS:.0f} h of training per method on "
+                  "one core. " + ("; ".join(f"{m.upper()} stops at {b} steps"
+                                            for m, b in cut.items())
+                                  + f": one core cannot reach {CURVE_BUDGETS[-1]} steps in "
+                                  "that time." if cut else
+                                  f"Every method reaches {CURVE_BUDGETS[-1]} steps in that "
+                                  "time."), ""]
     rand = _random_level(units)
     if rand is not None:
         r = units["random"]

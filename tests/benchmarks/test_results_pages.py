@@ -248,3 +248,19 @@ def test_confirmation_takes_the_variants_that_beat_srcp_on_the_screen(results_di
     text = results.render_stability_confirm()
     assert "**3000 steps**" in text and "P(std_floor > method)" in text
     assert "| srcp | 51.0 (50.0–52.0) | 3 | 1.00 (1.00–1.00) |" in text
+
+
+def test_pixel_curves_stop_where_about_two_hours_of_one_core_end(results_dir):
+    assert campaign.planned_budgets(None) == campaign.CURVE_BUDGETS  # not measured yet
+    assert campaign.planned_budgets(2500.0) == (2000,)  # 2.5 s/step: 2000 steps ≈ 1.4 h
+    assert campaign.planned_budgets(1000.0) == (2000, 4000, 6000, 8000)
+    assert campaign.planned_budgets(30_000.0) == (2000,)  # the first budget always runs
+    results.write_unit("pixel_curves", "step_time", {
+        "threads": 1, "precision": "fp32", "ms_per_step": {"srcp": 2500.0, "hilp": 700.0,
+                                                            "fb": 500.0},
+        "hours_for_10k": {"srcp": 6.9, "hilp": 1.9, "fb": 1.4}})
+    queued = [u.name for u in campaign.all_units() if u.benchmark == "pixel_curves"]
+    assert "srcp_s0_2000" in queued and "srcp_s0_4000" not in queued
+    assert "hilp_s0_10000" in queued and "fb_s0_10000" in queued
+    assert ("SRCP stops at 2000 steps: one core cannot reach 10000 steps"
+            in results.render_pixel_curves())
