@@ -527,13 +527,21 @@ def render_readme_summary() -> str:
     pixel = load_units("twin_pixels")
     rows.append(f"| SRCP pixel twins with evaluation | {len(pixel)} of 3 seeds | "
                 "[twins](docs/benchmarks/twin.md) |")
+    from campaign import CURVE_BUDGETS, CURVE_HOURS, curve_plan
+
     curves = [k for k in load_units("pixel_curves") if k not in ("random", "step_time")]
-    rows.append(f"| Pixel learning curves (SRCP, HILP, FB to 10k steps) | {len(curves)} of 15 "
-                "budgets | [pixels](docs/benchmarks/pixels.md) |")
+    planned = sum(len(b) for b in curve_plan().values())
+    rows.append(f"| Pixel learning curves (SRCP, HILP, FB, every {CURVE_BUDGETS[0]} steps up "
+                f"to {CURVE_BUDGETS[-1]} or about {CURVE_HOURS:.0f} h of one core) | "
+                f"{len(curves)} of {planned} budgets | [pixels](docs/benchmarks/pixels.md) |")
+    import stability
+
     stab = load_units("stability")
-    rows.append(f"| φ/ψ stability: diagnosis and variants | "
+    n_screen = len(stability.VARIANTS) * len(stability.SCREEN_SEEDS)
+    rows.append(f"| φ/ψ stability: diagnosis, variants' screen, confirmation | "
                 f"{sum(k.startswith('diagnose_') for k in stab)} of 4 diagnoses, "
-                f"{sum(k.startswith('screen_') for k in stab)} screen runs | "
+                f"{sum(k.startswith('screen_') for k in stab)} of {n_screen} screen runs, "
+                f"{sum(k.startswith('confirm_') for k in stab)} confirmation runs | "
                 "[stability](docs/benchmarks/stability.md) |")
     return "\n".join(rows) + "\n"
 
