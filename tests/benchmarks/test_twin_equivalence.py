@@ -7,6 +7,7 @@ hide a difference (float32 is reported by ``python benchmarks/twin/equivalence.p
 
 from __future__ import annotations
 
+import importlib
 import os
 import pathlib
 import sys
@@ -27,14 +28,17 @@ pytestmark = [
 ]
 
 
-@pytest.fixture(scope="module")
-def equivalence():
+def _twin_module(name: str):
     sys.path.insert(0, str(TWIN))
     try:
-        import equivalence as module
+        return importlib.import_module(name)
     finally:
         sys.path.remove(str(TWIN))
-    return module
+
+
+@pytest.fixture(scope="module")
+def equivalence():
+    return _twin_module("equivalence")
 
 
 @pytest.mark.parametrize("obs_type", ["states", "pixels"])
@@ -49,12 +53,7 @@ def test_three_updates_match_the_authors(equivalence, agent, obs_type):
 
 @pytest.fixture(scope="module")
 def train():
-    sys.path.insert(0, str(TWIN))
-    try:
-        import train as module
-    finally:
-        sys.path.remove(str(TWIN))
-    return module
+    return _twin_module("train")
 
 
 def test_control_cell_changes_only_the_random_stream_and_cross_eval_maps_weights(train,
