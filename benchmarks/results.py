@@ -122,11 +122,12 @@ _DRAW = {"on": True}
 FIGURES: list[Path] = []
 
 
-def figure_path(name: str) -> Path | None:
-    """Where a renderer draws figure ``name`` (``docs/benchmarks/``); None: draw nothing."""
+def figure_path(name: str, folder: str = "docs/benchmarks") -> Path | None:
+    """Where a renderer draws figure ``name`` (beside the page that shows it, ``folder``);
+    None: draw nothing."""
     if not _DRAW["on"]:
         return None
-    path = REPO / "docs" / "benchmarks" / name
+    path = REPO / folder / name
     FIGURES.append(path)
     return path
 
@@ -263,6 +264,9 @@ def render_twin_why() -> str:
                      + f" | {f'{min(cosines):.4f}' if cosines else '—'} | "
                      f"{_diff_cell(weights)} | {_diff_cell(stream)} | {timing} |")
     units = [*cross.values(), *control.values(), *timed.values()]
+    path = figure_path("twin_why.png", "benchmarks/twin")
+    if path is not None:
+        _plot_twin_why(twins, control, timed, path)
     return "\n".join([
         "Average return over the 4 walker tasks, differences per seed: mean [95% bootstrap "
         "CI]. *Same weights* evaluates one trained network with each side's evaluation code "
@@ -270,7 +274,44 @@ def render_twin_why() -> str:
         "ours on the same batches from the same initial weights with only its random draws "
         "changed; *the authors' target timing* retrains ours with the same draws, its HILP "
         "φ targets moved before the optimiser step as the authors' code moves them (FB has "
-        "no such targets):", "", *lines, "", machines_of(units), "", commits_of(units), ""])
+        "no such targets):", "",
+        "![per seed: the authors', ours, ours with another stream, ours with the authors' "
+        "target timing](twin_why.png)", "", *lines, "", machines_of(units), "",
+        commits_of(units), ""])
+
+
+def _plot_twin_why(twins: dict[str, dict[str, Any]], control: dict[str, dict[str, Any]],
+                   timed: dict[str, dict[str, Any]], path: Path) -> None:
+    """Per method and seed, the 4-task average of each retraining: does ours − authors'
+    stand out from what another stream or the target timing alone move?"""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from srcp_gym.atomic import save_figure
+
+    fig, axes = plt.subplots(1, len(TWIN_METHODS), figsize=(4.2 * len(TWIN_METHODS), 3.4))
+    arms = (("the authors'", twins, "theirs", "tab:orange", "o", -0.15),
+            ("ours", twins, "ours", "tab:blue", "o", -0.05),
+            ("ours, another stream", control, "ours", "tab:blue", "^", 0.05),
+            ("ours, authors' target timing", timed, "ours", "tab:green", "s", 0.15))
+    for ax, method in zip(axes, TWIN_METHODS, strict=True):
+        for label, units, side, color, marker, dx in arms:
+            pts = sorted((u["seed"], _avg(u[side])) for u in units.values()
+                         if u["method"] == method and side in u)
+            if pts:
+                x, y = zip(*pts, strict=True)
+                ax.scatter(np.array(x) + dx, y, color=color, marker=marker, s=28,
+                           facecolors="none" if marker != "o" else color, label=label)
+        ax.set_title(method.upper(), fontsize=10)
+        ax.set_xlabel("seed (same batches and initial weights)", fontsize=8)
+        ax.set_ylabel("average return, 4 walker tasks", fontsize=8)
+        ax.grid(alpha=0.3)
+    handles = {h.get_label(): h for ax in axes for h in ax.collections}
+    fig.legend(list(handles.values()), list(handles), loc="upper center", ncol=4, fontsize=8)
+    fig.tight_layout(rect=(0, 0, 1, 0.9))
+    save_figure(fig, path, dpi=80)  # closes it
 
 
 def _tasks(units: dict[str, dict[str, Any]]) -> list[str]:

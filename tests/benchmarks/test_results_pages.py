@@ -189,9 +189,11 @@ def test_onset_says_which_way_and_when_a_quantity_leaves_its_level_for_good():
     assert stability.onset(x, bouncing) == "–"
 
 
-def test_twin_why_separates_evaluation_code_from_training(results_dir):
+def test_twin_why_separates_evaluation_code_from_training(results_dir, tmp_path, monkeypatch):
     # The same networks score the same under both codes (code effect 0, skills equal); the
     # gap is in the weights; another random stream moves ours by +2 on every seed.
+    monkeypatch.setattr(results, "REPO", tmp_path)  # the figure goes beside the twin page
+    (tmp_path / "benchmarks" / "twin").mkdir(parents=True)
     tasks = ("flip", "run", "stand", "walk")
     z = [[1.0, 0.0], [0.6, 0.8]]
     for seed, base in enumerate([50.0, 80.0, 20.0]):
@@ -217,6 +219,7 @@ def test_twin_why_separates_evaluation_code_from_training(results_dir):
     assert cosine == "1.0000"
     assert stream == "+2.0 [+2.0, +2.0] (n = 3)"
     assert timing == "+5.0 (n = 2) / +0.0 (n = 2)"
+    assert (tmp_path / "benchmarks" / "twin" / "twin_why.png").stat().st_size > 0
 
 
 def test_confirmation_takes_the_variants_that_beat_srcp_on_the_screen(results_dir):
