@@ -69,6 +69,9 @@ class Unit:
 # --- (a) twin training runs on walker states ----------------------------------------------
 
 TWIN_SEEDS = (0, 1, 2, 3, 4)
+#: FB's paired gap kept one sign over seeds 0-4 although its weights differ from the
+#: authors' as much as from another stream of ours: five more seeds, each with its control.
+FB_EXTRA_SEEDS = (5, 6, 7, 8, 9)
 
 
 def _twin_states_args(work: Path) -> argparse.Namespace:
@@ -385,6 +388,7 @@ def all_units() -> list[Unit]:
             *(twin_cross(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *(twin_control(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *(twin_timing(m, s) for s in TWIN_SEEDS for m in TIMED_METHODS),
+            *(u for s in FB_EXTRA_SEEDS for u in (twin_states("fb", s), twin_control("fb", s))),
             *(twin_pixels(s) for s in PIXEL_TWIN_SEEDS),
             *(twin_pixels(s, "bf16") for s in PIXEL_TWIN_SEEDS),
             *stability.units(Unit),

@@ -235,7 +235,8 @@ def render_twin_why() -> str:
     lines = ["| method | ours − authors' as trained | same weights: our code − theirs | "
              "skill cosine, same weights (min) | our code: our weights − theirs | "
              "ours − ours with another stream | ours with the authors' target timing − "
-             "ours / − authors' |", "|" + " --- |" * 7]
+             "ours / − authors' | controls' RMS per seed; mean gap in its SEs |",
+             "|" + " --- |" * 8]
     for method in TWIN_METHODS:
         keys = sorted(k for k in twins if twins[k]["method"] == method)
         if not keys:
@@ -258,11 +259,21 @@ def render_twin_why() -> str:
         timing = " / ".join(_diff_cell([_avg(timed[k]["ours"]) - _avg(twins[k][side])
                                         for k in timed_keys])
                             for side in ("ours", "theirs")) if timed_keys else "—"
+        # Under "theirs is one more perturbation of the same training", ours − authors'
+        # spreads like the controls' differences (mean 0): the gap's mean in their SEs.
+        perturbed = stream + [_avg(timed[k]["ours"]) - _avg(twins[k]["ours"])
+                              for k in timed_keys]
+        if len(perturbed) >= 2:
+            rms = float(np.sqrt(np.mean(np.square(perturbed))))
+            noise = (f"{rms:.1f} (n = {len(perturbed)}); "
+                     f"{np.mean(gap) / (rms / np.sqrt(len(gap))):+.1f} SE")
+        else:
+            noise = "—"
         lines.append(f"| {method.upper()} | {_diff_cell(gap)} | "
                      + (f"{np.mean(code):+.2f} (max abs {np.max(np.abs(code)):.2f}, "
                         f"n = {len(code)})" if code else "—")
                      + f" | {f'{min(cosines):.4f}' if cosines else '—'} | "
-                     f"{_diff_cell(weights)} | {_diff_cell(stream)} | {timing} |")
+                     f"{_diff_cell(weights)} | {_diff_cell(stream)} | {timing} | {noise} |")
     units = [*cross.values(), *control.values(), *timed.values()]
     path = figure_path("twin_why.png", "benchmarks/twin")
     if path is not None:
@@ -274,7 +285,9 @@ def render_twin_why() -> str:
         "ours on the same batches from the same initial weights with only its random draws "
         "changed; *the authors' target timing* retrains ours with the same draws, its HILP "
         "φ targets moved before the optimiser step as the authors' code moves them (FB has "
-        "no such targets):", "",
+        "no such targets). The last column takes the controls' differences (both kinds) "
+        "as the spread a perturbation of our own training makes, and says how many standard "
+        "errors of that spread the mean gap ours − authors' is:", "",
         "![per seed: the authors', ours, ours with another stream, ours with the authors' "
         "target timing](twin_why.png)", "", *lines, "", machines_of(units), "",
         commits_of(units), ""])

@@ -212,13 +212,16 @@ def test_twin_why_separates_evaluation_code_from_training(results_dir, tmp_path,
                 "method": "fb", "seed": seed, "ours": {t: base + i for i, t in enumerate(tasks)}})
     row = next(line for line in results.render_twin_why().splitlines()
                if line.startswith("| FB |"))
-    gap, code, cosine, weights, stream, timing = (c.strip()
-                                                  for c in row.strip("|").split("|")[1:])
+    gap, code, cosine, weights, stream, timing, noise = (
+        c.strip() for c in row.strip("|").split("|")[1:])
     assert gap == "-5.0 [-5.0, -5.0] (n = 3)" and weights == gap
     assert code.startswith("+0.00 (max abs 0.00, n = 6)")
     assert cosine == "1.0000"
     assert stream == "+2.0 [+2.0, +2.0] (n = 3)"
     assert timing == "+5.0 (n = 2) / +0.0 (n = 2)"
+    # Controls: +2, +2, +2 (stream) and +5, +5 (timing): RMS √((3·4 + 2·25) / 5) = 3.5;
+    # the gap −5 over 3 seeds is −5 / (3.5 / √3) SEs.
+    assert noise == f"3.5 (n = 5); {-5 / (np.sqrt(62 / 5) / np.sqrt(3)):+.1f} SE"
     assert (tmp_path / "benchmarks" / "twin" / "twin_why.png").stat().st_size > 0
 
 
