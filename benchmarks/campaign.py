@@ -161,6 +161,24 @@ def twin_timing(method: str, seed: int) -> Unit:
                 {"srcp": 700, "hilp": 300}[method], run)
 
 
+def twin_weights(method: str, seed: int) -> Unit:
+    """How far apart the trained networks of a cell and of its controls are (seconds)."""
+    def run(work: Path) -> dict[str, Any]:
+        import train
+
+        args = _twin_states_args(work)
+        wanted = ["twin_control", *(["twin_timing"] if method in TIMED_METHODS else [])]
+        missing = [b for b in wanted if f"{method}_s{seed}" not in results.load_units(b)]
+        if missing:  # stays pending: its file would lack them
+            raise RuntimeError(f"{method}_s{seed}: the {' and '.join(missing)} unit(s) have "
+                               "not landed yet")
+        return {"method": method, "seed": seed, "steps": args.steps,
+                "relative_distance": train.weight_distances(args, method, seed,
+                                                            Path(args.out))}
+
+    return Unit("twin_weights", f"{method}_s{seed}", "twin_weights", 10, run)
+
+
 #: The methods whose feature learner has targets (FB's targets move after its step in both).
 TIMED_METHODS = ("srcp", "hilp")
 
@@ -389,6 +407,8 @@ def all_units() -> list[Unit]:
             *(twin_control(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *(twin_timing(m, s) for s in TWIN_SEEDS for m in TIMED_METHODS),
             *(u for s in FB_EXTRA_SEEDS for u in (twin_states("fb", s), twin_control("fb", s))),
+            *(twin_weights(m, s) for m in results.TWIN_METHODS
+              for s in (*TWIN_SEEDS, *(FB_EXTRA_SEEDS if m == "fb" else ()))),
             *(twin_pixels(s) for s in PIXEL_TWIN_SEEDS),
             *(twin_pixels(s, "bf16") for s in PIXEL_TWIN_SEEDS),
             *stability.units(Unit),

@@ -228,15 +228,16 @@ def _diff_cell(values: list[float]) -> str:
 def render_twin_why() -> str:
     """Where a paired gap comes from: each side's code with each side's trained weights
     (``twin_cross``), and ours retrained with another random stream (``twin_control``)."""
-    twins, cross, control, timed = (load_units(b) for b in (
-        "twin_states", "twin_cross", "twin_control", "twin_timing"))
+    twins, cross, control, timed, weights_units = (load_units(b) for b in (
+        "twin_states", "twin_cross", "twin_control", "twin_timing", "twin_weights"))
     if not cross and not control:
         return "No unit has finished yet: `python benchmarks/campaign.py` runs them.\n"
     lines = ["| method | ours − authors' as trained | same weights: our code − theirs | "
              "skill cosine, same weights (min) | our code: our weights − theirs | "
              "ours − ours with another stream | ours with the authors' target timing − "
-             "ours / − authors' | controls' RMS per seed; mean gap in its SEs |",
-             "|" + " --- |" * 8]
+             "ours / − authors' | controls' RMS per seed; mean gap in its SEs | "
+             "trained weights: ‖ours − X‖ / ‖ours‖, X = authors' / another stream / timing |",
+             "|" + " --- |" * 9]
     for method in TWIN_METHODS:
         keys = sorted(k for k in twins if twins[k]["method"] == method)
         if not keys:
@@ -273,7 +274,9 @@ def render_twin_why() -> str:
                      + (f"{np.mean(code):+.2f} (max abs {np.max(np.abs(code)):.2f}, "
                         f"n = {len(code)})" if code else "—")
                      + f" | {f'{min(cosines):.4f}' if cosines else '—'} | "
-                     f"{_diff_cell(weights)} | {_diff_cell(stream)} | {timing} | {noise} |")
+                     f"{_diff_cell(weights)} | {_diff_cell(stream)} | {timing} | {noise} | "
+                     f"{_distance_cell([weights_units[k] for k in keys if k in weights_units])}"
+                     " |")
     units = [*cross.values(), *control.values(), *timed.values()]
     path = figure_path("twin_why.png", "benchmarks/twin")
     if path is not None:
@@ -291,6 +294,28 @@ def render_twin_why() -> str:
         "![per seed: the authors', ours, ours with another stream, ours with the authors' "
         "target timing](twin_why.png)", "", *lines, "", machines_of(units), "",
         commits_of(units), ""])
+
+
+def _distance_cell(units: list[dict[str, Any]]) -> str:
+    """Mean over seeds and networks of each relative distance; the feature learner apart
+    when ours does not move with the stream (HILP's φ draws no random numbers)."""
+    if not units:
+        return "—"
+    cells = []
+    for name in ("authors", "stream", "authors_timing"):
+        per = [u["relative_distance"].get(name) for u in units]
+        if any(p is None for p in per):
+            cells.append("—")
+            continue
+        cells.append(f"{np.mean([np.mean(list(p.values())) for p in per]):.3f}")
+    phi = "representation.features"
+    extra = ""
+    if all(phi in u["relative_distance"]["authors"] and "stream" in u["relative_distance"]
+           for u in units):
+        a, b = (np.mean([u["relative_distance"][x][phi] for u in units])
+                for x in ("authors", "stream"))
+        extra = f" (φ alone: {a:.3f} / {b:.3f})"
+    return " / ".join(cells) + f"{extra} (n = {len(units)})"
 
 
 def _plot_twin_why(twins: dict[str, dict[str, Any]], control: dict[str, dict[str, Any]],

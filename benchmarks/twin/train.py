@@ -349,6 +349,52 @@ def cross_evaluate(args: argparse.Namespace, dataset: Any, data: Path, method: s
             "inference_transitions": args.inference_transitions}
 
 
+def _our_weights(path: Path) -> dict[str, Any]:
+    """A saved model's policy tensors, read without building the model."""
+    import io
+    import zipfile
+
+    import torch
+
+    with zipfile.ZipFile(path) as z:
+        return torch.load(io.BytesIO(z.read("policy.pth")), map_location="cpu",
+                          weights_only=False)
+
+
+def weight_distances(args: argparse.Namespace, method: str, seed: int,
+                     out: Path) -> dict[str, dict[str, float]]:
+    """Per network of a finished cell, ‖ours − other‖ / ‖ours‖ for each other trained
+    network of the same batches and initial weights: the authors', and our control cells
+    (another stream, the authors' target timing) where they exist."""
+    import torch
+    from equivalence import key_map, to_ours
+
+    runs = out / "runs"
+    final = f"checkpoints/ours_{args.steps}.zip"
+    ours = _our_weights(runs / f"{method}_s{seed}" / final)
+    theirs = their_checkpoint_weights(runs / f"{method}_s{seed}" / "checkpoints"
+                                      / f"theirs_{args.steps}.pt")
+    sz = sizes(args.width, args.batch_size)
+    others = {"authors": {v: to_ours(k, torch.from_numpy(np.array(theirs[k])), sz)
+                          for k, v in key_map(list(theirs), method).items() if v}}
+    for name, folder in (("stream", f"{method}_s{seed}_stream{seed + 100}"),
+                         ("authors_timing", f"{method}_s{seed}_authors_timing")):
+        if (runs / folder / final).exists():
+            others[name] = _our_weights(runs / folder / final)
+    out_d: dict[str, dict[str, float]] = {}
+    for name, other in others.items():
+        sums: dict[str, list[float]] = {}
+        for k, v in other.items():
+            if not (torch.is_tensor(ours[k]) and torch.is_floating_point(ours[k])):
+                continue
+            net = ".".join(k.split(".")[:2])  # e.g. representation.features
+            d = sums.setdefault(net, [0.0, 0.0])
+            d[0] += float((ours[k].double() - v.double()).pow(2).sum())
+            d[1] += float(ours[k].double().pow(2).sum())
+        out_d[name] = {net: float(np.sqrt(a / b)) for net, (a, b) in sorted(sums.items())}
+    return out_d
+
+
 def plot_losses(out: Path, method: str, seeds: list[int]) -> Path | None:
     """``loss_<method>.png``: every loss of ours (blue) and theirs (orange), per seed."""
     import matplotlib

@@ -210,10 +210,15 @@ def test_twin_why_separates_evaluation_code_from_training(results_dir, tmp_path,
         if seed < 2:  # the deviation's share: moving the targets as theirs closes the gap
             results.write_unit("twin_timing", f"fb_s{seed}", {
                 "method": "fb", "seed": seed, "ours": {t: base + i for i, t in enumerate(tasks)}})
+        results.write_unit("twin_weights", f"fb_s{seed}", {"method": "fb", "seed": seed,
+                                                           "relative_distance": {
+            "authors": {"actor.policy": 0.1, "representation.features": 0.2},
+            "stream": {"actor.policy": 0.1, "representation.features": 0.0}}})
     row = next(line for line in results.render_twin_why().splitlines()
                if line.startswith("| FB |"))
-    gap, code, cosine, weights, stream, timing, noise = (
+    gap, code, cosine, weights, stream, timing, noise, distance = (
         c.strip() for c in row.strip("|").split("|")[1:])
+    assert distance == "0.150 / 0.050 / — (φ alone: 0.200 / 0.000) (n = 3)"
     assert gap == "-5.0 [-5.0, -5.0] (n = 3)" and weights == gap
     assert code.startswith("+0.00 (max abs 0.00, n = 6)")
     assert cosine == "1.0000"
