@@ -225,6 +225,23 @@ def _diff_cell(values: list[float]) -> str:
     return f"{v.mean():+.1f} [{lo:+.1f}, {hi:+.1f}] (n = {v.size})"
 
 
+def gap_against_controls(method: str) -> dict[str, float] | None:
+    """Under "theirs is one more perturbation of the same training", ours − authors'
+    spreads like the control cells' differences from ours (mean 0): their RMS, and the mean
+    gap in standard errors of it. None below two control differences."""
+    twins, control, timed = (load_units(b) for b in ("twin_states", "twin_control",
+                                                     "twin_timing"))
+    keys = sorted(k for k in twins if twins[k]["method"] == method)
+    perturbed = [_avg(units[k]["ours"]) - _avg(twins[k]["ours"])
+                 for units in (control, timed) for k in keys if k in units]
+    if len(perturbed) < 2 or not keys:
+        return None
+    gap = [_avg(twins[k]["ours"]) - _avg(twins[k]["theirs"]) for k in keys]
+    rms = float(np.sqrt(np.mean(np.square(perturbed))))
+    return {"rms": rms, "n_controls": len(perturbed),
+            "se": float(np.mean(gap) / (rms / np.sqrt(len(gap))))}
+
+
 def render_twin_why() -> str:
     """Where a paired gap comes from: each side's code with each side's trained weights
     (``twin_cross``), and ours retrained with another random stream (``twin_control``)."""
@@ -260,16 +277,9 @@ def render_twin_why() -> str:
         timing = " / ".join(_diff_cell([_avg(timed[k]["ours"]) - _avg(twins[k][side])
                                         for k in timed_keys])
                             for side in ("ours", "theirs")) if timed_keys else "—"
-        # Under "theirs is one more perturbation of the same training", ours − authors'
-        # spreads like the controls' differences (mean 0): the gap's mean in their SEs.
-        perturbed = stream + [_avg(timed[k]["ours"]) - _avg(twins[k]["ours"])
-                              for k in timed_keys]
-        if len(perturbed) >= 2:
-            rms = float(np.sqrt(np.mean(np.square(perturbed))))
-            noise = (f"{rms:.1f} (n = {len(perturbed)}); "
-                     f"{np.mean(gap) / (rms / np.sqrt(len(gap))):+.1f} SE")
-        else:
-            noise = "—"
+        test = gap_against_controls(method)
+        noise = (f"{test['rms']:.1f} (n = {test['n_controls']}); {test['se']:+.1f} SE"
+                 if test else "—")
         lines.append(f"| {method.upper()} | {_diff_cell(gap)} | "
                      + (f"{np.mean(code):+.2f} (max abs {np.max(np.abs(code)):.2f}, "
                         f"n = {len(code)})" if code else "—")
@@ -601,8 +611,11 @@ def render_readme_summary() -> str:
         rows.append(f"| {method.upper()} trained beside the authors' on the same batches "
                     f"(walker states, {done[0]['steps']} steps) | ours {mean_ci(ours)}, "
                     f"theirs {mean_ci(theirs)}, paired difference {mean_ci(diff)} "
-                    f"(n = {len(done)} seed{'s' * (len(done) > 1)}) | "
-                    "[twins](docs/benchmarks/twin.md) |")
+                    f"(n = {len(done)} seed{'s' * (len(done) > 1)})"
+                    + (f"; against our own training's spread under a control "
+                       f"perturbation, {test['se']:+.1f} SE (n = {test['n_controls']})"
+                       if (test := gap_against_controls(method)) else "")
+                    + " | [twins](docs/benchmarks/twin.md) |")
     pixel = load_units("twin_pixels")
     rows.append(f"| SRCP pixel twins with evaluation | {len(pixel)} of 3 seeds | "
                 "[twins](docs/benchmarks/twin.md) |")
