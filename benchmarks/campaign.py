@@ -56,6 +56,7 @@ class Unit:
     estimate_s: float
     run: Callable[[Path], dict[str, Any]]
     needs: str | None = None  # "native_bf16": skipped on CPUs without it
+    waits: Callable[[], str | None] | None = None  # what must land first (None: nothing)
 
     @property
     def key(self) -> str:
@@ -167,16 +168,18 @@ def twin_weights(method: str, seed: int) -> Unit:
         import train
 
         args = _twin_states_args(work)
-        wanted = ["twin_control", *(["twin_timing"] if method in TIMED_METHODS else [])]
-        missing = [b for b in wanted if f"{method}_s{seed}" not in results.load_units(b)]
-        if missing:  # stays pending: its file would lack them
-            raise RuntimeError(f"{method}_s{seed}: the {' and '.join(missing)} unit(s) have "
-                               "not landed yet")
         return {"method": method, "seed": seed, "steps": args.steps,
                 "relative_distance": train.weight_distances(args, method, seed,
                                                             Path(args.out))}
 
-    return Unit("twin_weights", f"{method}_s{seed}", "twin_weights", 10, run)
+    def waits() -> str | None:
+        wanted = ["twin_states", "twin_control",
+                  *(["twin_timing"] if method in TIMED_METHODS else [])]
+        missing = [b for b in wanted if f"{method}_s{seed}" not in results.load_units(b)]
+        return f"waits for {', '.join(f'{b}/{method}_s{seed}' for b in missing)}" if missing \
+            else None
+
+    return Unit("twin_weights", f"{method}_s{seed}", "twin_weights", 10, run, waits=waits)
 
 
 #: The methods whose feature learner has targets (FB's targets move after its step in both).
@@ -448,7 +451,9 @@ def eta_seconds(work: Path, units: list[Unit]) -> list[float]:
 
 
 def can_run(unit: Unit) -> str | None:
-    """Why this machine cannot run ``unit`` (None: it can)."""
+    """Why this machine cannot run ``unit`` now (None: it can)."""
+    if unit.waits is not None and (why := unit.waits()):
+        return why
     if unit.needs == "native_bf16":
         from srcp_sb3.common.hardware import machine
 
@@ -472,7 +477,7 @@ def print_queue(work: Path, units: list[Unit]) -> None:
         if why is None:
             total += eta
         ran = measured_seconds(work, u)
-        note = f" (ran {ran / 60:.0f} min so far)" if ran else ""
+        note = f" (ran {ran / 60:.0f} min so far)" if ran >= 60 else ""
         print(f"  {u.key:<32} {'skip: ' + why if why else f'~{eta / 60:.0f} min'}{note}")
     print(f"{len(units)} pending, ETA {total / 3600:.1f} h on this machine", flush=True)
 

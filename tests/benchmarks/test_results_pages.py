@@ -134,6 +134,14 @@ def test_units_that_need_native_bf16_are_skipped_where_it_is_missing(monkeypatch
     assert campaign.can_run(unit) is None
 
 
+def test_a_unit_that_reads_other_units_waits_until_they_land(results_dir):
+    unit = next(u for u in campaign.all_units() if u.key == "twin_weights/fb_s0")
+    assert campaign.can_run(unit) == "waits for twin_states/fb_s0, twin_control/fb_s0"
+    results.write_unit("twin_states", "fb_s0", _twin_unit("fb", 0, 90.0, 95.0))
+    results.write_unit("twin_control", "fb_s0", {"method": "fb", "seed": 0})
+    assert campaign.can_run(unit) is None
+
+
 def test_every_renderer_renders_units_of_its_benchmark(results_dir, tmp_path, monkeypatch):
     # What each benchmark's units will hold when they land: each page's renderer must take
     # them (a renderer that fails would only be found when the campaign commits a unit).
