@@ -83,6 +83,11 @@ def _twin_states_args(work: Path) -> argparse.Namespace:
         ["--out", str(work / "twin_states"), "--checkpoint-every", "250"])
 
 
+def _twin_states_settings(args: argparse.Namespace) -> dict[str, Any]:
+    return {"data": f"walker random_skill, {args.episodes} episodes", "precision": "fp32",
+            "obs_type": "states"}
+
+
 _DATASETS: dict[str, Any] = {}
 
 
@@ -99,8 +104,7 @@ def twin_states(method: str, seed: int) -> Unit:
         # The inferred skills too: whether the sides differ in inference or in acting.
         return {**record, "episodes": {k: e["returns"] for k, e in evals.items()},
                 "skills": {k: e["meta"]["skills"] for k, e in evals.items()},
-                "settings": {"data": f"walker random_skill, {args.episodes} episodes",
-                             "precision": "fp32", "obs_type": "states"}}
+                "settings": _twin_states_settings(args)}
 
     return Unit("twin_states", f"{method}_s{seed}", f"twin_states/{method}",
                 {"srcp": 1500, "hilp": 700, "fb": 600}[method], run)
@@ -114,52 +118,43 @@ def twin_cross(method: str, seed: int) -> Unit:
         args = _twin_states_args(work)
         dataset, data = _cached("twin_states", lambda: train.prepare(args))
         record = train.cross_evaluate(args, dataset, data, method, seed, Path(args.out))
-        return {**record, "settings": {"data": f"walker random_skill, {args.episodes} "
-                                               "episodes", "precision": "fp32",
-                                       "obs_type": "states"}}
+        return {**record, "settings": _twin_states_settings(args)}
 
     return Unit("twin_cross", f"{method}_s{seed}", f"twin_cross/{method}",
                 {"srcp": 600, "hilp": 300, "fb": 300}[method], run)
 
 
-#: The control cells' random streams: seed + this (the same batches and initial weights).
-STREAM_OFFSET = 100
+def _twin_control_unit(benchmark: str, method: str, seed: int, estimate_s: float,
+                       **control: Any) -> Unit:
+    """Ours alone on a twin cell's batches and initial weights, one thing changed
+    (``train.run_cell``'s ``stream_seed`` or ``authors_timing``)."""
+    def run(work: Path) -> dict[str, Any]:
+        import train
+
+        args = _twin_states_args(work)
+        dataset, data = _cached("twin_states", lambda: train.prepare(args))
+        kwargs = dict(control)
+        if kwargs.get("stream_seed") == "offset":  # train.py owns the offset
+            kwargs["stream_seed"] = seed + train.STREAM_OFFSET
+        record = train.run_cell(args, dataset, data, method, seed, Path(args.out), **kwargs)
+        return {**record, "settings": _twin_states_settings(args)}
+
+    return Unit(benchmark, f"{method}_s{seed}", f"{benchmark}/{method}", estimate_s, run)
 
 
 def twin_control(method: str, seed: int) -> Unit:
-    """Ours alone on a twin cell's batches and initial weights with another random stream:
-    the spread that the random draws alone put into a paired difference."""
-    def run(work: Path) -> dict[str, Any]:
-        import train
-
-        args = _twin_states_args(work)
-        dataset, data = _cached("twin_states", lambda: train.prepare(args))
-        record = train.run_cell(args, dataset, data, method, seed, Path(args.out),
-                                stream_seed=seed + STREAM_OFFSET)
-        return {**record, "settings": {"data": f"walker random_skill, {args.episodes} "
-                                               "episodes", "precision": "fp32",
-                                       "obs_type": "states"}}
-
-    return Unit("twin_control", f"{method}_s{seed}", f"twin_control/{method}",
-                {"srcp": 700, "hilp": 300, "fb": 250}[method], run)
+    """Another random stream: the spread that the random draws alone put into a paired
+    difference."""
+    return _twin_control_unit("twin_control", method, seed,
+                              {"srcp": 700, "hilp": 300, "fb": 250}[method],
+                              stream_seed="offset")
 
 
 def twin_timing(method: str, seed: int) -> Unit:
-    """Ours alone on a twin cell's batches, weights and random stream, with the feature
-    learners' targets moved as the authors' code moves them: that deviation's share."""
-    def run(work: Path) -> dict[str, Any]:
-        import train
-
-        args = _twin_states_args(work)
-        dataset, data = _cached("twin_states", lambda: train.prepare(args))
-        record = train.run_cell(args, dataset, data, method, seed, Path(args.out),
-                                authors_timing=True)
-        return {**record, "settings": {"data": f"walker random_skill, {args.episodes} "
-                                               "episodes", "precision": "fp32",
-                                       "obs_type": "states"}}
-
-    return Unit("twin_timing", f"{method}_s{seed}", f"twin_timing/{method}",
-                {"srcp": 700, "hilp": 300}[method], run)
+    """The same stream, the feature learners' targets moved as the authors' code moves
+    them: that deviation's share."""
+    return _twin_control_unit("twin_timing", method, seed, {"srcp": 700, "hilp": 300}[method],
+                              authors_timing=True)
 
 
 def twin_weights(method: str, seed: int) -> Unit:

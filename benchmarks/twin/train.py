@@ -270,6 +270,9 @@ def run_cell(args: argparse.Namespace, dataset: Any, data: Path, method: str, se
     return record
 
 
+#: A control cell's random stream: the cell's seed + this (same batches, same weights).
+STREAM_OFFSET = 100
+
 #: The 2 × 2 of a finished cell: (whose code evaluates, whose trained weights) -> its file.
 CROSS = {("ours", "ours"): "eval_ours.json", ("theirs", "theirs"): "eval_theirs.json",
          ("ours", "theirs"): "eval_ours_code_their_weights.json",
@@ -377,7 +380,7 @@ def weight_distances(args: argparse.Namespace, method: str, seed: int,
     sz = sizes(args.width, args.batch_size)
     others = {"authors": {v: to_ours(k, torch.from_numpy(np.array(theirs[k])), sz)
                           for k, v in key_map(list(theirs), method).items() if v}}
-    for name, folder in (("stream", f"{method}_s{seed}_stream{seed + 100}"),
+    for name, folder in (("stream", f"{method}_s{seed}_stream{seed + STREAM_OFFSET}"),
                          ("authors_timing", f"{method}_s{seed}_authors_timing")):
         if (runs / folder / final).exists():
             others[name] = _our_weights(runs / folder / final)
