@@ -393,8 +393,8 @@ def _recorded_precision(folder: Path) -> str:
 
 def all_units() -> list[Unit]:
     """The queue, in order: this CPU family's equivalence check; the state twins seed by seed
-    (so a partial campaign has every method), their cross-evaluations and control cells
-    (another stream; the authors' target timing);
+    (so a partial campaign has every method), their cross-evaluations, FB's extra seeds and
+    the control cells (another stream; the authors' target timing);
     the pixel twins; the stability screen; the pixel learning curves (budget by budget)."""
     import stability
 
@@ -402,9 +402,10 @@ def all_units() -> list[Unit]:
     return [equivalence_unit(),
             *(twin_states(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *(twin_cross(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
+            # FB's gap is the one the controls leave unexplained: its extra seeds come first
+            *(u for s in FB_EXTRA_SEEDS for u in (twin_states("fb", s), twin_control("fb", s))),
             *(twin_control(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *(twin_timing(m, s) for s in TWIN_SEEDS for m in TIMED_METHODS),
-            *(u for s in FB_EXTRA_SEEDS for u in (twin_states("fb", s), twin_control("fb", s))),
             *(twin_weights(m, s) for m in results.TWIN_METHODS
               for s in (*TWIN_SEEDS, *(FB_EXTRA_SEEDS if m == "fb" else ()))),
             *(twin_pixels(s) for s in PIXEL_TWIN_SEEDS),
