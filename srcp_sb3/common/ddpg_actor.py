@@ -47,13 +47,16 @@ class DDPGActor(nn.Module):
 def truncated_normal_action(
     mean: Tensor,
     std: float = NOISE_STD,
-    clip: float = NOISE_CLIP,
+    clip: float | None = NOISE_CLIP,
     generator: torch.Generator | None = None,
     eps: float = 1e-6,
 ) -> Tensor:
-    """``clamp(μ + clamp(std·ε, −clip, clip), −1+eps, 1−eps)``; gradient flows to μ."""
-    noise = randn(mean.shape, device=mean.device, dtype=mean.dtype, generator=generator)
-    noise = (std * noise).clamp(-clip, clip)
+    """``clamp(μ + clamp(std·ε, −clip, clip), −1+eps, 1−eps)`` (URLB's
+    ``TruncatedNormal(μ, std).sample(clip)``; ``clip=None``: unclipped noise); gradient flows
+    to μ."""
+    noise = std * randn(mean.shape, device=mean.device, dtype=mean.dtype, generator=generator)
+    if clip is not None:
+        noise = noise.clamp(-clip, clip)
     x = mean + noise
     # Straight-through clamp: bounded value, identity gradient (as DrQ's TruncatedNormal).
     return x - x.detach() + x.detach().clamp(-1.0 + eps, 1.0 - eps)

@@ -27,6 +27,7 @@ from stable_baselines3.common.type_aliases import TrainFreq
 from stable_baselines3.common.utils import polyak_update
 from torch import nn
 
+from srcp_sb3.common.ddpg_actor import truncated_normal_action
 from srcp_sb3.common.torch_utils import mlp  # noqa: F401  (the agents import it from here)
 
 from . import functional as fn
@@ -150,7 +151,7 @@ class ExplorationPolicy(BasePolicy):
 
     def _predict(self, observation: th.Tensor, deterministic: bool = False) -> th.Tensor:
         mean = self.actor(observation.float())
-        return mean if deterministic else fn.clipped_noise_action(mean, self.stddev, None)
+        return mean if deterministic else truncated_normal_action(mean, self.stddev, None)
 
 
 class ExplorationSamples(NamedTuple):
@@ -387,12 +388,12 @@ class ExplorationAlgorithm(OffPolicyAlgorithm):
             next_obs = th.cat([batch.next_observations, batch.skills], -1)
             std = fn.schedule(self.stddev_schedule, self.num_timesteps)
             with th.no_grad():
-                next_action = fn.clipped_noise_action(actor(next_obs), std, self.stddev_clip)
+                next_action = truncated_normal_action(actor(next_obs), std, self.stddev_clip)
                 target = fn.td_target(reward, batch.discounts,
                                       *self.policy.critic_target(next_obs, next_action))
             critic_loss = fn.twin_critic_loss(*critic(obs, batch.actions), target)
             critic_value = self._step(critic.optimizer, critic_loss, "critic loss")
-            action = fn.clipped_noise_action(actor(obs), std, self.stddev_clip)
+            action = truncated_normal_action(actor(obs), std, self.stddev_clip)
             actor_loss = -th.min(*critic(obs, action)).mean()
             actor_value = self._step(actor.optimizer, actor_loss, "actor loss")
             polyak_update(critic.parameters(), self.policy.critic_target.parameters(), self.tau)

@@ -38,18 +38,6 @@ def schedule(spec: float | str, step: int) -> float:
                      "'step_linear(a,b1,n1,b2,n2)'.")
 
 
-def clipped_noise_action(mean: th.Tensor, std: float, clip: float | None, low: float = -1.0,
-                         high: float = 1.0, eps: float = 1e-6) -> th.Tensor:
-    """A sample of URLB's ``TruncatedNormal(mean, std).sample(clip)``: Gaussian noise clipped to
-    ``[-clip, clip]`` (no clip when None), then the action clamped into ``(low, high)`` with a
-    straight-through gradient (the clamp does not stop gradients to ``mean``)."""
-    noise = th.randn_like(mean) * std
-    if clip is not None:
-        noise = noise.clamp(-clip, clip)
-    x = mean + noise
-    return x - x.detach() + x.detach().clamp(low + eps, high - eps)
-
-
 def twin_critic_loss(q1: th.Tensor, q2: th.Tensor, target: th.Tensor) -> th.Tensor:
     """DDPG/TD3 critic loss of URLB: ``mse(Q1, y) + mse(Q2, y)``."""
     return F.mse_loss(q1, target) + F.mse_loss(q2, target)

@@ -32,6 +32,19 @@ def test_truncated_noise_bounds_and_straight_through_gradient():
     assert torch.equal(x1, truncated_normal_action(mean, generator=g().manual_seed(0)))
 
 
+def test_truncated_noise_unclipped_and_global_stream():
+    """clip=None (the exploration agents' acting noise) leaves the noise unclipped but the
+    action inside (−1, 1); without a generator it draws torch's global stream, as URLB does."""
+    mean = torch.zeros(4000, 2, requires_grad=True)
+    torch.manual_seed(5)
+    a = truncated_normal_action(mean, std=0.5, clip=None)
+    torch.manual_seed(5)
+    assert torch.equal(a, (0.5 * torch.randn_like(mean)).clamp(-1 + 1e-6, 1 - 1e-6))
+    assert (a.abs() > 0.3).any() and (a.abs() < 1).all()
+    a.sum().backward()
+    assert torch.equal(mean.grad, torch.ones_like(mean))
+
+
 def test_ddpg_actor_loss_by_hand():
     """The DDPG component's loss is −min(F1·z, F2·z).mean() at its noisy action."""
     z = torch.tensor([[1.0, 0.0], [0.0, 2.0]])

@@ -136,16 +136,11 @@ def test_smm_reward_hand_computed():
     assert r.item() == pytest.approx(2.0 + 2 * math.log(4) + 1.5)
 
 
-def test_schedule_and_clipped_noise():
+def test_schedule():
     assert fn.schedule(0.2, 10) == 0.2
     assert fn.schedule("linear(1.0,0.1,100)", 50) == pytest.approx(0.55)
     with pytest.raises(ValueError, match="schedule"):
         fn.schedule("cosine", 0)
-    mean = th.full((1000, 2), 0.99, requires_grad=True)
-    a = fn.clipped_noise_action(mean, 1.0, 0.3)
-    assert (a < 1).all() and (a > 0.69 - 1e-6).all()
-    a.sum().backward()  # straight-through: the clamp passes gradients on
-    assert th.equal(mean.grad, th.ones_like(mean))
 
 
 def test_nstep_buffer_returns_n_step_transitions():
