@@ -175,7 +175,10 @@ VIDEO_FORMATS = (".gif", ".mp4")
 def record_episode(model, env, z: np.ndarray, path: str | os.PathLike, seed: int = 0,
                    fps: int = 30, size: int = 256,
                    max_steps: int | None = None) -> tuple[Path, float]:
-    """Run one zero-shot episode with skill z, write it as .gif or .mp4; return (path, return)."""
+    """Run one zero-shot episode with skill z, write it as .gif or .mp4; return (path, return).
+
+    The actor acts in its evaluation mode (the mean for HILP and FB, the sampler for SRCP),
+    and ``seed`` fixes the episode: the env's reset and the actor's samples."""
     import imageio.v2 as imageio
 
     path = Path(path)
@@ -188,18 +191,23 @@ def record_episode(model, env, z: np.ndarray, path: str | os.PathLike, seed: int
             raise ImportError("Writing .mp4 needs ffmpeg: `pip install 'srcp[video]'` (or "
                                "imageio-ffmpeg), or write a .gif.") from None
     path.parent.mkdir(parents=True, exist_ok=True)
+    from .common.torch_utils import seeded_global_stream
+    from .evaluation import resolve_deterministic
+
+    deterministic = resolve_deterministic(model, None)
     obs, _ = env.reset(seed=seed)
     model.set_skill(z)
     frames, total, steps = [], 0.0, 0
     unwrapped = env.unwrapped
-    while True:
-        frames.append(_upscale(unwrapped.render_frame(), size))
-        action, _ = model.predict(obs)
-        obs, reward, terminated, truncated, _ = env.step(action)
-        total += float(reward)
-        steps += 1
-        if terminated or truncated or (max_steps and steps >= max_steps):
-            break
+    with seeded_global_stream(seed):
+        while True:
+            frames.append(_upscale(unwrapped.render_frame(), size))
+            action, _ = model.predict(obs, deterministic=deterministic)
+            obs, reward, terminated, truncated, _ = env.step(action)
+            total += float(reward)
+            steps += 1
+            if terminated or truncated or (max_steps and steps >= max_steps):
+                break
     tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
     if path.suffix == ".gif":
         imageio.mimsave(tmp, frames, duration=1000 / fps, loop=0)

@@ -51,7 +51,43 @@ def _init_worker(parent_pid: int, initializer: Callable[..., None] | None, *init
 
 
 class WorkerDied(RuntimeError):
-    """A worker process ended abnormally (killed, out of memory)."""
+    """A worker process ended abnormally (killed, out of memory, or it could not start)."""
+
+
+def _main_script() -> str | None:
+    """The file a spawned worker re-runs before its first job (None: it re-runs nothing, as
+    under ``python -c`` or in a notebook)."""
+    import sys
+
+    main = sys.modules.get("__main__")
+    if main is None or getattr(main, "__spec__", None) is not None:  # python -m: importable
+        return None
+    return getattr(main, "__file__", None)
+
+
+def _check_spawnable() -> None:
+    script = _main_script()
+    if script is not None and not os.path.isfile(script):
+        raise ValueError(
+            f"Worker processes cannot start from a script read from {script}: they re-run "
+            "the main script, so save it to a file (its work under `if __name__ == "
+            "\"__main__\":`) or pass workers=0 (--workers 0).")
+
+
+def _died_message() -> str:
+    script = _main_script()
+    if script is not None:
+        try:
+            with open(script, encoding="utf-8") as f:
+                unguarded = "__main__" not in f.read()
+        except OSError:
+            unguarded = False
+        if unguarded:
+            return (f"Worker processes could not start: each re-runs {script}, which has no "
+                    "`if __name__ == \"__main__\":` guard; put the script's work under it, or "
+                    "pass workers=0 (--workers 0).")
+    return ("A worker process died (killed or out of memory). Everything finished before it "
+            "is saved: run the same command again to continue.")
 
 
 def run_jobs(jobs: Collection[Any], fn: Callable[[Any], Any], workers: int,
@@ -73,6 +109,7 @@ def run_jobs(jobs: Collection[Any], fn: Callable[[Any], Any], workers: int,
         for job in jobs:
             on_result(job, fn(job))
         return
+    _check_spawnable()
     workers = min(workers, len(jobs))
     ctx = mp.get_context("spawn")
     pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
@@ -94,9 +131,7 @@ def run_jobs(jobs: Collection[Any], fn: Callable[[Any], Any], workers: int,
                 if nxt is not None:
                     running[pool.submit(fn, nxt)] = nxt
     except BrokenProcessPool as exc:
-        raise WorkerDied(
-            "A worker process died (killed or out of memory). Everything finished before it "
-            "is saved: run the same command again to continue.") from exc
+        raise WorkerDied(_died_message()) from exc
     finally:
         for fut in running:
             fut.cancel()

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from ..common.torch_utils import seeded_global_stream
 from . import analysis_dir, pyplot, save_figure
 
 DEFAULT_NOISE_SCALES = (0.0, 0.2, 0.5, 1.0)
@@ -47,21 +48,22 @@ def rollout(model: Any, env: Any, z: np.ndarray, noise_std: float = 0.0,
     model.set_skill(z, n_envs=1)
     deterministic = model.policy.eval_deterministic
     keys: dict[str, list[np.ndarray]] = {"obs": [], "action": [], "next_obs": [], "reward": []}
-    while True:
-        if random_actions:
-            action = rng.uniform(low, high).astype(np.float32)
-        else:
-            action, _ = model.predict(obs, deterministic=deterministic)
-            if noise_std > 0:
-                action = action + rng.normal(0.0, noise_std, size=action.shape)
-            action = np.clip(action, low, high).astype(np.float32)
-        next_obs, reward, terminated, truncated, _ = env.step(action)
-        for k, v in (("obs", obs), ("action", action), ("next_obs", next_obs),
-                     ("reward", np.float32(reward))):
-            keys[k].append(np.asarray(v))
-        obs = next_obs
-        if terminated or truncated or (max_steps and len(keys["reward"]) >= max_steps):
-            break
+    with seeded_global_stream(seed):  # SRCP's sampler: the episode follows its seed
+        while True:
+            if random_actions:
+                action = rng.uniform(low, high).astype(np.float32)
+            else:
+                action, _ = model.predict(obs, deterministic=deterministic)
+                if noise_std > 0:
+                    action = action + rng.normal(0.0, noise_std, size=action.shape)
+                action = np.clip(action, low, high).astype(np.float32)
+            next_obs, reward, terminated, truncated, _ = env.step(action)
+            for k, v in (("obs", obs), ("action", action), ("next_obs", next_obs),
+                         ("reward", np.float32(reward))):
+                keys[k].append(np.asarray(v))
+            obs = next_obs
+            if terminated or truncated or (max_steps and len(keys["reward"]) >= max_steps):
+                break
     return {k: np.stack(v) for k, v in keys.items()}
 
 

@@ -9,6 +9,16 @@ import torch
 from torch import Tensor, nn
 
 
+@contextlib.contextmanager
+def seeded_global_stream(seed: int) -> Iterator[None]:
+    """torch's global random stream seeded with ``seed`` inside, and the caller's restored
+    after: an episode whose actor samples (``predict(deterministic=False)``) is then a function
+    of its seed, and draws outside it are unchanged."""
+    with torch.random.fork_rng():
+        torch.manual_seed(seed)
+        yield
+
+
 def weight_init(module: nn.Module) -> None:
     """DrQ-style init: orthogonal weights, zero bias, ReLU gain for convolutions.
 

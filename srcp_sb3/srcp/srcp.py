@@ -21,6 +21,7 @@ is :mod:`~srcp_sb3.srcp.skills`, the dataset/env/model checks :mod:`~srcp_sb3.sr
 
 from __future__ import annotations
 
+import copy
 import difflib
 import inspect
 import io
@@ -379,6 +380,9 @@ class SRCP(SkillMixin, IdentityMixin, OfflineAlgorithm):
             self._generator.seed()
         if self._np_rng is None:
             self._np_rng = np.random.default_rng(self.seed)
+        # A copy of its own: the caller's dict, edited for the next model, must not relabel
+        # this one's networks (its saved file would no longer load).
+        self.__dict__["policy_kwargs"] = _FixedKwargs(copy.deepcopy(dict(self.policy_kwargs)))
         self._built = True
 
     @classmethod
@@ -596,6 +600,25 @@ class _BuiltFrom:
                 f"{self.name} is fixed once the model is built (its networks are shaped by "
                 f"it): build a new model, SRCP(...) with the {self.name} you want.")
         obj.__dict__[self.name] = value
+
+
+class _FixedKwargs(dict):
+    """A built model's ``policy_kwargs``: a dict that refuses edits in place (its networks are
+    shaped by it) and pickles as a plain dict."""
+
+    def _refuse(self, *args: Any, **kwargs: Any) -> None:
+        raise AttributeError(
+            "policy_kwargs is fixed once the model is built (its networks are shaped by it): "
+            "build a new model, SRCP(..., policy_kwargs=...) with the sizes you want.")
+
+    __setitem__ = __delitem__ = update = pop = popitem = setdefault = clear = _refuse
+    __ior__ = _refuse
+
+    def __reduce__(self) -> tuple:
+        return dict, (dict(self),)
+
+    def __deepcopy__(self, memo: dict) -> dict:
+        return copy.deepcopy(dict(self), memo)
 
 
 def _same(a: Any, b: Any) -> bool:

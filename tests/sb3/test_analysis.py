@@ -93,6 +93,25 @@ def test_analyze_value_cli(tiny_run, capsys):
     assert "Unknown task" in capsys.readouterr().err
 
 
+def test_a_rollout_follows_its_seed(tiny_run):
+    """SRCP's rollouts drew torch's global stream: on one loaded model, the same seed gave
+    another trajectory once anything else had drawn from it."""
+    from srcp_sb3.analysis.value import rollout
+    from srcp_sb3.runs import RunConfig, load_run_model, make_eval_env
+
+    _, model = load_run_model(tiny_run)
+    assert not model.eval_deterministic  # SRCP samples its actions
+    env = make_eval_env(RunConfig.load(tiny_run), "stand")
+    z = np.ones(model.z_dim)
+
+    def actions(seed):
+        torch.rand(3)  # whatever else the process draws
+        return rollout(model, env, z, seed=seed, max_steps=10)["action"]
+
+    assert np.array_equal(actions(1), actions(1))
+    assert not np.array_equal(actions(1), actions(2))
+
+
 def test_analyze_budget_cli(tiny_run, capsys):
     assert main(["analyze", "budget", "--run", str(tiny_run), "--budgets", "20", "60",
                  "--tasks", "stand", "--episodes", "1", "--rounds", "1",

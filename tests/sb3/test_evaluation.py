@@ -389,3 +389,36 @@ def test_the_report_shows_spread_and_intervals_only_with_more_than_one_seed(tmp_
     assert "Distracted − clean, per method and task: srcp flip +0.004" in text
     assert "rep_loss is the saliency-dynamics (ICM) loss" in text  # the curves' caption
     assert "](progress.csv)" in text and (tmp_path / "rep" / "progress.csv").exists()
+
+
+
+@pytest.mark.parametrize("method", ["srcp", "hilp"])
+def test_a_recorded_episode_is_the_evaluated_policy_and_follows_its_seed(tmp_path, method):
+    """The video of an HILP run showed DDPG's noisy samples, not the mean it is evaluated
+    with; and SRCP's video drew torch's global stream, so one seed gave another episode."""
+    import torch
+    from fakes import TINY_ALGO, TINY_POLICY, make_env
+
+    from srcp_sb3 import HILP, SRCP
+    from srcp_sb3.visualization import record_episode
+
+    model = {"srcp": SRCP, "hilp": HILP}[method](
+        "MlpPolicy", make_env(), seed=0, policy_kwargs=dict(TINY_POLICY), **TINY_ALGO)
+    z = np.ones(TINY_ALGO["z_dim"])  # on the sphere of radius √z_dim
+    env = make_env()
+    before = torch.random.get_rng_state()
+    _, r1 = record_episode(model, env, z, tmp_path / "a.gif", seed=3, max_steps=20)
+    assert torch.equal(torch.random.get_rng_state(), before)  # the caller's stream untouched
+    torch.rand(7)  # whatever the caller draws in between
+    _, r2 = record_episode(model, env, z, tmp_path / "b.gif", seed=3, max_steps=20)
+    assert r1 == r2
+    assert (tmp_path / "a.gif").read_bytes() == (tmp_path / "b.gif").read_bytes()
+    assert model.eval_deterministic == (method == "hilp")
+    if method == "hilp":  # the mean's episode, by hand
+        obs, _ = env.reset(seed=3)
+        model.set_skill(z)
+        by_hand = 0.0
+        for _ in range(20):
+            obs, reward, *_ = env.step(model.predict(obs, deterministic=True)[0])
+            by_hand += float(reward)
+        assert r1 == by_hand

@@ -174,6 +174,25 @@ def test_what_shapes_the_networks_is_read_only_after_the_build(tmp_path, name, v
     SRCP.load(tmp_path / "again", env=make_env())
 
 
+def test_policy_kwargs_cannot_change_under_a_built_model(tmp_path):
+    """The caller's dict, edited for the next model, relabelled the first one's networks, and
+    an edit in place slipped past the read-only attribute: the saved file then failed to load."""
+    kwargs = dict(TINY_POLICY)
+    model = SRCP("MlpPolicy", make_env(), seed=0, policy_kwargs=kwargs, **TINY_ALGO)
+    kwargs["sf_hidden_dim"] = 8  # the user's dict, reused for another model
+    assert model.policy_kwargs["sf_hidden_dim"] == TINY_POLICY["sf_hidden_dim"]
+    model.save(tmp_path / "m")
+    loaded = SRCP.load(tmp_path / "m", env=make_env())
+    for m in (model, loaded):
+        for edit in (lambda k: k.__setitem__("sf_hidden_dim", 8), lambda k: k.update(x=1),
+                     lambda k: k.pop("sf_hidden_dim"), lambda k: k.clear()):
+            with pytest.raises(AttributeError, match="policy_kwargs is fixed once the model"):
+                edit(m.policy_kwargs)
+        assert m.policy_kwargs["sf_hidden_dim"] == TINY_POLICY["sf_hidden_dim"]
+    loaded.save(tmp_path / "again")
+    assert SRCP.load(tmp_path / "again", env=make_env()).policy_kwargs == loaded.policy_kwargs
+
+
 def test_predict_takes_lists_as_sb3_does(walker_pixel_model):
     """predict(obs.tolist()) gave an AttributeError from inside SB3."""
     model, _ = walker_pixel_model
