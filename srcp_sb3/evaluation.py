@@ -206,6 +206,8 @@ def rollouts(model, make_env: Callable[[], gym.Env], z: np.ndarray | None, n_epi
     """
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
+    from .common.torch_utils import seeded_global_stream
+
     if (z is None) == (skill_fn is None):
         raise ValueError("Give either a fixed skill z or a skill_fn, not both.")
     if skill_update not in SKILL_UPDATES:
@@ -214,42 +216,44 @@ def rollouts(model, make_env: Callable[[], gym.Env], z: np.ndarray | None, n_epi
     fns = [make_env] * n_envs
     venv = SubprocVecEnv(fns, start_method="forkserver") if n_envs > 1 else DummyVecEnv(fns)
     out = Episodes()
-    try:
-        venv.seed(seed)
-        obs = venv.reset()
-        if z is not None:
-            model.set_skill(np.asarray(z))  # one skill, broadcast over the envs
-        running = np.zeros(n_envs)
-        closest = np.full(n_envs, np.inf)
-        started = n_envs
-        active = np.ones(n_envs, bool)
-        fresh = np.ones(n_envs, bool)  # envs at an episode's first step
-        skills = None
-        while len(out.returns) < n_episodes:
-            if skill_fn is not None and (skill_update == "per_step" or fresh.any()):
-                new = np.asarray(skill_fn(obs))
-                skills = new if skills is None or skill_update == "per_step" else \
-                    np.where(fresh[:, None], new, skills)
-                model.set_skill(skills, n_envs=n_envs)
-            fresh[:] = False
-            actions, _ = model.predict(obs, deterministic=deterministic)
-            obs, rewards, dones, infos = venv.step(actions)
-            running += rewards * active
-            if goal_task is not None:
-                closest = np.minimum(closest, [_goal_distance(i, goal_task) for i in infos])
-            fresh |= dones
-            for i in np.flatnonzero(dones & active):
-                out.returns.append(float(running[i]))
-                out.min_goal_distance.append(float(closest[i]))
-                running[i], closest[i] = 0.0, np.inf
-                if progress is not None:
-                    progress.update(1)
-                if started < n_episodes:
-                    started += 1
-                else:
-                    active[i] = False
-    finally:
-        venv.close()
+    # The actor's samples (SRCP's sampler) follow the seed too: the same call, the same episodes.
+    with seeded_global_stream(seed):
+        try:
+            venv.seed(seed)
+            obs = venv.reset()
+            if z is not None:
+                model.set_skill(np.asarray(z))  # one skill, broadcast over the envs
+            running = np.zeros(n_envs)
+            closest = np.full(n_envs, np.inf)
+            started = n_envs
+            active = np.ones(n_envs, bool)
+            fresh = np.ones(n_envs, bool)  # envs at an episode's first step
+            skills = None
+            while len(out.returns) < n_episodes:
+                if skill_fn is not None and (skill_update == "per_step" or fresh.any()):
+                    new = np.asarray(skill_fn(obs))
+                    skills = new if skills is None or skill_update == "per_step" else \
+                        np.where(fresh[:, None], new, skills)
+                    model.set_skill(skills, n_envs=n_envs)
+                fresh[:] = False
+                actions, _ = model.predict(obs, deterministic=deterministic)
+                obs, rewards, dones, infos = venv.step(actions)
+                running += rewards * active
+                if goal_task is not None:
+                    closest = np.minimum(closest, [_goal_distance(i, goal_task) for i in infos])
+                fresh |= dones
+                for i in np.flatnonzero(dones & active):
+                    out.returns.append(float(running[i]))
+                    out.min_goal_distance.append(float(closest[i]))
+                    running[i], closest[i] = 0.0, np.inf
+                    if progress is not None:
+                        progress.update(1)
+                    if started < n_episodes:
+                        started += 1
+                    else:
+                        active[i] = False
+        finally:
+            venv.close()
     out.returns = out.returns[:n_episodes]
     out.min_goal_distance = out.min_goal_distance[:n_episodes] if goal_task else []
     return out

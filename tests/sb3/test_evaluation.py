@@ -422,3 +422,26 @@ def test_a_recorded_episode_is_the_evaluated_policy_and_follows_its_seed(tmp_pat
             obs, reward, *_ = env.step(model.predict(obs, deterministic=True)[0])
             by_hand += float(reward)
         assert r1 == by_hand
+
+
+def test_an_evaluation_is_a_function_of_its_seed():
+    """Two evaluations of one SRCP model with seed=0 differed: its sampled actions drew
+    torch's global stream, wherever the process had left it."""
+    import torch
+    from fakes import TINY_ALGO, TINY_POLICY, make_env, tiny_state_dataset
+
+    from srcp_sb3 import SRCP
+
+    model = SRCP("MlpPolicy", make_env(), seed=0, policy_kwargs=dict(TINY_POLICY), **TINY_ALGO)
+    assert not model.eval_deterministic
+
+    def episodes(seed):
+        torch.rand(5)  # whatever else the process draws
+        before = torch.random.get_rng_state()
+        result = evaluate_zero_shot(model, tiny_state_dataset(), lambda task: make_env(),
+                                    ["reach_top_left"], n_episodes=2, n_inference=50,
+                                    seed=seed, progress_bar=False)
+        assert torch.equal(torch.random.get_rng_state(), before)
+        return result.returns["reach_top_left"]
+
+    assert episodes(0) == episodes(0) != episodes(1)
