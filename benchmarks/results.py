@@ -227,8 +227,10 @@ def _diff_cell(values: list[float]) -> str:
 
 def gap_against_controls(method: str) -> dict[str, float] | None:
     """Under "theirs is one more perturbation of the same training", ours − authors'
-    spreads like the control cells' differences from ours (mean 0): their RMS, and the mean
-    gap in standard errors of it. None below two control differences."""
+    spreads like the control cells' differences from ours (mean 0): their RMS, the gaps' own
+    RMS (a wider spread says the authors' code moves training more than a perturbation of
+    ours does, whatever the mean), and the mean gap in standard errors of the controls' RMS.
+    None below two control differences."""
     twins, control, timed = (load_units(b) for b in ("twin_states", "twin_control",
                                                      "twin_timing"))
     keys = sorted(k for k in twins if twins[k]["method"] == method)
@@ -239,6 +241,7 @@ def gap_against_controls(method: str) -> dict[str, float] | None:
     gap = [_avg(twins[k]["ours"]) - _avg(twins[k]["theirs"]) for k in keys]
     rms = float(np.sqrt(np.mean(np.square(perturbed))))
     return {"rms": rms, "n_controls": len(perturbed),
+            "gap_rms": float(np.sqrt(np.mean(np.square(gap)))), "n_gaps": len(gap),
             "se": float(np.mean(gap) / (rms / np.sqrt(len(gap))))}
 
 
@@ -252,7 +255,8 @@ def render_twin_why() -> str:
     lines = ["| method | ours − authors' as trained | same weights: our code − theirs | "
              "skill cosine, same weights (min) | our code: our weights − theirs | "
              "ours − ours with another stream | ours with the authors' target timing − "
-             "ours / − authors' | controls' RMS per seed; mean gap in its SEs | "
+             "ours / − authors' | RMS per seed: ours − authors' / controls; mean gap in the "
+             "controls' SEs | "
              "trained weights: ‖ours − X‖ / ‖ours‖, X = authors' / another stream / timing |",
              "|" + " --- |" * 9]
     for method in TWIN_METHODS:
@@ -278,8 +282,8 @@ def render_twin_why() -> str:
                                         for k in timed_keys])
                             for side in ("ours", "theirs")) if timed_keys else "—"
         test = gap_against_controls(method)
-        noise = (f"{test['rms']:.1f} (n = {test['n_controls']}); {test['se']:+.1f} SE"
-                 if test else "—")
+        noise = (f"{test['gap_rms']:.1f} / {test['rms']:.1f} (n = {test['n_gaps']} / "
+                 f"{test['n_controls']}); {test['se']:+.1f} SE" if test else "—")
         lines.append(f"| {method.upper()} | {_diff_cell(gap)} | "
                      + (f"{np.mean(code):+.2f} (max abs {np.max(np.abs(code)):.2f}, "
                         f"n = {len(code)})" if code else "—")
@@ -298,9 +302,10 @@ def render_twin_why() -> str:
         "ours on the same batches from the same initial weights with only its random draws "
         "changed; *the authors' target timing* retrains ours with the same draws, its HILP "
         "φ targets moved before the optimiser step as the authors' code moves them (FB has "
-        "no such targets). The last column takes the controls' differences (both kinds) "
-        "as the spread a perturbation of our own training makes, and says how many standard "
-        "errors of that spread the mean gap ours − authors' is:", "",
+        "no such targets). The RMS column takes the controls' differences (both kinds) "
+        "as the spread a perturbation of our own training makes, sets the gaps' own spread "
+        "beside it, and says how many standard errors of the controls' spread the mean gap "
+        "ours − authors' is:", "",
         "![per seed: the authors', ours, ours with another stream, ours with the authors' "
         "target timing](twin_why.png)", "", *lines, "", machines_of(units), "",
         commits_of(units), ""])

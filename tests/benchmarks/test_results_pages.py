@@ -233,8 +233,8 @@ def test_twin_why_separates_evaluation_code_from_training(results_dir, tmp_path,
     assert stream == "+2.0 [+2.0, +2.0] (n = 3)"
     assert timing == "+5.0 (n = 2) / +0.0 (n = 2)"
     # Controls: +2, +2, +2 (stream) and +5, +5 (timing): RMS √((3·4 + 2·25) / 5) = 3.5;
-    # the gap −5 over 3 seeds is −5 / (3.5 / √3) SEs.
-    assert noise == f"3.5 (n = 5); {-5 / (np.sqrt(62 / 5) / np.sqrt(3)):+.1f} SE"
+    # the gap −5 over 3 seeds is −5 / (3.5 / √3) SEs; the gaps' own RMS is 5.
+    assert noise == f"5.0 / 3.5 (n = 3 / 5); {-5 / (np.sqrt(62 / 5) / np.sqrt(3)):+.1f} SE"
     assert (tmp_path / "benchmarks" / "twin" / "twin_why.png").stat().st_size > 0
 
 
