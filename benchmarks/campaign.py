@@ -70,9 +70,10 @@ class Unit:
 # --- (a) twin training runs on walker states ----------------------------------------------
 
 TWIN_SEEDS = (0, 1, 2, 3, 4)
-#: FB's paired gap kept one sign over seeds 0-4 although its weights differ from the
-#: authors' as much as from another stream of ours: five more seeds, each with its control.
-FB_EXTRA_SEEDS = (5, 6, 7, 8, 9)
+#: Five more seeds, each with its control cell (another stream), where seeds 0-4 left a
+#: paired gap that the controls did not explain: FB's kept one sign over seeds 0-4 (and was
+#: gone at ten), HILP's is about two standard errors of its controls' spread.
+EXTRA_SEEDS = {"fb": (5, 6, 7, 8, 9), "hilp": (5, 6, 7, 8, 9)}
 
 
 def _twin_states_args(work: Path) -> argparse.Namespace:
@@ -169,7 +170,8 @@ def twin_weights(method: str, seed: int) -> Unit:
 
     def waits() -> str | None:
         wanted = ["twin_states", "twin_control",
-                  *(["twin_timing"] if method in TIMED_METHODS else [])]
+                  *(["twin_timing"] if method in TIMED_METHODS and seed in TWIN_SEEDS
+                    else [])]
         missing = [b for b in wanted if f"{method}_s{seed}" not in results.load_units(b)]
         return f"waits for {', '.join(f'{b}/{method}_s{seed}' for b in missing)}" if missing \
             else None
@@ -391,10 +393,15 @@ def _recorded_precision(folder: Path) -> str:
     return json.loads((folder / "config.json").read_text())["precision"]
 
 
+def _extra_seed_units(method: str) -> list[Unit]:
+    return [u for s in EXTRA_SEEDS[method] for u in (twin_states(method, s),
+                                                     twin_control(method, s))]
+
+
 def all_units() -> list[Unit]:
     """The queue, in order: this CPU family's equivalence check; the state twins seed by seed
-    (so a partial campaign has every method), their cross-evaluations, FB's extra seeds and
-    the control cells (another stream; the authors' target timing);
+    (so a partial campaign has every method), their cross-evaluations, FB's extra seeds, the
+    control cells (another stream; the authors' target timing), HILP's extra seeds;
     the pixel twins; the stability screen; the pixel learning curves (budget by budget)."""
     import stability
 
@@ -402,12 +409,12 @@ def all_units() -> list[Unit]:
     return [equivalence_unit(),
             *(twin_states(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *(twin_cross(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
-            # FB's gap is the one the controls leave unexplained: its extra seeds come first
-            *(u for s in FB_EXTRA_SEEDS for u in (twin_states("fb", s), twin_control("fb", s))),
+            *_extra_seed_units("fb"),  # the gap the controls left unexplained first
             *(twin_control(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *(twin_timing(m, s) for s in TWIN_SEEDS for m in TIMED_METHODS),
+            *_extra_seed_units("hilp"),
             *(twin_weights(m, s) for m in results.TWIN_METHODS
-              for s in (*TWIN_SEEDS, *(FB_EXTRA_SEEDS if m == "fb" else ()))),
+              for s in (*TWIN_SEEDS, *EXTRA_SEEDS.get(m, ()))),
             *(twin_pixels(s) for s in PIXEL_TWIN_SEEDS),
             *(twin_pixels(s, "bf16") for s in PIXEL_TWIN_SEEDS),
             *stability.units(Unit),
