@@ -485,27 +485,50 @@ def print_queue(work: Path, units: list[Unit]) -> None:
     print(f"{len(units)} pending, ETA {total / 3600:.1f} h on this machine", flush=True)
 
 
+class RunningClock:
+    """Seconds a unit has run: wall time read every ``period`` seconds, each interval counted
+    up to twice the period, so a stopped process (``kill -STOP`` to free its core, a
+    suspended machine) does not count its pause into the unit's time and the ETA."""
+
+    def __init__(self, seconds: float = 0.0, period: float = 10.0,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.seconds, self.period, self.clock = seconds, period, clock
+        self.last = clock()
+
+    def tick(self) -> float:
+        now = self.clock()
+        self.seconds += min(now - self.last, 2 * self.period)
+        self.last = now
+        return self.seconds
+
+
 def run_unit(work: Path, unit: Unit, commit: bool) -> Path:
-    """Run one unit to its file; the wall time is recorded every minute, so a unit that is
-    cut off keeps what it measured for the ETA."""
+    """Run one unit to its file; its running time is recorded every minute, so a unit that
+    is cut off keeps what it measured for the ETA."""
     from srcp_gym.atomic import write_json_atomic
 
     timing = _timing_file(work, unit)
     timing.parent.mkdir(parents=True, exist_ok=True)
-    before, start = measured_seconds(work, unit), time.monotonic()
+    clock = RunningClock(measured_seconds(work, unit))
     stop = threading.Event()
 
     def tick() -> None:
-        while not stop.wait(60):
-            write_json_atomic(timing, {"seconds": before + time.monotonic() - start})
+        n = 0
+        while not stop.wait(clock.period):
+            n += 1
+            seconds = clock.tick()
+            if n % 6 == 0:
+                write_json_atomic(timing, {"seconds": seconds})
 
-    threading.Thread(target=tick, daemon=True).start()
+    thread = threading.Thread(target=tick, daemon=True)
+    thread.start()
     try:
         record = unit.run(work)
     finally:
         stop.set()
-        write_json_atomic(timing, {"seconds": before + time.monotonic() - start})
-    record["unit_seconds"] = before + time.monotonic() - start
+        thread.join()
+        write_json_atomic(timing, {"seconds": clock.tick()})
+    record["unit_seconds"] = clock.seconds
     path = results.write_unit(unit.benchmark, unit.name, record)
     print(f"done: {unit.key} in {record['unit_seconds'] / 60:.1f} min -> "
           f"{results.shown(path)}", flush=True)

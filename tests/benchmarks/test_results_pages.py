@@ -110,6 +110,20 @@ def test_queue_skips_finished_units_and_keeps_a_cut_off_unit_pending(results_dir
     assert record["value"] == "c" and record["unit_seconds"] >= 0
 
 
+def test_a_units_time_leaves_out_a_pause_of_its_process():
+    """A screen unit whose process stood still for 52 minutes (its training log shows the
+    gap) recorded 64 minutes for about 11 of running, and every later screen's ETA said an
+    hour."""
+    now = [100.0]
+    clock = campaign.RunningClock(seconds=30.0, period=10.0, clock=lambda: now[0])
+    for step in (10, 10, 13):  # ticks on time, or a little late under load
+        now[0] += step
+        clock.tick()
+    assert clock.seconds == 30 + 33
+    now[0] += 3120  # stopped: no tick for 52 minutes
+    assert clock.tick() == 30 + 33 + 20  # at most two periods of a pause count
+
+
 def test_a_failing_unit_stays_pending_and_the_queue_goes_on(results_dir, tmp_path,
                                                             monkeypatch):
     def broken(work):
