@@ -563,6 +563,9 @@ def main(argv: list[str] | None = None) -> None:
     print_queue(args.work, units)
     if args.list:
         return
+    if args.commit and (lock := results.stale_git_lock()):
+        print(f"warning: {lock} is left from a git that did not finish: with it, no unit can "
+              "be committed; remove it if no git command is running", flush=True)
     print(f"campaign on {pin(args.cpus)}, work in {args.work}", flush=True)
     failed: list[str] = []
     for unit in units:

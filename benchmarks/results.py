@@ -83,6 +83,17 @@ def load_units(benchmark: str) -> dict[str, dict[str, Any]]:
     return {p.stem: json.loads(p.read_text()) for p in sorted(folder.glob("*.json"))}
 
 
+def stale_git_lock(older_than_s: float = 60.0) -> Path | None:
+    """``.git/index.lock`` left by a git killed mid-commit (a session's end), or None: with
+    it there, every commit of a unit would fail."""
+    lock = REPO / ".git" / "index.lock"
+    try:
+        age = time.time() - lock.stat().st_mtime
+    except OSError:
+        return None
+    return lock if age > older_than_s else None
+
+
 def commit_unit(path: Path, tries: int = 5) -> bool:
     """``git commit`` of that one file, with the pages re-rendered from it; a page with
     uncommitted edits of someone else's is left alone (render it by hand)."""

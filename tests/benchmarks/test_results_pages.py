@@ -124,6 +124,25 @@ def test_a_units_time_leaves_out_a_pause_of_its_process():
     assert clock.tick() == 30 + 33 + 20  # at most two periods of a pause count
 
 
+def test_a_stale_git_lock_is_named_before_the_queue_starts(tmp_path, monkeypatch, capsys):
+    """A session's end killed git mid-commit: its index.lock made every later unit's commit
+    fail, each with the same message at the end of a long log."""
+    import os
+
+    monkeypatch.setattr(results, "REPO", tmp_path)
+    (tmp_path / ".git").mkdir()
+    assert results.stale_git_lock() is None
+    lock = tmp_path / ".git" / "index.lock"
+    lock.touch()
+    assert results.stale_git_lock() is None  # a git at work holds it for a moment
+    os.utime(lock, (0, 0))
+    assert results.stale_git_lock() == lock
+    monkeypatch.setattr(campaign, "pending", lambda only: [])
+    monkeypatch.setattr(campaign, "pin", lambda cpus: "no cores")
+    campaign.main(["--commit", "--work", str(tmp_path / "work")])
+    assert f"warning: {lock} is left from a git that did not finish" in capsys.readouterr().out
+
+
 def test_a_failing_unit_stays_pending_and_the_queue_goes_on(results_dir, tmp_path,
                                                             monkeypatch):
     def broken(work):
