@@ -426,12 +426,30 @@ def evaluate_run(run: str | os.PathLike, tasks: list[str] | None = None,
     if result.meta["episode_steps"] != full:  # shorter episodes give other returns
         result.settings["len"] = result.meta["episode_steps"]
     path = inside(run / "eval", result.filename)
-    if path.exists():
-        try:
-            result = result.merged_into(ZeroShotResult.load(path))
-        except ValueError:
-            pass  # an unreadable earlier file is replaced (atomically) by this one
+    older = _readable_result(path)
+    if older is not None and older.meta.get("steps", result.meta["steps"]) != \
+            result.meta["steps"]:
+        # An earlier model's evaluation (the run trained on since): kept under its step, as
+        # an evaluation of that checkpoint is named, never merged into this model's file.
+        older.settings["step"] = int(older.meta["steps"])
+        step_path = inside(run / "eval", older.filename)
+        kept = _readable_result(step_path)
+        (older.merged_into(kept) if kept is not None else older).save(step_path)
+        older = None
+    if older is not None:
+        result = result.merged_into(older)
     return result.save(path)
+
+
+def _readable_result(path: Path) -> ZeroShotResult | None:
+    """The result in ``path``; None when there is none or it cannot be read (an unreadable
+    earlier file is replaced, atomically, by the new one)."""
+    if not path.exists():
+        return None
+    try:
+        return ZeroShotResult.load(path)
+    except ValueError:
+        return None
 
 
 def inside(folder: Path, name: str) -> Path:

@@ -359,6 +359,29 @@ def test_evaluations_with_other_settings_or_tasks_keep_earlier_results(walker_da
     assert "corrupt.json" in capsys.readouterr().err
 
 
+def test_a_run_trained_on_keeps_its_earlier_evaluation_apart(walker_data, tmp_path):
+    """Trained on past an evaluation, then evaluated on one task: the new file merged the
+    earlier model's other tasks in and labelled them all with the new step count."""
+    run = tmp_path / "run"
+    assert main(pretrain_args(walker_data, run, 1, "--method", "hilp")) == 0
+    base = ["eval", "--run", str(run), "--inference-transitions", "40",
+            "--max-episode-steps", "5", "--episodes", "1", "--no-progress"]
+    assert main([*base, "--tasks", "walk", "stand"]) == 0
+    (first,) = (run / "eval").glob("*.json")
+    earlier = json.loads(first.read_text())
+    assert main(pretrain_args(walker_data, run, 2, "--method", "hilp", "--resume")) == 0
+    assert main([*base, "--tasks", "walk"]) == 0
+    now = json.loads(first.read_text())
+    assert now["meta"]["steps"] == 2 and set(now["returns"]) == {"walk"}
+    (kept,) = [f for f in (run / "eval").glob("*.json") if f != first]
+    assert "step-1" in kept.name
+    kept = json.loads(kept.read_text())
+    assert kept["meta"]["steps"] == 1 and kept["returns"] == earlier["returns"]
+    assert main([*base, "--tasks", "stand"]) == 0  # the same model: joins its file
+    assert set(json.loads(first.read_text())["returns"]) == {"walk", "stand"}
+    assert len(list((run / "eval").glob("*.json"))) == 2
+
+
 def test_an_evaluation_seed_is_a_setting_not_another_run(walker_data, tmp_path, capsys):
     """`eval --seed 7` of a seed-0 run: the result keeps training seed 0 and records the
     evaluation seed among its settings, so the report neither lists a run "seed7" nor pools
