@@ -7,7 +7,7 @@ import json
 import os
 import shutil
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -130,13 +130,15 @@ def learning_curves(run_dirs: Sequence[Path], path: Path) -> Path | None:
 
 
 def settings_table(results: Sequence[ZeroShotResult]) -> str:
-    """How each method was evaluated: protocol, actions, rounds × episodes, inference."""
-    rows = sorted({(r.method, r.protocol, r.mode, f"{r.n_rounds} × {r.n_episodes}",
+    """How each method was trained and evaluated: gradient steps, protocol, actions,
+    rounds × episodes, inference."""
+    rows = sorted({(r.method, str(r.meta.get("steps", "?")), r.protocol, r.mode,
+                    f"{r.n_rounds} × {r.n_episodes}",
                     str(r.n_inference) if r.protocol == "reward" else "–",
                     ", ".join(f"{k}={v}" for k, v in sorted(r.settings.items())) or "–")
                    for r in results})
-    lines = ["| method | protocol | actions | rounds × episodes per task | inference transitions "
-             "| options |", "| --- | --- | --- | --- | --- | --- |"]
+    lines = ["| method | gradient steps | protocol | actions | rounds × episodes per task | "
+             "inference transitions | options |", "| --- | --- | --- | --- | --- | --- | --- |"]
     lines += ["| " + " | ".join(row) + " |" for row in rows]
     return "\n".join(lines) + "\n"
 
@@ -160,6 +162,23 @@ def episode_lengths(results: Sequence[ZeroShotResult]) -> dict[tuple[str, str], 
         raise ValueError(f"{domain} {task} pools episodes of {both} steps in one row: report "
                          "results of one episode length together.")
     return {k: next(iter(v)) for k, v in seen.items()}
+
+
+def check_training_budgets(results: Sequence[ZeroShotResult]) -> None:
+    """Refuse a column that would pool, as seeds, models trained for different numbers of
+    gradient steps (a run trained on, reported beside its sister runs)."""
+    seen: dict[tuple[str, str, str, str], set[int]] = {}
+    for r in results:
+        if "steps" in r.meta:  # files written before the step count was recorded: unknown
+            seen.setdefault((r.method, r.protocol, r.estimand, r.domain), set()).add(
+                int(r.meta["steps"]))
+    mixed = {k: v for k, v in seen.items() if len(v) > 1}
+    if mixed:
+        (method, _, _, domain), steps = sorted(mixed.items())[0]
+        both = " and ".join(map(str, sorted(steps)))
+        raise ValueError(f"{method} on {domain} pools models trained for {both} gradient "
+                         "steps as seeds: report one budget at a time (`srcp analyze budget` "
+                         "compares budgets).")
 
 
 def _lengths_note(lengths: dict[tuple[str, str], int]) -> str:
@@ -248,11 +267,14 @@ def _difference_from_clean(clean, other) -> str:
 
 def write_report(paths: Sequence[str | os.PathLike], out: str | os.PathLike,
                  preamble: str | None = None,
-                 pictures: Sequence[tuple[str | os.PathLike, str]] = ()) -> Path:
+                 pictures: Sequence[tuple[str | os.PathLike, str]] = (),
+                 labels: Mapping[str | os.PathLike, str] | None = None) -> Path:
     """Build `out/report.md` from result JSON files and/or run folders holding them.
 
     ``preamble`` is said first (e.g. that this is a smoke run, and its budget); ``pictures``
-    are ``(file, caption)`` pairs copied next to the report and embedded at its end."""
+    are ``(file, caption)`` pairs copied next to the report and embedded at its end;
+    ``labels`` names the column of a run folder's results (runs of one method with other
+    settings, e.g. a sweep's cells, are then not pooled as seeds)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     named: list[Path] = []  # files the user named: each must be a result
@@ -268,12 +290,17 @@ def write_report(paths: Sequence[str | os.PathLike], out: str | os.PathLike,
             raise FileNotFoundError(f"{p} is neither a run folder nor a result .json file.")
     results = [ZeroShotResult.load(f) for f in named]  # raises, naming the file
     skipped = []
+    label_of = {Path(k).resolve(): v for k, v in (labels or {}).items()}
     for f in found:
         try:
-            results.append(ZeroShotResult.load(f))
+            r = ZeroShotResult.load(f)
         except ValueError:
             if f.parent.name == "eval":
                 skipped.append(f)  # config.json etc. beside eval/ are not results
+            continue
+        folder = (f.parent.parent if f.parent.name == "eval" else f.parent).resolve()
+        r.method = label_of.get(folder, r.method)
+        results.append(r)
     if skipped:
         warnings.warn(f"Skipped {len(skipped)} unreadable result file(s): "
                       + ", ".join(map(str, skipped)), stacklevel=2)
@@ -292,6 +319,7 @@ def write_report(paths: Sequence[str | os.PathLike], out: str | os.PathLike,
         by_distraction.setdefault(r.settings.get("distraction"), []).append(r)
     clean = by_distraction.pop(None, [])
     lengths = episode_lengths(results)  # before any table: a mixed row is refused
+    check_training_budgets(results)
     table = aggregate(clean or results)
     (out / "results.csv").write_text(to_csv(table))
     runs = sorted({f"{r.method}/{r.domain}/{r.dataset}/seed{r.seed}" for r in results})

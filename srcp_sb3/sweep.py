@@ -149,6 +149,18 @@ def cell_name(values: Mapping[str, Any]) -> str:
     return ",".join(f"{k}={format_value(v)}" for k, v in values.items())
 
 
+def report_labels(states: list[CellState]) -> dict[Path, str]:
+    """The report's column of each cell: its method, and the values of the axes other than
+    method and seed (``srcp [steps=1000]``), so that cells of other settings are not pooled
+    as seeds; empty when only methods and seeds vary."""
+    labels = {}
+    for s in states:
+        other = {k: v for k, v in s.cell.values.items() if k not in ("method", "seed")}
+        if other:
+            labels[s.folder] = f"{s.cell.config.method} [{cell_name(other)}]"
+    return labels
+
+
 def expand_grid(spec: SweepSpec) -> list[Cell]:
     """Every combination of the axes (the last axis varies fastest), as named cells."""
     keys = list(spec.axes)
@@ -585,7 +597,9 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, address: str | None = None,
     if report and finished and (todo or not target.exists()):
         from .report import write_report
 
-        report_path = write_report([str(f) for f in finished], out / "report")
+        report_path = write_report([str(f) for f in finished], out / "report",
+                                   labels=report_labels(
+                                       [s for s in states if s.folder in finished]))
     elif target.exists():
         report_path = target
     write_json_atomic(out / "status.json", {

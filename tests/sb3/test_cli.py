@@ -350,7 +350,7 @@ def test_evaluations_with_other_settings_or_tasks_keep_earlier_results(walker_da
     same = [str(f) for f in files if "len-3" not in f.name]
     assert main(["report", *same, "--out", str(tmp_path / "rep")]) == 0
     text = (tmp_path / "rep" / "report.md").read_text()
-    assert "## Evaluation settings" in text and "| hilp | reward | stochastic | 1 × 2 |" in text
+    assert "## Evaluation settings" in text and "| hilp | 1 | reward | stochastic | 1 × 2 |" in text
     assert "hilp [inf40_len-5_deterministic]" in text  # settings are not averaged together
 
     bad = tmp_path / "corrupt.json"
@@ -380,6 +380,25 @@ def test_a_run_trained_on_keeps_its_earlier_evaluation_apart(walker_data, tmp_pa
     assert main([*base, "--tasks", "stand"]) == 0  # the same model: joins its file
     assert set(json.loads(first.read_text())["returns"]) == {"walk", "stand"}
     assert len(list((run / "eval").glob("*.json"))) == 2
+
+
+def test_a_report_does_not_pool_two_budgets_as_seeds(walker_data, tmp_path, capsys):
+    runs = [tmp_path / "short", tmp_path / "long"]
+    for run, steps in zip(runs, (1, 2), strict=True):
+        assert main(pretrain_args(walker_data, run, steps, "--method", "hilp")) == 0
+        assert main(["eval", "--run", str(run), "--tasks", "stand", "--episodes", "1",
+                     "--inference-transitions", "40", "--max-episode-steps", "5",
+                     "--no-progress"]) == 0
+    assert main(["report", *map(str, runs), "--out", str(tmp_path / "rep")]) == 1
+    err = capsys.readouterr().err
+    assert "hilp on walker pools models trained for 1 and 2 gradient steps as seeds" in err
+    assert main(["report", str(runs[1]), "--out", str(tmp_path / "rep")]) == 0
+    assert "| hilp | 2 | reward |" in (tmp_path / "rep" / "report.md").read_text()
+    from srcp_sb3.report import write_report  # a sweep names each cell's column
+
+    text = write_report(runs, tmp_path / "rep3", labels={
+        runs[0]: "hilp [steps=1]", str(runs[1]): "hilp [steps=2]"}).read_text()
+    assert "| hilp [steps=1] | 1 | reward |" in text and "| hilp [steps=2] | 2 |" in text
 
 
 def test_an_evaluation_seed_is_a_setting_not_another_run(walker_data, tmp_path, capsys):

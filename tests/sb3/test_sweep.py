@@ -18,11 +18,13 @@ from srcp_sb3.cli import main
 from srcp_sb3.runs import RunConfig, checkpoints, model_steps, pretrain
 from srcp_sb3.sweep import (
     RAY_RECORD,
+    CellState,
     RayRecord,
     cell_name,
     expand_grid,
     parse_spec,
     process_start,
+    report_labels,
     run_sweep,
     stop_stale_ray,
 )
@@ -73,6 +75,19 @@ def test_grid_expansion_and_names():
     # Two dataset paths with one name: numbered, not one folder.
     names = [c.name for c in expand_grid(parse_spec({"dataset": ["/x/rnd", "/y/rnd"]}))]
     assert names == ["dataset=rnd,cell=1", "dataset=rnd,cell=2"]
+
+
+def test_the_report_keeps_cells_of_other_settings_apart():
+    """A sweep over steps or hyperparameters reported every cell of a method as one column,
+    its settings pooled as seeds."""
+    only_seeds = expand_grid(parse_spec({"method": ["srcp", "fb"], "seed": [0, 1]}))
+    assert report_labels([CellState(c, Path(c.name)) for c in only_seeds]) == {}
+    cells = expand_grid(parse_spec({"steps": [100, 200], "seed": [0, 1],
+                                    "hyperparameters": [{"z_dim": 8}]}))
+    labels = report_labels([CellState(c, Path(c.name)) for c in cells])
+    assert labels[Path("steps=100,seed=1,hyperparameters=z_dim-8")] == \
+        "srcp [steps=100,hyperparameters=z_dim-8]"
+    assert len(set(labels.values())) == 2  # one column per budget, seeds pooled within it
 
 
 def test_spec_errors(tmp_path, capsys):
