@@ -533,19 +533,27 @@ def aggregate(results: Iterable[ZeroShotResult], metric: str = "return"
 
     ``metric="return"`` (every result) or ``"success"`` (goal-reaching results only, in %).
     A method evaluated with several settings of one protocol (other than the episode and
-    round counts) gets a column per setting, ``"method [estimand]"``, so that they are not
-    averaged together.
+    round counts) gets a column per setting, ``"method [estimand]"``, and so do models of one
+    method trained on other observations or for other numbers of gradient steps
+    (``"srcp [3000 steps]"``), so that they are not averaged together as seeds.
     """
     if metric not in ("return", "success"):
         raise ValueError(f"metric must be 'return' or 'success', got {metric!r}")
     results = list(results)
-    tags: dict[tuple[str, str], set[str]] = defaultdict(set)
+
+    def parts(r: ZeroShotResult) -> tuple[str, str, str]:
+        steps = r.meta.get("steps")  # None: written before it was recorded
+        known = steps is not None and "step" not in r.settings  # a checkpoint's: in estimand
+        return r.estimand, r.obs_type, f"{steps} steps" if known else ""
+
+    seen: dict[tuple[str, str], set[tuple[str, str, str]]] = defaultdict(set)
     for r in results:
-        tags[(r.method, r.protocol)].add(r.estimand)
+        seen[(r.method, r.protocol)].add(parts(r))
     table: dict[str, dict[tuple[str, str], list[float]]] = defaultdict(lambda: defaultdict(list))
     for r in results:
-        key = (r.method, r.protocol)
-        column = r.method if len(tags[key]) == 1 else f"{r.method} [{r.estimand}]"
+        variants = seen[(r.method, r.protocol)]
+        varying = [p for i, p in enumerate(parts(r)) if p and len({v[i] for v in variants}) > 1]
+        column = f"{r.method} [{', '.join(varying)}]" if varying else r.method
         values = r.returns if metric == "return" else r.success
         for task, per_episode in values.items():
             scale = 100.0 if metric == "success" else 1.0  # success rates in percent

@@ -164,23 +164,6 @@ def episode_lengths(results: Sequence[ZeroShotResult]) -> dict[tuple[str, str], 
     return {k: next(iter(v)) for k, v in seen.items()}
 
 
-def check_training_budgets(results: Sequence[ZeroShotResult]) -> None:
-    """Refuse a column that would pool, as seeds, models trained for different numbers of
-    gradient steps (a run trained on, reported beside its sister runs)."""
-    seen: dict[tuple[str, str, str, str], set[int]] = {}
-    for r in results:
-        if "steps" in r.meta:  # files written before the step count was recorded: unknown
-            seen.setdefault((r.method, r.protocol, r.estimand, r.domain), set()).add(
-                int(r.meta["steps"]))
-    mixed = {k: v for k, v in seen.items() if len(v) > 1}
-    if mixed:
-        (method, _, _, domain), steps = sorted(mixed.items())[0]
-        both = " and ".join(map(str, sorted(steps)))
-        raise ValueError(f"{method} on {domain} pools models trained for {both} gradient "
-                         "steps as seeds: report one budget at a time (`srcp analyze budget` "
-                         "compares budgets).")
-
-
 def _lengths_note(lengths: dict[tuple[str, str], int]) -> str:
     per_domain = sorted({(d, n) for (d, _), n in lengths.items()})
     return "Episode length: " + ", ".join(f"{d} {n} steps" for d, n in per_domain) + "."
@@ -319,7 +302,6 @@ def write_report(paths: Sequence[str | os.PathLike], out: str | os.PathLike,
         by_distraction.setdefault(r.settings.get("distraction"), []).append(r)
     clean = by_distraction.pop(None, [])
     lengths = episode_lengths(results)  # before any table: a mixed row is refused
-    check_training_budgets(results)
     table = aggregate(clean or results)
     (out / "results.csv").write_text(to_csv(table))
     runs = sorted({f"{r.method}/{r.domain}/{r.dataset}/seed{r.seed}" for r in results})

@@ -382,23 +382,25 @@ def test_a_run_trained_on_keeps_its_earlier_evaluation_apart(walker_data, tmp_pa
     assert len(list((run / "eval").glob("*.json"))) == 2
 
 
-def test_a_report_does_not_pool_two_budgets_as_seeds(walker_data, tmp_path, capsys):
+def test_a_report_does_not_pool_two_budgets_as_seeds(walker_data, tmp_path):
+    """Runs of one method trained for other numbers of steps were averaged as its seeds."""
     runs = [tmp_path / "short", tmp_path / "long"]
     for run, steps in zip(runs, (1, 2), strict=True):
         assert main(pretrain_args(walker_data, run, steps, "--method", "hilp")) == 0
         assert main(["eval", "--run", str(run), "--tasks", "stand", "--episodes", "1",
                      "--inference-transitions", "40", "--max-episode-steps", "5",
                      "--no-progress"]) == 0
-    assert main(["report", *map(str, runs), "--out", str(tmp_path / "rep")]) == 1
-    err = capsys.readouterr().err
-    assert "hilp on walker pools models trained for 1 and 2 gradient steps as seeds" in err
-    assert main(["report", str(runs[1]), "--out", str(tmp_path / "rep")]) == 0
-    assert "| hilp | 2 | reward |" in (tmp_path / "rep" / "report.md").read_text()
+    assert main(["report", *map(str, runs), "--out", str(tmp_path / "rep")]) == 0
+    text = (tmp_path / "rep" / "report.md").read_text()
+    assert "hilp [1 steps]" in text and "hilp [2 steps]" in text
+    assert "| hilp | 1 | reward |" in text and "| hilp | 2 | reward |" in text  # settings
+    assert main(["report", str(runs[1]), "--out", str(tmp_path / "one")]) == 0
+    assert "hilp [" not in (tmp_path / "one" / "report.md").read_text()  # one budget: plain
     from srcp_sb3.report import write_report  # a sweep names each cell's column
 
     text = write_report(runs, tmp_path / "rep3", labels={
-        runs[0]: "hilp [steps=1]", str(runs[1]): "hilp [steps=2]"}).read_text()
-    assert "| hilp [steps=1] | 1 | reward |" in text and "| hilp [steps=2] | 2 |" in text
+        runs[0]: "hilp (a)", str(runs[1]): "hilp (b)"}).read_text()
+    assert "| hilp (a) | hilp (b) |" in text and "steps]" not in text
 
 
 def test_an_evaluation_seed_is_a_setting_not_another_run(walker_data, tmp_path, capsys):

@@ -445,3 +445,21 @@ def test_an_evaluation_is_a_function_of_its_seed():
         return result.returns["reach_top_left"]
 
     assert episodes(0) == episodes(0) != episodes(1)
+
+
+def test_the_table_keeps_observations_and_budgets_apart():
+    """States and pixels runs of one method, or two budgets, were averaged as its seeds."""
+    def result(seed, obs_type="pixels", steps=1000, value=1.0):
+        return ZeroShotResult(method="srcp", domain="walker", dataset="rnd", seed=seed,
+                              obs_type=obs_type, n_inference=100, returns={"walk": [value]},
+                              meta={"steps": steps})
+
+    assert aggregate([result(0), result(1, value=3.0)]) == {"srcp": {("walker", "walk"):
+                                                                     [1.0, 3.0]}}
+    table = aggregate([result(0), result(1, obs_type="states"), result(2, steps=3000)])
+    assert table == {"srcp [pixels, 1000 steps]": {("walker", "walk"): [1.0]},
+                     "srcp [states, 1000 steps]": {("walker", "walk"): [1.0]},
+                     "srcp [pixels, 3000 steps]": {("walker", "walk"): [1.0]}}
+    old = result(3)
+    old.meta = {}  # written before the step count was recorded: not pooled with a known one
+    assert sorted(aggregate([result(0), old])) == ["srcp", "srcp [1000 steps]"]
