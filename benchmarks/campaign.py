@@ -72,8 +72,8 @@ class Unit:
 TWIN_SEEDS = (0, 1, 2, 3, 4)
 #: Five more seeds, each with its control cell (another stream), where seeds 0-4 left a
 #: paired gap that the controls did not explain: FB's kept one sign over seeds 0-4 (and was
-#: gone at ten), HILP's is about two standard errors of its controls' spread.
-EXTRA_SEEDS = {"fb": (5, 6, 7, 8, 9), "hilp": (5, 6, 7, 8, 9)}
+#: gone at ten); SRCP's is about four standard errors of its controls' spread, HILP's two.
+EXTRA_SEEDS = {"fb": (5, 6, 7, 8, 9), "srcp": (5, 6, 7, 8, 9), "hilp": (5, 6, 7, 8, 9)}
 
 
 def _twin_states_args(work: Path) -> argparse.Namespace:
@@ -401,7 +401,8 @@ def _extra_seed_units(method: str) -> list[Unit]:
 def all_units() -> list[Unit]:
     """The queue, in order: this CPU family's equivalence check; the state twins seed by seed
     (so a partial campaign has every method), their cross-evaluations, FB's extra seeds, the
-    control cells (another stream; the authors' target timing), HILP's extra seeds;
+    control cells (another stream; the authors' target timing), SRCP's and HILP's extra
+    seeds;
     the pixel twins; the stability screen; the pixel learning curves (budget by budget)."""
     import stability
 
@@ -412,7 +413,7 @@ def all_units() -> list[Unit]:
             *_extra_seed_units("fb"),  # the gap the controls left unexplained first
             *(twin_control(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *(twin_timing(m, s) for s in TWIN_SEEDS for m in TIMED_METHODS),
-            *_extra_seed_units("hilp"),
+            *_extra_seed_units("srcp"), *_extra_seed_units("hilp"),
             *(twin_weights(m, s) for m in results.TWIN_METHODS
               for s in (*TWIN_SEEDS, *EXTRA_SEEDS.get(m, ()))),
             *(twin_pixels(s) for s in PIXEL_TWIN_SEEDS),
