@@ -89,8 +89,11 @@ def infer_skill_from_rewards(phi: Tensor, rewards: Tensor,
             phi, r = phi[keep], r[keep]
         # z's direction does not depend on the reward scale; tiny rewards (a gaussian
         # tolerance's tails, ~1e-20) would otherwise give a z below normalize's epsilon.
-        z = torch.linalg.lstsq(phi, _unit_scale(r)[:, None]).solution[:, 0]
-        return normalize_skill(z)
+        # Solved in float64: float32 LAPACK rounds by the inputs' memory alignment, so one
+        # batch gave a z differing in the 5th digit from call to call (ill-conditioned φ).
+        wide = phi.dtype if phi.device.type == "mps" else torch.float64  # MPS has no float64
+        z = torch.linalg.lstsq(phi.to(wide), _unit_scale(r).to(wide)[:, None]).solution[:, 0]
+        return normalize_skill(z.to(phi.dtype))
 
 
 def goal_skill(phi_s: Tensor, phi_g: Tensor) -> Tensor:
