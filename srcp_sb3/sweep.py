@@ -592,14 +592,14 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, address: str | None = None,
                 if record is not None:
                     record.update()
     report_path = None
-    finished = [s.folder for s in states if s.status in ("done", "skipped")]
+    done = [s for s in states if s.status in ("done", "skipped")]
+    finished = [s.folder for s in done]
     target = out / "report" / "report.md"
     if report and finished and (todo or not target.exists()):
         from .report import write_report
 
         report_path = write_report([str(f) for f in finished], out / "report",
-                                   labels=report_labels(
-                                       [s for s in states if s.folder in finished]))
+                                   labels=report_labels(done))
     elif target.exists():
         report_path = target
     write_json_atomic(out / "status.json", {
