@@ -402,28 +402,33 @@ def _extra_seed_units(method: str) -> list[Unit]:
 def all_units() -> list[Unit]:
     """The queue, in order: this CPU family's equivalence check; the state twins seed by seed
     (so a partial campaign has every method), their cross-evaluations, FB's extra seeds, the
-    control cells (another stream; the authors' target timing), SRCP's and HILP's extra
-    seeds;
-    the pixel twins; the stability screen; the pixel learning curves (budget by budget)."""
+    control cells (another stream; the authors' target timing); the pixel twins; the
+    stability diagnosis and screen; HILP's extra seeds (its gap is still unexplained); the
+    stability confirmation; the pixel learning curves (budget by budget); SRCP's extra seeds
+    (the target timing explains its gap) last."""
     import stability
 
     plan = curve_plan()
+    stable = stability.units(Unit)
+    confirms = [u for u in stable if u.name.startswith("confirm_")]
     return [equivalence_unit(),
             *(twin_states(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *(twin_cross(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *_extra_seed_units("fb"),  # the gap the controls left unexplained first
             *(twin_control(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *(twin_timing(m, s) for s in TWIN_SEEDS for m in TIMED_METHODS),
-            *_extra_seed_units("srcp"), *_extra_seed_units("hilp"),
-            *(twin_weights(m, s) for m in results.TWIN_METHODS
-              for s in (*TWIN_SEEDS, *EXTRA_SEEDS.get(m, ()))),
             *(twin_pixels(s) for s in PIXEL_TWIN_SEEDS),
             *(twin_pixels(s, "bf16") for s in PIXEL_TWIN_SEEDS),
-            *stability.units(Unit),
+            *(u for u in stable if u not in confirms),
+            *_extra_seed_units("hilp"),
+            *(twin_weights(m, s) for m in results.TWIN_METHODS
+              for s in (*TWIN_SEEDS, *EXTRA_SEEDS.get(m, ()))),
+            *confirms,
             Unit("pixel_curves", "step_time", "pixel_curves/step_time", 900, pixel_step_time),
             Unit("pixel_curves", "random", "pixel_curves/random", 900, pixel_random),
             *(pixel_curve(m, 0, b) for b in CURVE_BUDGETS for m in CURVE_METHODS
-              if b in plan[m])]
+              if b in plan[m]),
+            *_extra_seed_units("srcp")]
 
 
 # --- the queue ----------------------------------------------------------------------------

@@ -340,8 +340,8 @@ def plot_diagnosis(obs: str, runs: dict[str, dict[str, Any]], path: Path) -> Pat
 
 
 def units(unit_class: Any) -> list[Any]:
-    """The stability units, in the campaign's order: the states diagnosis, the screen's
-    first seed, the pixel diagnosis, the screen's other seeds."""
+    """The stability units, in the campaign's order: the states diagnosis, the screen (seed
+    by seed), the pixel diagnosis, the confirmation."""
     def diag(obs: str) -> list[Any]:
         return [unit_class("stability", f"diagnose_{obs}_{m}_s0", f"stability/diagnose_{obs}",
                            {"states": 1200, "pixels": 1500}[obs], diagnose(obs, m))
@@ -355,5 +355,4 @@ def units(unit_class: Any) -> list[Any]:
     confirms = [unit_class("stability", f"confirm_{a}_s{s}_{b}", f"stability/confirm_{b}",
                            {3000: 3600, 8000: 6000}[b], confirm(a, s, b))
                 for b in CONFIRM_BUDGETS for s in CONFIRM_SEEDS for a in arms]
-    return [*diag("states"), *screens(SCREEN_SEEDS[:1]), *diag("pixels"),
-            *screens(SCREEN_SEEDS[1:]), *confirms]
+    return [*diag("states"), *screens(SCREEN_SEEDS), *diag("pixels"), *confirms]
