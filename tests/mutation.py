@@ -66,6 +66,8 @@ MUTATIONS = [
              "return None", "tests/sb3/test_wiring.py"),
     Mutation("phi_tau ignored", BF, "self.soft_update_targets(self.target_tau)",
              "self.soft_update_targets(0.005)", "tests/sb3/test_wiring.py"),
+    Mutation("phi targets never move inside the loss", BF, "if self.targets_in_loss:",
+             "if False:", "tests/sb3/test_basic_features.py"),
     Mutation("psi target soft update skipped", RP,
              "soft_update(self.forward_map_target, self.forward_map, self.config.tau)\n"
              "        self.features.update_targets()", "self.features.update_targets()",

@@ -357,26 +357,18 @@ def authors_behaviour(model: Any, agent: str) -> Iterator[list[str]]:
     """Switch documented deviations (docs/fidelity.md) of ours to the authors' behaviour."""
     switched: list[str] = []
     features = getattr(model.policy.representation, "features", None)
-    restore = []
-    if features is not None and hasattr(features, "soft_update_targets"):
-        # fidelity.md "when the feature learners' targets move": sf.py soft-updates HILP's
-        # φ targets inside the loss, before the optimiser step.
-        loss = features.loss
-
-        def loss_then_move(*args: Any, **kwargs: Any) -> Any:
-            out = loss(*args, **kwargs)
-            features.soft_update_targets(features.target_tau)
-            return out
-
-        features.loss, features.update_targets = loss_then_move, lambda: None
-        restore.append(lambda: (vars(features).pop("loss"), vars(features).pop("update_targets")))
-        switched.append("HILP φ targets move before the step (fidelity.md: when the feature "
-                        "learners' targets move)")
+    moved = getattr(features, "targets_in_loss", None)
+    if moved is False:
+        # fidelity.md "when the feature learners' targets move": sf.py soft-updates the
+        # φ targets inside the loss, before the optimiser step (phi_targets_in_loss=True).
+        features.targets_in_loss = True
+        switched.append("φ targets move before the step (phi_targets_in_loss=True; "
+                        "fidelity.md: when the feature learners' targets move)")
     try:
         yield switched
     finally:
-        for r in restore:
-            r()
+        if moved is False:
+            features.targets_in_loss = False
 
 
 def our_batch(batch: dict[str, np.ndarray], dtype: str) -> dict[str, torch.Tensor]:

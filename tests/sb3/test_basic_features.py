@@ -142,6 +142,37 @@ def test_registry_entries_conform(name):
     assert changed == targets
 
 
+@pytest.mark.parametrize("name", ["hilp", "svd_sr"])
+@pytest.mark.parametrize("in_loss", [False, True])
+def test_targets_move_where_the_setting_says(name, in_loss):
+    """``phi_targets_in_loss``: the authors' targets move inside the loss (so this step's
+    loss read the old ones), ours after the optimiser step; never both, never twice."""
+    torch.manual_seed(0)
+    learner = BASIC_FEATURES.get(name)(R, A, Z, H, targets_in_loss=in_loss)
+    with torch.no_grad():  # online != target, so a soft update shows
+        for pname, p in learner.named_parameters():
+            if not _is_target(pname):
+                p.add_(0.1 * torch.randn_like(p))
+
+    def targets():
+        return {k: v.clone() for k, v in learner.state_dict().items() if _is_target(k)}
+
+    start = targets()
+    reference = BASIC_FEATURES.get(name)(R, A, Z, H)
+    reference.load_state_dict(learner.state_dict())
+    inputs = _inputs(learner.uses_goal)
+    torch.testing.assert_close(learner.loss(*inputs).total, reference.loss(*inputs).total)
+    after_loss = targets()
+    learner.update_targets()
+    after_step = targets()
+    reference.update_targets()  # the default: one soft update, after the step
+    moved = {k: v for k, v in reference.state_dict().items() if _is_target(k)}
+    assert any(not torch.equal(start[k], moved[k]) for k in start)
+    for k in start:
+        assert torch.equal(after_loss[k], moved[k] if in_loss else start[k]), k
+        assert torch.equal(after_step[k], moved[k]), k
+
+
 @pytest.mark.parametrize("name", BASIC_FEATURES.names())
 def test_after_update_touches_only_hilp_running_mean(name):
     torch.manual_seed(0)

@@ -65,6 +65,9 @@ class FeaturesConfig:
     phi_mean_momentum: float = 0.995
     #: The learners' learning-rate multiplier (``sf.py``'s ``lr_coef``).
     phi_lr_scale: float = 5.0
+    #: Soft-update HILP's and LRA-SR's φ targets inside the loss, before the optimiser step,
+    #: as ``sf.py`` does; False moves them after the step, with the other targets.
+    phi_targets_in_loss: bool = False
 
     def __post_init__(self) -> None:
         check_config(self, {"hilp_discount": DISCOUNT, "expectile": DISCOUNT, "phi_tau": RATE,
@@ -210,17 +213,39 @@ class AutoEncoderFeatures(_L2Features):
         return Loss(total, {"phi_loss": total})
 
 
-class LowRankSRFeatures(_L2Features):
+class _MovingTargets:
+    """EMA targets moved after the optimiser step (``update_targets``), or with
+    ``targets_in_loss`` right after each loss, before the step, as the authors' ``sf.py``."""
+
+    targets_in_loss: bool = False
+
+    def soft_update_all(self) -> None:
+        raise NotImplementedError
+
+    def _loss_done(self) -> None:
+        if self.targets_in_loss:
+            with torch.no_grad():
+                self.soft_update_all()
+
+    def update_targets(self) -> None:
+        if not self.targets_in_loss:
+            with torch.no_grad():
+                self.soft_update_all()
+
+
+class LowRankSRFeatures(_MovingTargets, _L2Features):
     """LRA-SR (``svd_sr``): the successor representation factored as φ(s)·μ(s')ᵀ.
 
-    Options: ``discount`` (0.99), ``target_tau`` (0.01) of the EMA targets of φ and μ.
+    Options: ``discount`` (0.99), ``target_tau`` (0.01) of the EMA targets of φ and μ,
+    ``targets_in_loss`` (:class:`_MovingTargets`).
     """
 
     @classmethod
     def options(cls, config: FeaturesConfig) -> dict[str, Any]:
         # A model has always passed γ_h and φ's target rate here (srcp ≤ 0.3 matched the
         # signature); kept so saved models train on unchanged.
-        return {"discount": config.hilp_discount, "target_tau": config.phi_tau}
+        return {"discount": config.hilp_discount, "target_tau": config.phi_tau,
+                "targets_in_loss": config.phi_targets_in_loss}
 
     def __init__(
         self,
@@ -231,10 +256,12 @@ class LowRankSRFeatures(_L2Features):
         *,
         discount: float = 0.99,
         target_tau: float = 0.01,
+        targets_in_loss: bool = FeaturesConfig.phi_targets_in_loss,
         **options: Any,
     ) -> None:
         super().__init__(repr_dim, action_dim, z_dim, hidden_dim, **options)
         self.discount, self.target_tau = discount, target_tau
+        self.targets_in_loss = targets_in_loss
         self.mu_net = _phi_net(repr_dim, z_dim, hidden_dim, l2=False)
         self.target_feature_net = copy.deepcopy(self.feature_net).requires_grad_(False)
         self.target_mu_net = copy.deepcopy(self.mu_net).requires_grad_(False)
@@ -246,10 +273,10 @@ class LowRankSRFeatures(_L2Features):
             target_phi, target_mu = self.target_feature_net(h_next), self.target_mu_net(h_next)
             ortho = orthonormality_loss(phi)
         total = lra_sr_loss(phi, self.mu_net(h_next), target_phi, target_mu, self.discount)
+        self._loss_done()
         return Loss(total, {"phi_loss": total, "ortho_loss": ortho})
 
-    @torch.no_grad()
-    def update_targets(self) -> None:
+    def soft_update_all(self) -> None:
         soft_update(self.target_feature_net, self.feature_net, self.target_tau)
         soft_update(self.target_mu_net, self.mu_net, self.target_tau)
 
@@ -271,11 +298,12 @@ class TransitionFeatures(_L2Features):
         return Loss(total, {"phi_loss": total})
 
 
-class HILPFeatures(BasicFeatures, HilbertFeatures):
+class HILPFeatures(_MovingTargets, BasicFeatures, HilbertFeatures):
     """HILP: :class:`HilbertFeatures` (same state-dict keys) behind this interface.
 
     ``phi = φ1 − running_mean``. Options: ``discount`` γ_h (0.96), ``expectile`` (0.5),
-    ``target_tau`` (0.005), ``mean_momentum`` (0.995) of the running mean.
+    ``target_tau`` (0.005), ``mean_momentum`` (0.995) of the running mean,
+    ``targets_in_loss`` (:class:`_MovingTargets`).
     """
 
     uses_goal = True
@@ -285,7 +313,8 @@ class HILPFeatures(BasicFeatures, HilbertFeatures):
     @classmethod
     def options(cls, config: FeaturesConfig) -> dict[str, Any]:
         return {"discount": config.hilp_discount, "expectile": config.expectile,
-                "target_tau": config.phi_tau, "mean_momentum": config.phi_mean_momentum}
+                "target_tau": config.phi_tau, "mean_momentum": config.phi_mean_momentum,
+                "targets_in_loss": config.phi_targets_in_loss}
 
     def __init__(
         self,
@@ -298,6 +327,7 @@ class HILPFeatures(BasicFeatures, HilbertFeatures):
         expectile: float = FeaturesConfig.expectile,
         target_tau: float = FeaturesConfig.phi_tau,
         mean_momentum: float = FeaturesConfig.phi_mean_momentum,
+        targets_in_loss: bool = FeaturesConfig.phi_targets_in_loss,
         **options: Any,
     ) -> None:
         # HilbertFeatures.__init__ sets up the nn.Module; BasicFeatures.__init__ would redo it.
@@ -305,6 +335,7 @@ class HILPFeatures(BasicFeatures, HilbertFeatures):
         self._set_sizes(repr_dim, action_dim, z_dim, hidden_dim, options)
         self.discount, self.expectile = discount, expectile
         self.target_tau, self.mean_momentum = target_tau, mean_momentum
+        self.targets_in_loss = targets_in_loss
         self._last_phi1: Tensor | None = None
 
     def phi(self, h: Tensor) -> Tensor:
@@ -318,6 +349,7 @@ class HILPFeatures(BasicFeatures, HilbertFeatures):
             self, h_obs, h_next, self._goal(h_goal), is_goal, self.discount, self.expectile
         )
         self._last_phi1 = hl.phi1_obs
+        self._loss_done()
         return Loss(hl.loss, {
             "phi_loss": hl.loss,
             "phi_value": hl.value,
@@ -331,7 +363,7 @@ class HILPFeatures(BasicFeatures, HilbertFeatures):
             self.update_running_mean(self._last_phi1, self.mean_momentum)
             self._last_phi1 = None
 
-    def update_targets(self) -> None:
+    def soft_update_all(self) -> None:
         self.soft_update_targets(self.target_tau)
 
 
