@@ -615,9 +615,11 @@ def render_readme_summary() -> str:
                     "difference " + ", ".join(f"{v:.1e} on {k}" for k, v in worst.items())
                     + f" (n = {len(eq)} CPU famil{'y' if len(eq) == 1 else 'ies'}) | "
                     "[twins](docs/benchmarks/twin.md) |")
-    twins = load_units("twin_states")
+    twins, timed = load_units("twin_states"), load_units("twin_timing")
     for method in TWIN_METHODS:
         done = [u for u in twins.values() if u["method"] == method]
+        timed_gap = [_avg(timed[k]["ours"]) - _avg(twins[k]["theirs"]) for k in sorted(twins)
+                     if k in timed and twins[k]["method"] == method]
         if not done:
             continue
         tasks = sorted(done[0]["ours"])
@@ -631,6 +633,9 @@ def render_readme_summary() -> str:
                     + (f"; against our own training's spread under a control "
                        f"perturbation, {test['se']:+.1f} SE (n = {test['n_controls']})"
                        if (test := gap_against_controls(method)) else "")
+                    + (f"; ours with the authors' target timing (`phi_targets_in_loss=True`) "
+                       f"− theirs: {mean_ci(timed_gap)} (n = {len(timed_gap)})"
+                       if timed_gap else "")
                     + " | [twins](docs/benchmarks/twin.md) |")
     pixel = load_units("twin_pixels")
     rows.append(f"| SRCP pixel twins with evaluation | {len(pixel)} of 3 seeds | "
