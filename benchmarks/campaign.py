@@ -575,11 +575,23 @@ def main(argv: list[str] | None = None) -> None:
               "be committed; remove it if no git command is running", flush=True)
     print(f"campaign on {pin(args.cpus)}, work in {args.work}", flush=True)
     failed: list[str] = []
-    for unit in units:
-        why = can_run(unit)
-        if why:
-            print(f"skip: {unit.key}: {why}", flush=True)
-            continue
+    skipped: set[str] = set()
+    while True:
+        # Read the queue afresh after each unit: units that appear meanwhile (the
+        # confirmation once the screen is complete, a result removed to be re-run) join it.
+        unit = None
+        for u in pending(args.only):
+            if u.key in failed:
+                continue
+            if why := can_run(u):
+                if u.key not in skipped:
+                    skipped.add(u.key)
+                    print(f"skip: {u.key}: {why}", flush=True)
+                continue
+            unit = u
+            break
+        if unit is None:
+            break
         print(f"start: {unit.key}", flush=True)
         try:
             run_unit(args.work, unit, args.commit)

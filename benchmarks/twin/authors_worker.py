@@ -233,6 +233,11 @@ def run(job: dict[str, Any]) -> dict[str, Any]:
                      + ("" if dtype == torch.float32 else " and cast to float64"))
     if dtype != torch.float32:
         shims.append("float64: sample_z's float32 draw is given in float64")
+        # sf.py/srcp.py build HILP's rewards and masks with .float(), so γ_h·mask is
+        # float32(0.96) in a float64 run: a 2e-8 relative change of every TD target that
+        # their float32 runs (and ours) do not have. In float64 .float() keeps float64.
+        torch.Tensor.float = lambda self, *a, **k: self.to(dtype)
+        shims.append("float64: Tensor.float() keeps float64 (HILP's γ_h·mask)")
 
     # The same Adam ε on both sides (the harness's --adam-eps; the authors' is 1e-8).
     for opt in vars(agent).values():

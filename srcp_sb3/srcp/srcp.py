@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import copy
 import difflib
+import functools
 import inspect
 import io
 import pathlib
@@ -494,8 +495,11 @@ class SRCP(SkillMixin, IdentityMixin, OfflineAlgorithm):
         for component in (objective, rep, actor):
             component.update_targets()
 
+        # One transfer for all logs, in fp32 or wider: a float64 run logs its float64 losses.
         names = list(logs)
-        values = torch.stack([logs[k].detach().float().reshape(()) for k in names]).tolist()
+        wide = functools.reduce(torch.promote_types, (v.dtype for v in logs.values()),
+                                torch.float32)
+        values = torch.stack([logs[k].detach().to(wide).reshape(()) for k in names]).tolist()
         return dict(zip(names, values, strict=True))
 
     def _encode(self, step: TrainStep) -> None:

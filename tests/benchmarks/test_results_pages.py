@@ -110,6 +110,21 @@ def test_queue_skips_finished_units_and_keeps_a_cut_off_unit_pending(results_dir
     assert record["value"] == "c" and record["unit_seconds"] >= 0
 
 
+def test_units_that_join_the_queue_while_it_runs_are_run_by_it(results_dir, tmp_path,
+                                                                monkeypatch):
+    """The confirmation units are listed only once the screen is complete: a queue read once
+    at its start stopped after the screen, leaving them for the next session."""
+    calls: list[str] = []
+    first, later = _fake_units(calls, set())[:2]
+    joins = campaign.Unit("fake", "joins", "fake/kind", 60.0, lambda w: {"value": "joins"})
+    monkeypatch.setattr(campaign, "all_units",
+                        lambda: [first, later] + ([joins] if first.done else []))
+    monkeypatch.setattr(campaign, "pin", lambda cpus: "test")
+    campaign.main(["--work", str(tmp_path / "work")])
+    assert calls == ["a", "b"] and campaign.pending() == []
+    assert json.loads((results_dir / "fake" / "joins.json").read_text())["value"] == "joins"
+
+
 def test_a_units_time_leaves_out_a_pause_of_its_process():
     """A screen unit whose process stood still for 52 minutes (its training log shows the
     gap) recorded 64 minutes for about 11 of running, and every later screen's ETA said an
