@@ -66,6 +66,8 @@ MUTATIONS = [
              "return None", "tests/sb3/test_wiring.py"),
     Mutation("phi_tau ignored", BF, "self.soft_update_targets(self.target_tau)",
              "self.soft_update_targets(0.005)", "tests/sb3/test_wiring.py"),
+    Mutation("float64 logs rounded to float32", A, "logs[k].detach().to(wide)",
+             "logs[k].detach().float()", "tests/sb3/test_dtype.py"),
     Mutation("phi targets never move inside the loss", BF, "if self.targets_in_loss:",
              "if False:", "tests/sb3/test_basic_features.py"),
     Mutation("psi target soft update skipped", RP,

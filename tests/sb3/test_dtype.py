@@ -35,3 +35,20 @@ def test_float64_pipeline():
     assert dtypes["losses"] == [torch.float64] * 3
     assert dtypes["masked"] == dtypes["action"] == torch.float64
     assert all(q.dtype == torch.float64 for q in p.parameters())
+
+
+def test_float64_step_logs_float64_losses():
+    """The float64 twin check compares these logs with the authors' float64 losses: logged
+    as float32 numbers they differed by 5e-8 where the computation agreed to 1e-13."""
+    import numpy as np
+
+    model = SRCP("CnnPolicy", make_env("pixels"), seed=0, policy_kwargs=dict(TINY_POLICY),
+                 **TINY_ALGO)
+    model.set_logger(configure(None, []))
+    model.policy.double()
+    batch = model._batch_to_tensors(model.dataset.sample(model.batch_size,
+                                                         np.random.default_rng(0)))
+    logs = model.train_step(batch)
+    losses = {k: v for k, v in logs.items() if k.endswith("_loss")}
+    assert len(losses) >= 3
+    assert any(v != float(np.float32(v)) for v in losses.values()), losses
