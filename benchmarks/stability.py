@@ -186,7 +186,7 @@ def screen(variant: str, seed: int):
         data = states_data(work)
         args = protocol_args(variant, SCREEN_STEPS)
         seconds, path = train_and_evaluate(args, str(data), "srcp", seed,
-                                           str(work / "stability" / "screen" / variant))
+                                           str(screen_run(work, variant, seed).parents[1]))
         result = ZeroShotResult.load(path)
         return {"variant": variant, "settings": VARIANTS[variant], "seed": seed,
                 "steps": SCREEN_STEPS, "returns": {t: result.mean(t) for t in result.returns},
@@ -222,9 +222,31 @@ def confirm_arms() -> list[str] | None:
     return [*better, *CONFIRM_BASELINES]
 
 
+def screen_run(work: Path, variant: str, seed: int) -> Path:
+    """The run folder of one screen unit."""
+    return work / "stability" / "screen" / variant / "runs" / f"srcp_s{seed}"
+
+
+def start_from_screen(work: Path, arm: str, seed: int, folder: Path) -> bool:
+    """Start a confirmation run from the screen's run of the same variant and seed, when
+    there is one: the same protocol, data and seed at the screen's 3000 steps, so training it
+    again would redo the same run. Copied whole, then renamed: a cut-off copy is not a run."""
+    source = screen_run(work, arm, seed)
+    if folder.exists() or arm not in VARIANTS or not (source / "model.zip").exists():
+        return False
+    import shutil
+
+    partial = folder.with_name(folder.name + ".copying")
+    shutil.rmtree(partial, ignore_errors=True)
+    shutil.copytree(source, partial)
+    partial.rename(folder)
+    return True
+
+
 def confirm(arm: str, seed: int, budget: int):
     """One arm and seed trained to ``budget`` (continuing its run folder from the smaller
-    budget), then evaluated with zero_shot_small.py's protocol."""
+    budget, or from the screen's run of the same variant and seed), then evaluated with
+    zero_shot_small.py's protocol."""
     def run(work: Path) -> dict[str, Any]:
         from zero_shot_small import run_config
 
@@ -234,6 +256,8 @@ def confirm(arm: str, seed: int, budget: int):
         args = protocol_args(arm, budget)
         method = "srcp" if arm in VARIANTS else arm
         folder = work / "stability" / "confirm" / f"{arm}_s{seed}"
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        from_screen = start_from_screen(work, arm, seed, folder)
         cfg = run_config(args, str(states_data(work)), method, seed)
         t = time.perf_counter()
         pretrain(cfg, folder, resume=(folder / "config.json").exists(), progress_bar=False,
@@ -245,6 +269,7 @@ def confirm(arm: str, seed: int, budget: int):
         return {"arm": arm, "method": method, "settings": VARIANTS.get(arm, {}), "seed": seed,
                 "steps": budget, "returns": {t: result.mean(t) for t in result.returns},
                 "episodes": result.returns, "train_seconds_this_unit": trained,
+                "started_from_screen_run": from_screen,
                 "final_losses": final_losses(folder / "progress.csv")}
 
     return run

@@ -286,6 +286,25 @@ def test_twin_why_separates_evaluation_code_from_training(results_dir, tmp_path,
     assert (tmp_path / "benchmarks" / "twin" / "twin_why.png").stat().st_size > 0
 
 
+def test_a_confirmation_run_starts_from_the_screens_run_of_its_variant_and_seed(tmp_path):
+    """The confirmation's 3000-step runs of SRCP and its variants on seeds 0-2 are the
+    screen's runs (same protocol, data and seed): copied, not trained again (~90 min)."""
+    import stability
+
+    source = stability.screen_run(tmp_path, "std_floor", 1)
+    source.mkdir(parents=True)
+    (source / "model.zip").write_text("trained")
+    folder = tmp_path / "confirm" / "std_floor_s1"
+    folder.parent.mkdir()
+    (folder.parent / "std_floor_s1.copying").mkdir()  # a copy cut off earlier
+    assert stability.start_from_screen(tmp_path, "std_floor", 1, folder)
+    assert (folder / "model.zip").read_text() == "trained"
+    assert not (folder.parent / "std_floor_s1.copying").exists()
+    assert not stability.start_from_screen(tmp_path, "std_floor", 1, folder)  # it has a run
+    for arm, seed in (("hilp", 1), ("std_floor", 3)):  # no screen run of that arm or seed
+        assert not stability.start_from_screen(tmp_path, arm, seed, tmp_path / f"{arm}{seed}")
+
+
 def test_confirmation_takes_the_variants_that_beat_srcp_on_the_screen(results_dir):
     import stability
 
