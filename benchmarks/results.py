@@ -567,8 +567,16 @@ def render_stability_screen() -> str:
         setting = ", ".join(f"`{k}={v}`" for k, v in us[0]["settings"].items()) or "the default"
         lines.append(f"| {variant} | {setting} | {len(us)} | {mean_ci(avg)} | "
                      f"{np.nanmean(phi):.3g} | {np.nanmean(psi):.3g} |")
+    import stability
+
+    figure = []
+    if any("loss_curve" in u for u in screen):
+        path = figure_path("stability_screen.png")
+        if path is not None:
+            stability.plot_screen(screen, path)
+        figure = ["![the variants' φ and ψ losses](stability_screen.png)", ""]
     return "\n".join([f"Walker states, {screen[0]['steps']} steps, zero_shot_small.py's "
-                      "protocol:", "", *lines, "", machines_of(screen), "",
+                      "protocol:", "", *lines, "", *figure, machines_of(screen), "",
                       commits_of(screen), ""])
 
 

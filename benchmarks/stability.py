@@ -27,6 +27,7 @@ import argparse
 import json
 import sys
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -164,6 +165,23 @@ def final_losses(progress: Path, last: int = 5) -> dict[str, float]:
     return out
 
 
+def loss_curve(progress: Path) -> dict[str, list[float]]:
+    """φ's and ψ's losses of a run's log (each row the mean over its logging interval), by
+    gradient step."""
+    import csv
+
+    with open(progress, newline="") as f:
+        rows = list(csv.DictReader(f))
+
+    def column(name: str) -> list[float]:
+        col = next((c for c in rows[0] if c.split("/")[-1] == name), None) if rows else None
+        return [float(r[col]) if col and r.get(col) not in ("", None) else float("nan")
+                for r in rows]
+
+    return {"step": column("n_updates"), "phi_loss": column("phi_loss"),
+            "sf_loss": column("sf_loss")}
+
+
 def protocol_args(arm: str, steps: int) -> argparse.Namespace:
     """zero_shot_small.py's protocol (its defaults: walker, batch 256, fp32, one thread,
     5 episodes per task, z from 10,000 transitions) for ``arm``: a variant of
@@ -191,7 +209,8 @@ def screen(variant: str, seed: int):
         return {"variant": variant, "settings": VARIANTS[variant], "seed": seed,
                 "steps": SCREEN_STEPS, "returns": {t: result.mean(t) for t in result.returns},
                 "episodes": result.returns, "train_seconds": seconds,
-                "final_losses": final_losses(Path(path).parents[1] / "progress.csv")}
+                "final_losses": final_losses(Path(path).parents[1] / "progress.csv"),
+                "loss_curve": loss_curve(Path(path).parents[1] / "progress.csv")}
 
     return run
 
@@ -270,7 +289,8 @@ def confirm(arm: str, seed: int, budget: int):
                 "steps": budget, "returns": {t: result.mean(t) for t in result.returns},
                 "episodes": result.returns, "train_seconds_this_unit": trained,
                 "started_from_screen_run": from_screen,
-                "final_losses": final_losses(folder / "progress.csv")}
+                "final_losses": final_losses(folder / "progress.csv"),
+                "loss_curve": loss_curve(folder / "progress.csv")}
 
     return run
 
@@ -332,6 +352,46 @@ def onset_table(runs: dict[str, dict[str, Any]]) -> list[str]:
             cells += [onset(x, y), f"{first:.3g} → {y[ok][-1]:.3g}"]
         lines.append(f"| `{key}` | " + " | ".join(cells) + " |")
     return lines
+
+
+def plot_screen(units: list[dict[str, Any]], path: Path) -> Path | None:
+    """φ's and ψ's training losses of each variant: each seed thin, the seeds' mean thick."""
+    curves = [u for u in units if "loss_curve" in u]
+    if not curves:
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from srcp_gym.atomic import save_figure
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    variants = list(dict.fromkeys(u["variant"] for u in curves))
+    colors = dict(zip(variants, plt.get_cmap("tab10").colors, strict=False))
+    for ax, (key, title) in zip(axes, (("phi_loss", "φ loss (HILP value TD)"),
+                                       ("sf_loss", "ψ loss (SF TD)")), strict=True):
+        for v in variants:
+            runs = [u["loss_curve"] for u in curves if u["variant"] == v]
+            n = min(len(r["step"]) for r in runs)
+            for r in runs:
+                ax.plot(r["step"][:n], r[key][:n], color=colors[v], lw=0.6, alpha=0.35)
+            with warnings.catch_warnings():  # a step no seed logged stays NaN: a gap
+                warnings.simplefilter("ignore", RuntimeWarning)
+                mean = np.nanmean([r[key][:n] for r in runs], axis=0)
+            ax.plot(runs[0]["step"][:n], mean,
+                    color=colors[v], lw=1.8, label=f"{v} ({len(runs)} seed"
+                    f"{'s' * (len(runs) > 1)})")
+        ax.set_yscale("log")
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel("gradient step", fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"The variants' screen, walker states, {curves[0]['steps']} steps: training "
+                 "losses (thin: each seed; thick: their mean)", fontsize=10)
+    fig.tight_layout()
+    save_figure(fig, path, dpi=80)  # closes it
+    return path
 
 
 def plot_diagnosis(obs: str, runs: dict[str, dict[str, Any]], path: Path) -> Path:

@@ -286,6 +286,29 @@ def test_twin_why_separates_evaluation_code_from_training(results_dir, tmp_path,
     assert (tmp_path / "benchmarks" / "twin" / "twin_why.png").stat().st_size > 0
 
 
+def test_the_screen_shows_each_variants_losses_beside_its_returns(results_dir, tmp_path,
+                                                                   monkeypatch):
+    """Whether a variant keeps φ and ψ bounded is read off their curves, not one number."""
+    import stability
+
+    monkeypatch.setattr(results, "REPO", tmp_path)  # the figure goes beside the page
+    progress = tmp_path / "progress.csv"
+    progress.write_text("train/phi_loss,train/n_updates,train/sf_loss\n0.5,60,1.0\n"
+                        "0.25,120,\n")
+    curve = stability.loss_curve(progress)
+    assert curve["step"] == [60.0, 120.0] and curve["phi_loss"] == [0.5, 0.25]
+    assert curve["sf_loss"][0] == 1.0 and np.isnan(curve["sf_loss"][1])
+    for variant, seed in (("srcp", 0), ("std_floor", 0), ("std_floor", 1)):
+        results.write_unit("stability", f"screen_{variant}_s{seed}", {
+            "variant": variant, "settings": stability.VARIANTS[variant], "seed": seed,
+            "steps": 3000, "returns": {"walk": 50.0 + seed},
+            "final_losses": {"phi_loss": 0.25, "sf_loss": 1.0}, "loss_curve": curve})
+    page = results.render_stability_screen()
+    assert "| std_floor | `encoder_std_floor=0.5` | 2 |" in page
+    assert "![the variants' φ and ψ losses](stability_screen.png)" in page
+    assert (tmp_path / "docs" / "benchmarks" / "stability_screen.png").stat().st_size > 0
+
+
 def test_a_confirmation_run_starts_from_the_screens_run_of_its_variant_and_seed(tmp_path):
     """The confirmation's 3000-step runs of SRCP and its variants on seeds 0-2 are the
     screen's runs (same protocol, data and seed): copied, not trained again (~90 min)."""
