@@ -215,10 +215,12 @@ def equivalence_unit() -> Unit:
 PIXEL_TWIN_SEEDS = (0, 1, 2)
 
 
-def _loss_curve_args(work: Path, seed: int, precision: str) -> argparse.Namespace:
+def _loss_curve_args(work: Path, seed: int, precision: str,
+                     authors_timing: bool = False) -> argparse.Namespace:
     import loss_curves
 
-    extra = ["--ours-only", "--precision", precision] if precision != "fp32" else []
+    extra = (["--ours-only", "--precision", precision] if precision != "fp32" or authors_timing
+             else []) + (["--authors-timing"] if authors_timing else [])
     return loss_curves.build_parser().parse_args(
         ["--data", str(work / "twin_pixels"), "--out", str(work / "twin_pixels" / "runs"),
          "--seeds", str(seed), *extra])
@@ -230,25 +232,27 @@ def _cached(key: str, make: Callable[[], Any]) -> Any:
     return _DATASETS[key]
 
 
-def twin_pixels(seed: int, precision: str = "fp32") -> Unit:
+def twin_pixels(seed: int, precision: str = "fp32", authors_timing: bool = False) -> Unit:
     """``loss_curves.py`` for one seed (both SRCPs on the same RND pixel batches, 1000 steps),
-    then both evaluated zero-shot; with ``precision="bf16"``: ours alone in bf16 on the same
-    batches (what ``precision="auto"`` picks on a CPU with native bf16)."""
+    then both evaluated zero-shot. Ours alone on the same batches from the same weights:
+    with ``precision="bf16"`` (what ``precision="auto"`` picks on a CPU with native bf16),
+    or with ``authors_timing`` (the authors' target timing, ``phi_targets_in_loss=True``,
+    the control that explains SRCP's state twin gap)."""
     def run(work: Path) -> dict[str, Any]:
         import loss_curves
 
-        args = _loss_curve_args(work, seed, precision)
+        args = _loss_curve_args(work, seed, precision, authors_timing)
         dataset = _cached("twin_pixels", lambda: loss_curves.load_data(args.data,
                                                                        args.transitions))
         out = Path(args.out)
-        if precision == "fp32":
+        tag = loss_curves.ours_only_tag(args) if args.ours_only else None
+        if tag is None:
             loss_curves.run_seed(args, dataset, seed, out)
         else:
             loss_curves.run_ours_only(args, dataset, seed, out)
-        record = loss_curves.evaluate_seed(args, dataset, seed, out, precision=precision)
-        tag = "" if precision == "fp32" else f"_{precision}"
+        record = loss_curves.evaluate_seed(args, dataset, seed, out, ours_only=tag)
         rows = {side: loss_curves.read_rows(out / f"s{seed}" / f"{side}.csv")
-                for side in (f"ours{tag}", *(("theirs",) if not tag else ()))}
+                for side in ((f"ours_{tag}",) if tag else ("ours", "theirs"))}
         record["losses_at"] = {side: {str(s): loss_curves._pick(r, s)
                                       for s in loss_curves.checkpoints_of(args.steps)}
                                for side, r in rows.items()}
@@ -260,9 +264,11 @@ def twin_pixels(seed: int, precision: str = "fp32") -> Unit:
                 "settings": {"data": f"walker rnd, {args.transitions} transitions",
                              "obs_type": "pixels", "look": "fast"}}
 
-    name = f"srcp_s{seed}" if precision == "fp32" else f"srcp_{precision}_s{seed}"
-    return Unit("twin_pixels", name, f"twin_pixels/{precision}",
-                5400 if precision == "fp32" else 2400, run,
+    variant = "_".join(v for v in ("" if precision == "fp32" else precision,
+                                   "timing" if authors_timing else "") if v)
+    name = f"srcp_{variant}_s{seed}" if variant else f"srcp_s{seed}"
+    kind = f"twin_pixels/{variant or precision}"
+    return Unit("twin_pixels", name, kind, 5400 if not variant else 2400, run,
                 needs="native_bf16" if precision == "bf16" else None)
 
 
@@ -419,7 +425,9 @@ def all_units() -> list[Unit]:
             *(twin_timing(m, s) for s in TWIN_SEEDS for m in TIMED_METHODS),
             *(twin_pixels(s) for s in PIXEL_TWIN_SEEDS),
             *(twin_pixels(s, "bf16") for s in PIXEL_TWIN_SEEDS),
-            *(u for u in stable if u not in confirms),
+            *(u for u in stable if u.name.startswith("screen_")),
+            *(twin_pixels(s, authors_timing=True) for s in PIXEL_TWIN_SEEDS),
+            *(u for u in stable if u not in confirms and not u.name.startswith("screen_")),
             *_extra_seed_units("hilp"),
             *(twin_weights(m, s) for m in results.TWIN_METHODS
               for s in (*TWIN_SEEDS, *EXTRA_SEEDS.get(m, ()))),

@@ -405,8 +405,8 @@ def render_twin_pixels() -> str:
     """Per seed: both SRCPs' zero-shot returns after the same batches, the paired difference,
     their φ and ψ losses at the last step; ours in bf16 beside ours in fp32 where run."""
     units = load_units("twin_pixels")
-    fp32 = sorted((u for u in units.values() if u.get("precision", "fp32") == "fp32"),
-                  key=lambda u: u["seed"])
+    fp32 = sorted((u for u in units.values() if u.get("precision", "fp32") == "fp32"
+                   and not u.get("authors_timing")), key=lambda u: u["seed"])
     if not fp32:
         return "No unit has finished yet: `python benchmarks/campaign.py` runs them.\n"
     tasks = sorted(fp32[0]["ours"])
@@ -434,6 +434,19 @@ def render_twin_pixels() -> str:
     else:
         summary.append("Ours in bf16 on the same batches: not run yet (its units need a CPU "
                        "with native bf16).")
+    timed = {u["seed"]: u for u in units.values() if u.get("authors_timing")}
+    if timed:
+        pairs = [(np.mean([timed[u["seed"]]["ours"][k] for k in tasks]),
+                  np.mean([u["ours"][k] for k in tasks]), np.mean([u["theirs"][k] for k in tasks]))
+                 for u in fp32 if u["seed"] in timed]
+        summary.append(f"Ours with the authors' target timing (`phi_targets_in_loss=True`) on "
+                       f"the same batches and draws ({len(pairs)} seed(s)): "
+                       f"{mean_ci([p for p, _, _ in pairs])}; − ours "
+                       f"{mean_ci([p - o for p, o, _ in pairs])}, − authors' "
+                       f"{mean_ci([p - t for p, _, t in pairs])}.")
+    else:
+        summary.append("Ours with the authors' target timing on the same batches: not run "
+                       "yet (`twin_pixels/srcp_timing_s*` units).")
     setting = (f"SRCP, walker RND pixels ({fp32[0]['transitions']} transitions), "
                f"{fp32[0]['steps']} steps at batch {fp32[0]['batch_size']}, heads "
                f"{fp32[0]['width']}, fp32; {fp32[0]['eval_episodes']} episodes per task; "

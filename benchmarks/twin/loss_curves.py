@@ -97,14 +97,21 @@ def load_data(data_root: str, transitions: int) -> Any:
                                       dataset=str(Path(data_root) / "data" / DOMAIN / "rnd")))
 
 
-def build_ours(dataset: Any, args: argparse.Namespace, seed: int, precision: str = "fp32"
-               ) -> Any:
+def build_ours(dataset: Any, args: argparse.Namespace, seed: int, precision: str = "fp32",
+               authors_timing: bool = False) -> Any:
     from srcp_sb3 import SRCP
     from srcp_sb3.methods import method_kwargs
 
     return SRCP("CnnPolicy", None, dataset=dataset, batch_size=args.batch_size, seed=seed,
                 device="cpu", precision=precision, prefetch=False,
-                policy_kwargs=our_policy_kwargs(args.width), **method_kwargs("srcp"))
+                policy_kwargs=our_policy_kwargs(args.width),
+                **{**method_kwargs("srcp"), "phi_targets_in_loss": authors_timing})
+
+
+def ours_only_tag(args: argparse.Namespace) -> str:
+    """The files of an ``--ours-only`` run: its precision, and ``-timing`` with
+    ``--authors-timing``."""
+    return args.precision + ("-timing" if getattr(args, "authors_timing", False) else "")
 
 
 def load_their_init(model: Any, theirs: dict[str, np.ndarray], sz: Any) -> None:
@@ -221,11 +228,11 @@ def run_seed(args: argparse.Namespace, dataset: Any, seed: int, out: Path) -> di
 
 def evaluate_seed(args: argparse.Namespace, dataset: Any, seed: int, out: Path,
                   n_episodes: int = 5, n_inference: int = 10_000,
-                  precision: str = "fp32") -> dict[str, Any]:
+                  ours_only: str | None = None) -> dict[str, Any]:
     """Both sides of a finished twin run, zero-shot on the four walker tasks with our
     protocol (as ``train.py`` does on states): ours as it is, theirs through their own
-    ``act`` and skill inference. With ``precision`` other than fp32: only ours of the
-    ``--ours-only`` run at that precision. Each result file is kept, so this resumes."""
+    ``act`` and skill inference. With ``ours_only`` (an :func:`ours_only_tag`): only ours of
+    that ``--ours-only`` run. Each result file is kept, so this resumes."""
     import torch
     from train import AuthorsPolicy, evaluate
     from twin_client import AuthorsAgent
@@ -238,14 +245,16 @@ def evaluate_seed(args: argparse.Namespace, dataset: Any, seed: int, out: Path,
     data = Path(args.data) / "data" / DOMAIN / "rnd"
     eval_args = argparse.Namespace(max_episode_steps=None, eval_episodes=n_episodes,
                                    inference_transitions=n_inference)
-    tag = "" if precision == "fp32" else f"-{precision}"
+    tag = f"-{ours_only}" if ours_only else ""
     model = SRCP.load(ckpt / f"ours{tag}_{step}.zip", dataset=dataset, device="cpu")
     model.policy.set_training_mode(False)
     ours = evaluate(model, dataset, eval_args, data, seed, f"srcp (ours{tag})",
                     folder / f"eval_ours{tag}.json", obs_type="pixels")
     record = {"ours": {k: float(np.mean(v)) for k, v in ours.returns.items()},
               "episodes": {"ours": ours.returns}, "eval_episodes": n_episodes,
-              "inference_transitions": n_inference, "precision": precision}
+              "inference_transitions": n_inference,
+              "precision": (ours_only or "fp32").split("-")[0],
+              "authors_timing": bool(ours_only and ours_only.endswith("-timing"))}
     if tag:
         return record
     with AuthorsAgent(threads=1) as client:
@@ -262,9 +271,10 @@ def evaluate_seed(args: argparse.Namespace, dataset: Any, seed: int, out: Path,
 
 
 def run_ours_only(args: argparse.Namespace, dataset: Any, seed: int, out: Path) -> None:
-    """Ours alone at ``--precision`` (e.g. bf16, as zero_shot_pixels.py trains) on the twin
-    run's batches (the same sampler seed) from the same initial weights (their init, built
-    by the worker, then closed): ``ours_<precision>.csv``. Resumable like the twins."""
+    """Ours alone at ``--precision`` (e.g. bf16, as zero_shot_pixels.py trains), or with
+    ``--authors-timing`` the authors' target timing (``phi_targets_in_loss=True``), on the
+    twin run's batches (the same sampler seed) from the same initial weights (their init,
+    built by the worker, then closed): ``ours_<tag>.csv``. Resumable like the twins."""
     import torch
     from twin_client import AuthorsAgent
 
@@ -272,7 +282,7 @@ def run_ours_only(args: argparse.Namespace, dataset: Any, seed: int, out: Path) 
     from srcp_sb3 import SRCP
 
     torch.set_num_threads(1)
-    tag = args.precision
+    tag = ours_only_tag(args)
     folder = out / f"s{seed}"
     ckpt = folder / "checkpoints"
     ckpt.mkdir(parents=True, exist_ok=True)
@@ -290,7 +300,8 @@ def run_ours_only(args: argparse.Namespace, dataset: Any, seed: int, out: Path) 
             init = theirs.init("srcp", "pixels", dataset.observation_shape,
                                {k: v for k, v in vars(sz).items() if k != "batch_size"},
                                args.batch_size, seed)
-        model = build_ours(dataset, args, seed, precision=tag)
+        model = build_ours(dataset, args, seed, precision=args.precision,
+                           authors_timing=getattr(args, "authors_timing", False))
         load_their_init(model, init, sz)
     model.policy.set_training_mode(True)
     csv_path = folder / f"ours_{tag}.csv"
@@ -422,6 +433,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="train only ours, at --precision, on the twin run's batches")
     p.add_argument("--precision", default="bf16", choices=["fp32", "bf16"],
                    help="with --ours-only: our precision (zero_shot_pixels.py trains in bf16)")
+    p.add_argument("--authors-timing", action="store_true",
+                   help="with --ours-only: the authors' target timing (phi_targets_in_loss)")
     p.add_argument("--smoke", action="store_true", help="tiny sizes: checks the pipeline")
     return p
 

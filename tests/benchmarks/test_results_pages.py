@@ -223,6 +223,16 @@ def test_every_renderer_renders_units_of_its_benchmark(results_dir, tmp_path, mo
             "variant": method, "settings": {}, "seed": 0, "steps": 300, "returns": ret,
             "final_losses": losses})
     assert "paired difference 0.0 [0.0, 0.0]" in results.render_twin_pixels()
+    assert "authors' target timing on the same batches: not run yet" in \
+        results.render_twin_pixels()
+    results.write_unit("twin_pixels", "srcp_timing_s1", {
+        "seed": 1, "steps": 1000, "precision": "fp32", "authors_timing": True,
+        "ours": {t: v - 2.0 for t, v in ret.items()},
+        "losses_at": {"ours_fp32-timing": {"1000": losses}}})
+    pixels = results.render_twin_pixels()
+    assert "| 1 | 11.5 | 11.5 | +0.0 |" in pixels and "| 3 |" not in pixels  # not a seed row
+    assert ("target timing (`phi_targets_in_loss=True`) on the same batches and draws "
+            "(1 seed(s)): 9.5; − ours -2.0, − authors' -2.0.") in pixels
     curves = results.render_pixel_curves()
     assert "| SRCP | 11.5 | 11.5 |" in curves and "500 ms per step" in curves
     assert (tmp_path / "docs" / "benchmarks" / "pixel_curves.png").stat().st_size > 0
