@@ -552,6 +552,35 @@ def run_unit(work: Path, unit: Unit, commit: bool) -> Path:
     return path
 
 
+#: The code a running campaign runs units with: when any of it changes, the campaign
+#: restarts itself between two units, so a fix reaches the next unit.
+CODE = (HERE, HERE.parent / "srcp_sb3", HERE.parent / "srcp_gym")
+
+
+def code_fingerprint() -> tuple[tuple[str, float], ...]:
+    return tuple(sorted((str(f), f.stat().st_mtime) for root in CODE
+                        for f in root.rglob("*.py")))
+
+
+def restart_if_code_changed(started_with: tuple[tuple[str, float], ...]) -> None:
+    """Re-exec this campaign (same arguments) when its code changed since it started, once
+    the new code at least lists the queue; a change that does not is reported and the old
+    code goes on."""
+    if code_fingerprint() == started_with:
+        return
+    import subprocess
+
+    check = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--list"],
+                           capture_output=True, text=True, check=False)
+    if check.returncode != 0:
+        print("the campaign's code changed but does not list the queue; going on with the "
+              f"code it started with:\n{check.stderr[-2000:]}", flush=True)
+        return
+    print("the campaign's code changed: restarting with it", flush=True)
+    sys.stdout.flush()
+    os.execv(sys.executable, [sys.executable, str(Path(__file__).resolve()), *sys.argv[1:]])
+
+
 def pin(cpus: int) -> str:
     """Keep the campaign (and its child processes) on the last ``cpus`` cores."""
     import torch
@@ -584,6 +613,7 @@ def main(argv: list[str] | None = None) -> None:
     print(f"campaign on {pin(args.cpus)}, work in {args.work}", flush=True)
     failed: list[str] = []
     skipped: set[str] = set()
+    started_with = code_fingerprint()
     while True:
         # Read the queue afresh after each unit: units that appear meanwhile (the
         # confirmation once the screen is complete, a result removed to be re-run) join it.
@@ -610,6 +640,8 @@ def main(argv: list[str] | None = None) -> None:
             print(f"FAILED: {unit.key} (stays pending; its work is kept)\n"
                   f"{traceback.format_exc()}", flush=True)
         print_queue(args.work, pending(args.only))
+        # After a restart a failed unit is tried once more, with the changed code.
+        restart_if_code_changed(started_with)
     if failed:
         raise SystemExit(f"{len(failed)} unit(s) failed: {', '.join(failed)}")
 

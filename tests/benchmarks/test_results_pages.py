@@ -125,6 +125,50 @@ def test_units_that_join_the_queue_while_it_runs_are_run_by_it(results_dir, tmp_
     assert json.loads((results_dir / "fake" / "joins.json").read_text())["value"] == "joins"
 
 
+def test_the_campaign_restarts_with_changed_code_between_units(results_dir, tmp_path,
+                                                               monkeypatch, capsys):
+    """A fix committed while the queue runs reaches its next unit: without a restart a
+    screen unit landed without the loss curves the new code records."""
+    import subprocess
+
+    calls: list[str] = []
+    monkeypatch.setattr(campaign, "all_units", lambda: _fake_units(calls, set())[:2])
+    monkeypatch.setattr(campaign, "pin", lambda cpus: "test")
+    prints = iter([(("a.py", 1.0),), (("a.py", 2.0),)])  # changed after the first unit
+    monkeypatch.setattr(campaign, "code_fingerprint", lambda: next(prints))
+
+    class Restarted(Exception):
+        pass
+
+    def execv(path, argv):
+        raise Restarted(argv)
+
+    monkeypatch.setattr(campaign.os, "execv", execv)
+    monkeypatch.setattr(subprocess, "run", lambda *a, **k: subprocess.CompletedProcess(
+        a, 0, "", ""))  # the new code lists the queue
+    with pytest.raises(Restarted):
+        campaign.main(["--work", str(tmp_path / "work")])
+    assert calls == ["a"]  # restarted before the next unit
+    assert "code changed: restarting" in capsys.readouterr().out
+
+
+def test_a_campaign_whose_new_code_is_broken_goes_on_with_the_old(results_dir, tmp_path,
+                                                                   monkeypatch, capsys):
+    import subprocess
+
+    calls: list[str] = []
+    monkeypatch.setattr(campaign, "all_units", lambda: _fake_units(calls, set())[:2])
+    monkeypatch.setattr(campaign, "pin", lambda cpus: "test")
+    prints = iter([(("a.py", 1.0),), (("a.py", 2.0),), (("a.py", 2.0),)])
+    monkeypatch.setattr(campaign, "code_fingerprint", lambda: next(prints))
+    monkeypatch.setattr(subprocess, "run", lambda *a, **k: subprocess.CompletedProcess(
+        a, 1, "", "SyntaxError: invalid syntax"))
+    monkeypatch.setattr(campaign.os, "execv", lambda *a: pytest.fail("restarted"))
+    campaign.main(["--work", str(tmp_path / "work")])
+    assert calls == ["a", "b"]
+    assert "does not list the queue" in capsys.readouterr().out
+
+
 def test_a_units_time_leaves_out_a_pause_of_its_process():
     """A screen unit whose process stood still for 52 minutes (its training log shows the
     gap) recorded 64 minutes for about 11 of running, and every later screen's ETA said an
