@@ -120,11 +120,26 @@ def train_and_evaluate(args, data: str, method: str, seed: int, out: str) -> tup
     from srcp_sb3.runs import evaluate_run
 
     seconds, run = train_run(args, data, method, seed, out)
-    evals = sorted((run / "eval").glob("*.json"))
-    path = evals[-1] if evals else evaluate_run(
+    path = earlier_evaluation(run, args) or evaluate_run(
         run, n_episodes=args.eval_episodes, n_inference=args.inference_transitions,
         max_episode_steps=args.max_episode_steps, progress_bar=False)
     return seconds, str(path)
+
+
+def earlier_evaluation(run: Path, args) -> Path | None:
+    """A finished evaluation of the run's final model with this protocol's settings, if
+    one is there (a rerun of the benchmark reuses it; another protocol's file is not it)."""
+    from srcp_sb3.evaluation import ZeroShotResult
+
+    for path in sorted((run / "eval").glob("*.json")):
+        r = ZeroShotResult.load(path)
+        if (r.protocol, r.n_episodes, r.n_inference, r.n_rounds) == (
+                "reward", args.eval_episodes, args.inference_transitions, 1) \
+                and r.meta.get("steps") == args.steps and not r.settings \
+                and (args.max_episode_steps is None
+                     or r.meta.get("episode_steps") == args.max_episode_steps):
+            return path
+    return None
 
 
 def _tasks(domain: str):
