@@ -48,6 +48,7 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "std_floor": {"encoder_std_floor": 0.5},  # keep the encoding's spread (VICReg's term)
     "phi_tau": {"phi_tau": 0.05},  # φ's targets follow 10× faster
     "phi_lr": {"phi_lr_scale": 1.0},  # φ at ψ's learning rate (5× slower)
+    "phi_input_norm": {"phi_input_norm": True},  # φ reads the encoding standardised
 }
 SCREEN_SEEDS = (0, 1, 2)
 SCREEN_STEPS = 3000

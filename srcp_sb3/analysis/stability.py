@@ -63,15 +63,18 @@ def representation_diagnostics(model: Any, probe: dict[str, Tensor],
     }
     feats = getattr(p.representation, "features", None)
     if isinstance(feats, HilbertFeatures):
-        phi1, phi1_t = feats.phi1(h), feats.phi1_target(h)
-        v = hilbert_value(phi1, feats.phi1(goal_h))
-        v_t = hilbert_value(phi1_t, feats.phi1_target(goal_h))
+        # What φ's nets read (the standardised encoding with phi_input_norm); ψ reads h.
+        read = getattr(feats, "phi_input", lambda x: x)
+        x, next_x, goal_x = read(h), read(next_h), read(goal_h)
+        phi1, phi1_t = feats.phi1(x), feats.phi1_target(x)
+        v = hilbert_value(phi1, feats.phi1(goal_x))
+        v_t = hilbert_value(phi1_t, feats.phi1_target(goal_x))
         is_goal = states_equal(probe["obs"], probe["goal"])
-        nv_t = torch.minimum(hilbert_value(feats.phi1_target(next_h), feats.phi1_target(goal_h)),
-                             hilbert_value(feats.phi2_target(next_h), feats.phi2_target(goal_h)))
+        nv_t = torch.minimum(hilbert_value(feats.phi1_target(next_x), feats.phi1_target(goal_x)),
+                             hilbert_value(feats.phi2_target(next_x), feats.phi2_target(goal_x)))
         goal = is_goal.to(h.dtype)
         q = goal - 1.0 + feats.discount * (1.0 - goal) * nv_t
-        v2_t = hilbert_value(feats.phi2_target(h), feats.phi2_target(goal_h))
+        v2_t = hilbert_value(feats.phi2_target(x), feats.phi2_target(goal_x))
         adv = q - 0.5 * (v_t + v2_t)
         weight = (feats.expectile - (adv < 0).to(h.dtype)).abs()
         out.update(phi_norm=float(phi1.norm(dim=-1).mean()),

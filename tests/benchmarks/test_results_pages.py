@@ -386,7 +386,9 @@ def test_confirmation_takes_the_variants_that_beat_srcp_on_the_screen(results_di
     import stability
 
     tasks = ("flip", "run", "stand", "walk")
-    means = {"srcp": 50.0, "std_floor": 60.0, "phi_tau": 40.0, "phi_lr": 55.0}
+    means = {"srcp": 50.0, "std_floor": 60.0, "phi_tau": 40.0, "phi_lr": 55.0,
+             "phi_input_norm": 52.0}  # beats srcp, but only the best two are confirmed
+    assert set(means) == set(stability.VARIANTS)
     for variant, m in means.items():
         for seed in stability.SCREEN_SEEDS:
             if variant == "phi_lr" and seed == 2:

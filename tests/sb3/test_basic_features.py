@@ -241,3 +241,32 @@ def test_hilp_adapter_is_hilbert_features():
     torch.testing.assert_close(learner.phi(h_obs), learner.phi1(h_obs) - learner.running_mean)
     learner.after_update()  # nothing new to fold in
     torch.testing.assert_close(learner.running_mean, 0.5 * ref.phi1_obs.mean(0))
+
+
+def test_hilp_input_norm_makes_phi_blind_to_the_encodings_spread():
+    """``phi_input_norm``: an encoding whose spread shrinks (the stability study's collapse)
+    or shifts reaches φ standardised, so φ and its loss are what the original gives; off,
+    the state dict keeps the authors' keys."""
+    assert not any("input_" in k for k in HILPFeatures(R, A, Z, H).state_dict())
+    torch.manual_seed(0)
+    a = HILPFeatures(R, A, Z, H, input_norm=True)
+    b = HILPFeatures(R, A, Z, H, input_norm=True)
+    b.load_state_dict(a.state_dict())
+    h_obs, action, h_next, h_goal, is_goal = _inputs(True)
+
+    def squeezed(x):
+        return 0.1 * x + 3.0
+
+    la = a.loss(h_obs, action, h_next, h_goal, is_goal)
+    lb = b.loss(squeezed(h_obs), action, squeezed(h_next), squeezed(h_goal), is_goal)
+    # Equal but for the ε = 1e-5 added to the variance, 100× the squeezed one's share.
+    torch.testing.assert_close(lb.total, la.total, rtol=2e-3, atol=1e-6)
+    torch.testing.assert_close(b.phi(squeezed(h_next)), a.phi(h_next), rtol=2e-3, atol=2e-3)
+    plain = HILPFeatures(R, A, Z, H)
+    plain.load_state_dict({k: v for k, v in a.state_dict().items() if "input_" not in k})
+    assert not torch.allclose(plain.phi(squeezed(h_next)), plain.phi(h_next))
+    # The statistics follow the encodings after each step, at the running mean's momentum.
+    before = a.input_mean.clone()
+    a.loss(h_obs + 1.0, action, h_next, h_goal, is_goal)
+    a.after_update()
+    torch.testing.assert_close(a.input_mean, before + (1 - a.mean_momentum) * 1.0)

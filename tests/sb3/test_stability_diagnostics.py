@@ -61,3 +61,18 @@ def test_diagnostics_by_hand_on_a_fixed_probe():
     again, _ = representation_diagnostics(model, probe, previous_h=h)
     assert again["h_drift"] == 0.0  # the same weights, the same probe
     assert values["adv_weight"] == 0.5  # the authors' expectile 0.5 weighs every sample alike
+
+
+def test_with_phi_input_norm_phi_is_diagnosed_on_what_it_reads():
+    model = tiny(phi_input_norm=True)
+    model.learn(3, progress_bar=False)  # the input statistics leave their start
+    feats = model.policy.representation.features
+    assert bool(feats.input_seen) and not torch.allclose(feats.input_var,
+                                                         torch.ones_like(feats.input_var))
+    probe = probe_batch(model, 32)
+    values, h = representation_diagnostics(model, probe)
+    with torch.no_grad():
+        want = model.policy.encoder(probe["obs"])
+        phi1 = feats.phi1(feats.phi_input(want))
+    assert torch.equal(h, want)  # the drift is the encoder's, not the standardised input's
+    assert values["phi_norm"] == phi1.norm(dim=-1).mean().item()

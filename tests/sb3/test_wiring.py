@@ -60,6 +60,7 @@ TABLE = {
     "phi_tau": (0.5, "srcp", {}, STEP),
     "phi_lr_scale": (1.0, "srcp", {}, STEP),
     "phi_targets_in_loss": (True, "srcp", {}, STEP),
+    "phi_input_norm": (True, "srcp", {}, STEP),
     "phi_mean_momentum": (0.5, "srcp", {}, STEP),
     "sf_q_loss_only": (True, "srcp", {}, STEP),
     "use_dataset_discount": (False, "srcp", {}, STEP),

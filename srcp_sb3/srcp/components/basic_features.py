@@ -68,6 +68,10 @@ class FeaturesConfig:
     #: Soft-update HILP's and LRA-SR's φ targets inside the loss, before the optimiser step,
     #: as ``sf.py`` does; False moves them after the step, with the other targets.
     phi_targets_in_loss: bool = False
+    #: Beyond the paper (off: the authors'): HILP's φ nets read the encoding standardised
+    #: per dimension by running batch statistics (momentum ``phi_mean_momentum``), so a
+    #: shrinking spread of the encoding does not shrink φ's input.
+    phi_input_norm: bool = False
 
     def __post_init__(self) -> None:
         check_config(self, {"hilp_discount": DISCOUNT, "expectile": DISCOUNT, "phi_tau": RATE,
@@ -303,7 +307,10 @@ class HILPFeatures(_MovingTargets, BasicFeatures, HilbertFeatures):
 
     ``phi = φ1 − running_mean``. Options: ``discount`` γ_h (0.96), ``expectile`` (0.5),
     ``target_tau`` (0.005), ``mean_momentum`` (0.995) of the running mean,
-    ``targets_in_loss`` (:class:`_MovingTargets`).
+    ``targets_in_loss`` (:class:`_MovingTargets`), ``input_norm``: φ1 and φ2 (and their
+    targets) read ``(h − μ)/σ``, the encoding standardised per dimension by running batch
+    statistics (buffers ``input_mean``/``input_var``, set from the first batch, then
+    updated with ``mean_momentum`` after each step).
     """
 
     uses_goal = True
@@ -314,7 +321,8 @@ class HILPFeatures(_MovingTargets, BasicFeatures, HilbertFeatures):
     def options(cls, config: FeaturesConfig) -> dict[str, Any]:
         return {"discount": config.hilp_discount, "expectile": config.expectile,
                 "target_tau": config.phi_tau, "mean_momentum": config.phi_mean_momentum,
-                "targets_in_loss": config.phi_targets_in_loss}
+                "targets_in_loss": config.phi_targets_in_loss,
+                "input_norm": config.phi_input_norm}
 
     def __init__(
         self,
@@ -328,6 +336,7 @@ class HILPFeatures(_MovingTargets, BasicFeatures, HilbertFeatures):
         target_tau: float = FeaturesConfig.phi_tau,
         mean_momentum: float = FeaturesConfig.phi_mean_momentum,
         targets_in_loss: bool = FeaturesConfig.phi_targets_in_loss,
+        input_norm: bool = FeaturesConfig.phi_input_norm,
         **options: Any,
     ) -> None:
         # HilbertFeatures.__init__ sets up the nn.Module; BasicFeatures.__init__ would redo it.
@@ -335,20 +344,35 @@ class HILPFeatures(_MovingTargets, BasicFeatures, HilbertFeatures):
         self._set_sizes(repr_dim, action_dim, z_dim, hidden_dim, options)
         self.discount, self.expectile = discount, expectile
         self.target_tau, self.mean_momentum = target_tau, mean_momentum
-        self.targets_in_loss = targets_in_loss
+        self.targets_in_loss, self.input_norm = targets_in_loss, input_norm
+        if input_norm:  # only then: the authors' state-dict keys stay as they are
+            self.register_buffer("input_mean", torch.zeros(repr_dim))
+            self.register_buffer("input_var", torch.ones(repr_dim))
+            self.register_buffer("input_seen", torch.zeros((), dtype=torch.bool))
         self._last_phi1: Tensor | None = None
+        self._last_h: Tensor | None = None
+
+    def phi_input(self, h: Tensor) -> Tensor:
+        """What φ's nets read: ``h``, or with ``input_norm`` ``h`` standardised."""
+        if not self.input_norm:
+            return h
+        return (h - self.input_mean) * torch.rsqrt(self.input_var + 1e-5)
 
     def phi(self, h: Tensor) -> Tensor:
-        return HilbertFeatures.forward(self, h)
+        return HilbertFeatures.forward(self, self.phi_input(h))
 
     def loss(self, h_obs: Tensor, action: Tensor, h_next: Tensor, h_goal: Tensor | None,
              is_goal: Tensor | None) -> Loss:
         if is_goal is None:
             raise ValueError("HILPFeatures.loss needs is_goal (s == g per sample).")
+        if self.input_norm and not bool(self.input_seen):
+            self._update_input_stats(h_obs, momentum=0.0)  # the first batch's statistics
+        norm = self.phi_input
         hl = hilbert_feature_loss(
-            self, h_obs, h_next, self._goal(h_goal), is_goal, self.discount, self.expectile
+            self, norm(h_obs), norm(h_next), norm(self._goal(h_goal)), is_goal, self.discount,
+            self.expectile
         )
-        self._last_phi1 = hl.phi1_obs
+        self._last_phi1, self._last_h = hl.phi1_obs, h_obs.detach()
         self._loss_done()
         return Loss(hl.loss, {
             "phi_loss": hl.loss,
@@ -362,6 +386,16 @@ class HILPFeatures(_MovingTargets, BasicFeatures, HilbertFeatures):
         if self._last_phi1 is not None:
             self.update_running_mean(self._last_phi1, self.mean_momentum)
             self._last_phi1 = None
+        if self.input_norm and self._last_h is not None:
+            self._update_input_stats(self._last_h, self.mean_momentum)
+        self._last_h = None
+
+    @torch.no_grad()
+    def _update_input_stats(self, h: Tensor, momentum: float) -> None:
+        h = h.detach().to(self.input_mean.dtype)
+        self.input_mean.mul_(momentum).add_(h.mean(dim=0), alpha=1.0 - momentum)
+        self.input_var.mul_(momentum).add_(h.var(dim=0, unbiased=False), alpha=1.0 - momentum)
+        self.input_seen.fill_(True)
 
     def soft_update_all(self) -> None:
         self.soft_update_targets(self.target_tau)
