@@ -572,7 +572,11 @@ def render_stability_screen() -> str:
         return "No unit has finished yet: `python benchmarks/campaign.py` runs them.\n"
     lines = ["| variant | setting | seeds | average (95% CI) | final φ loss | final ψ loss |",
              "| --- | --- | --- | --- | --- | --- |"]
-    for variant in dict.fromkeys(u["variant"] for u in screen):
+    import stability
+
+    order = list(stability.VARIANTS)  # the default first, then the variants as listed
+    for variant in sorted(dict.fromkeys(u["variant"] for u in screen),
+                          key=lambda v: order.index(v) if v in order else len(order)):
         us = sorted((u for u in screen if u["variant"] == variant), key=lambda u: u["seed"])
         avg = [np.mean(list(u["returns"].values())) for u in us]
         phi = [u.get("final_losses", {}).get("phi_loss", float("nan")) for u in us]
@@ -580,8 +584,6 @@ def render_stability_screen() -> str:
         setting = ", ".join(f"`{k}={v}`" for k, v in us[0]["settings"].items()) or "the default"
         lines.append(f"| {variant} | {setting} | {len(us)} | {mean_ci(avg)} | "
                      f"{np.nanmean(phi):.3g} | {np.nanmean(psi):.3g} |")
-    import stability
-
     figure = []
     if any("loss_curve" in u for u in screen):
         path = figure_path("stability_screen.png")

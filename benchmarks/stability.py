@@ -368,7 +368,7 @@ def plot_screen(units: list[dict[str, Any]], path: Path) -> Path | None:
     from srcp_gym.atomic import save_figure
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
-    variants = list(dict.fromkeys(u["variant"] for u in curves))
+    variants = [v for v in VARIANTS if any(u["variant"] == v for u in curves)]
     colors = dict(zip(variants, plt.get_cmap("tab10").colors, strict=False))
     for ax, (key, title) in zip(axes, (("phi_loss", "φ loss (HILP value TD)"),
                                        ("sf_loss", "ψ loss (SF TD)")), strict=True):
