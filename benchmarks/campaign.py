@@ -210,6 +210,42 @@ def equivalence_unit() -> Unit:
     return Unit("equivalence", f"float64_{capability}", "equivalence", 300, run)
 
 
+#: The long float64 check: updates, and every how many the parameters are compared.
+LONG_UPDATES, LONG_RECORD_EVERY = 1000, 50
+
+
+def equivalence_long_unit() -> Unit:
+    """``equivalence.py --dtype float64`` on states at the state twins' sizes (``train.py``'s
+    width and batch) for :data:`LONG_UPDATES` updates. The float32 twins part within a few
+    hundred steps; this asks whether the computation itself stays the same that long, so a
+    paired gap can only come from rounding and the random draws."""
+    import torch
+
+    capability = torch.backends.cpu.get_cpu_capability()
+
+    def run(work: Path) -> dict[str, Any]:
+        import equivalence
+        import train
+
+        defaults = train.build_parser().parse_args([])
+        sizes = train.sizes(defaults.width, defaults.batch_size)
+        cases = []
+        for agent in equivalence.AGENTS:
+            r = equivalence.run_case(agent, "states", sizes, LONG_UPDATES, "float64",
+                                     record_every=LONG_RECORD_EVERY)
+            cases.append({**{k: r[k] for k in ("agent", "obs_type", "loss_max", "param_max",
+                                               "loss_worst", "param_worst", "passed")},
+                          "param_max_by_update": {str(u): max(d for d, _ in per)
+                                                  for u, per in r["params_by_update"]}})
+        return {"capability": capability, "dtype": "float64", "updates": LONG_UPDATES,
+                "record_every": LONG_RECORD_EVERY, "sizes": vars(sizes),
+                "loss_tol": equivalence.LOSS_TOL["float64"],
+                "param_tol": equivalence.PARAM_TOL["float64"], "cases": cases,
+                "authors_versions": r["versions"]}
+
+    return Unit("equivalence_long", f"float64_{capability}", "equivalence_long", 1800, run)
+
+
 # --- (b) pixel twins with evaluation -------------------------------------------------------
 
 PIXEL_TWIN_SEEDS = (0, 1, 2)
@@ -406,7 +442,8 @@ def _extra_seed_units(method: str) -> list[Unit]:
 
 
 def all_units() -> list[Unit]:
-    """The queue, in order: this CPU family's equivalence check; the state twins seed by seed
+    """The queue, in order: this CPU family's equivalence checks (3 updates of every case;
+    1000 on states at the twins' sizes); the state twins seed by seed
     (so a partial campaign has every method), their cross-evaluations, FB's extra seeds, the
     control cells (another stream; the authors' target timing); the pixel twins; the
     stability diagnosis and screen; HILP's extra seeds (its gap is still unexplained); the
@@ -417,7 +454,7 @@ def all_units() -> list[Unit]:
     plan = curve_plan()
     stable = stability.units(Unit)
     confirms = [u for u in stable if u.name.startswith("confirm_")]
-    return [equivalence_unit(),
+    return [equivalence_unit(), equivalence_long_unit(),
             *(twin_states(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *(twin_cross(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *_extra_seed_units("fb"),  # the gap the controls left unexplained first

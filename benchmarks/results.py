@@ -401,6 +401,33 @@ def render_equivalence() -> str:
                       commits_of(list(units.values())), ""])
 
 
+def render_equivalence_long() -> str:
+    """The long float64 check: per CPU family and agent, the largest differences over all
+    updates, and the parameters' difference as the updates go on."""
+    units = load_units("equivalence_long")
+    if not units:
+        return "No unit has finished yet: `python benchmarks/campaign.py` runs them.\n"
+    first = next(iter(units.values()))
+    sz = first["sizes"]
+    marks = [str(u) for u in (first["record_every"], first["updates"] // 4,
+                              first["updates"] // 2, first["updates"])]
+    lines = [f"float64 on walker states at the state twins' sizes (hidden {sz['hidden_dim']}, "
+             f"z_dim {sz['z_dim']}, batch {sz['batch_size']}), {first['updates']} updates; "
+             f"losses compared at every update, parameters every {first['record_every']}:",
+             "", "| CPU family (torch capability) | agent | max loss rel | max param rel | "
+             + " | ".join(f"param rel after {m}" for m in marks) + " | result |",
+             "|" + " --- |" * (5 + len(marks))]
+    for unit in units.values():
+        for c in unit["cases"]:
+            by = c["param_max_by_update"]
+            lines.append(f"| {unit['capability']} | {c['agent'].upper()} | {c['loss_max']:.1e} | "
+                         f"{c['param_max']:.1e} | "
+                         + " | ".join(f"{by[m]:.1e}" if m in by else "—" for m in marks)
+                         + f" | {'PASS' if c['passed'] else '**FAIL**'} |")
+    return "\n".join([*lines, "", machines_of(list(units.values())), "",
+                      commits_of(list(units.values())), ""])
+
+
 def render_twin_pixels() -> str:
     """Per seed: both SRCPs' zero-shot returns after the same batches, the paired difference,
     their φ and ψ losses at the last step; ours in bf16 beside ours in fp32 where run."""
@@ -638,6 +665,16 @@ def render_readme_summary() -> str:
                     "difference " + ", ".join(f"{v:.1e} on {k}" for k, v in worst.items())
                     + f" (n = {len(eq)} CPU famil{'y' if len(eq) == 1 else 'ies'}) | "
                     "[twins](docs/benchmarks/twin.md) |")
+    long = load_units("equivalence_long")
+    if long:
+        worst = max(max(c["loss_max"], c["param_max"]) for u in long.values()
+                    for c in u["cases"])
+        first = next(iter(long.values()))
+        rows.append(f"| the same, {first['updates']} updates on states at the twins' sizes | "
+                    + ("all pass" if all(c["passed"] for u in long.values() for c in u["cases"])
+                       else "**some fail**") + f"; largest relative difference {worst:.1e} "
+                    f"(n = {len(long)} CPU famil{'y' if len(long) == 1 else 'ies'}) | "
+                    "[twins](docs/benchmarks/twin.md) |")
     twins, timed = load_units("twin_states"), load_units("twin_timing")
     for method in TWIN_METHODS:
         done = [u for u in twins.values() if u["method"] == method]
@@ -685,7 +722,7 @@ def render_readme_summary() -> str:
 RENDERERS: dict[str, Callable[[], str]] = {
     "readme_summary": render_readme_summary,
     "twin_states": render_twin_states, "twin_why": render_twin_why,
-    "equivalence": render_equivalence,
+    "equivalence": render_equivalence, "equivalence_long": render_equivalence_long,
     "twin_pixels": render_twin_pixels, "pixel_curves": render_pixel_curves,
     "stability_diagnosis": render_stability_diagnosis,
     "stability_screen": render_stability_screen,

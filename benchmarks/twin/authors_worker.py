@@ -293,8 +293,12 @@ def run(job: dict[str, Any]) -> dict[str, Any]:
         if job.get("debug"):
             del agent.encoder.forward
             extra["encoder_inputs"] = enc_inputs
+        # A long run records the parameters every ``record_every`` updates (and the last):
+        # every update's full state would take gigabytes.
+        every = int(job.get("record_every", 1))
+        keep = step % every == 0 or step == len(job["batches"])
         updates.append({"metrics": {k: float(v) for k, v in metrics.items()}, "extra": extra,
-                        "params": state_of(agent)})
+                        "params": state_of(agent) if keep else None})
     import captum
     import hydra
     return {"init": init, "updates": updates, "shims": shims,

@@ -422,8 +422,11 @@ def authors_env() -> tuple[str, str]:
 
 def run_case(agent: str, obs_type: str, sizes: Sizes, n_updates: int = 3,
              dtype: str = "float32", seed: int = 0, threads: int = 1,
-             show_map: bool = False, adam_eps: float | None = None) -> dict[str, Any]:
-    """Run both sides; returns the maxima, the worst entries and what was switched."""
+             show_map: bool = False, adam_eps: float | None = None,
+             record_every: int = 1) -> dict[str, Any]:
+    """Run both sides; returns the maxima, the worst entries and what was switched. The
+    losses are compared at every update, the parameters every ``record_every`` updates
+    (and after the last)."""
     _, python = authors_env()
     if adam_eps is None:
         adam_eps = ADAM_EPS[dtype]
@@ -440,7 +443,8 @@ def run_case(agent: str, obs_type: str, sizes: Sizes, n_updates: int = 3,
                          # their replay buffer returns γ·discount
                          "discount": t((0.98 * b["discount"]).astype(dtype)[:, None])}
                         for b in batches],
-               tapes=[authors_streams(agent, obs_type, d) for d in draws])
+               tapes=[authors_streams(agent, obs_type, d) for d in draws],
+               record_every=record_every)
     with tempfile.TemporaryDirectory() as tmp:
         job_path, out_path = os.path.join(tmp, "job.pt"), os.path.join(tmp, "out.pt")
         torch.save(job, job_path)
@@ -482,6 +486,8 @@ def run_case(agent: str, obs_type: str, sizes: Sizes, n_updates: int = 3,
                 result["rows"].append((i + 1, ours_name, logs[ours_name], ref[their_name], r))
                 if r >= result["loss_max"]:
                     result["loss_max"], result["loss_worst"] = r, f"{ours_name} (update {i + 1})"
+            if theirs["updates"][i]["params"] is None:
+                continue
             params = our_params(model)
             per_param = []
             for k, v in mapping.items():
@@ -496,7 +502,7 @@ def run_case(agent: str, obs_type: str, sizes: Sizes, n_updates: int = 3,
                 per_param.append((r, v))
                 if r >= result["param_max"]:
                     result["param_max"], result["param_worst"] = r, f"{v} (update {i + 1})"
-            result["params_by_update"].append(sorted(per_param, reverse=True))
+            result["params_by_update"].append((i + 1, sorted(per_param, reverse=True)))
     result["passed"] = (result["loss_max"] <= LOSS_TOL[dtype]
                         and result["param_max"] <= PARAM_TOL[dtype])
     result["versions"] = theirs["versions"]
@@ -551,9 +557,9 @@ def main(argv: list[str] | None = None) -> int:
             for update, name, ours, theirs, d in r["rows"]:
                 print(f"  {case:13s} update {update} {name:15s} ours {ours:+.8e} "
                       f"theirs {theirs:+.8e} rel {d:.2e}")
-        for i, per_param in enumerate(r["params_by_update"][:args.top and None]):
+        for update, per_param in r["params_by_update"][:args.top and None]:
             for d, name in per_param[:args.top]:
-                print(f"  {case:13s} after update {i + 1} {name:55s} rel {d:.2e}")
+                print(f"  {case:13s} after update {update} {name:55s} rel {d:.2e}")
         for s in r["switched"]:
             print(f"  {case}: switched to the authors' behaviour: {s}")
         for s in r["shims"]:

@@ -429,3 +429,21 @@ def test_pixel_curves_stop_where_about_two_hours_of_one_core_end(results_dir):
     assert "hilp_s0_10000" in queued and "fb_s0_10000" in queued
     assert ("SRCP stops at 2000 steps: one core cannot reach 10000 steps"
             in results.render_pixel_curves())
+
+
+def test_the_long_equivalence_shows_how_the_difference_grows_with_the_updates(results_dir):
+    case = {"agent": "hilp", "obs_type": "states", "loss_max": 6e-12, "param_max": 2e-13,
+            "loss_worst": "phi_loss (update 9)", "param_worst": "x (update 7)", "passed": True,
+            "param_max_by_update": {"50": 1e-14, "250": 5e-14, "500": 1e-13, "1000": 2e-13}}
+    results.write_unit("equivalence_long", "float64_AVX2", {
+        "capability": "AVX2", "dtype": "float64", "updates": 1000, "record_every": 50,
+        "sizes": {"hidden_dim": 256, "z_dim": 50, "batch_size": 256}, "loss_tol": 1e-6,
+        "param_tol": 1e-6, "cases": [case, {**case, "agent": "fb", "passed": False}]})
+    page = results.render_equivalence_long()
+    assert "| param rel after 50 | param rel after 250 | param rel after 500 | " \
+           "param rel after 1000 |" in page
+    assert "| AVX2 | HILP | 6.0e-12 | 2.0e-13 | 1.0e-14 | 5.0e-14 | 1.0e-13 | 2.0e-13 | PASS |" \
+        in page
+    assert "| AVX2 | FB |" in page and "**FAIL**" in page
+    assert "1000 updates on states at the twins' sizes | **some fail**" in \
+        results.render_readme_summary()
