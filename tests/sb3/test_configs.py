@@ -63,6 +63,15 @@ def test_the_features_registry_row_is_the_representation():
         representation_for("dreamer")
 
 
+def test_phi_input_norm_without_hilps_phi_is_refused():
+    """It would be silently ignored by the other learners: a run would not be the variant
+    its settings name."""
+    for features in ("fb", "lap"):
+        with pytest.raises(ValueError, match=f"features='{features}' has none"):
+            tiny(features=features, phi_input_norm=True)
+    assert tiny(phi_input_norm=True).policy.representation.features.input_norm
+
+
 def test_every_numeric_setting_checks_its_range_where_it_is_set():
     """sf_discount 1.5 or NaN was accepted and trained: each config checks each of its
     numbers once, in __post_init__, so no keyword and no load can pass a NaN."""

@@ -54,6 +54,10 @@ class ComponentSpec:
         representation_for(self.features)
         ENCODER_OBJECTIVES.check(self.encoder_loss)
         ACTORS.check(self.actor)
+        if self.features_config.phi_input_norm and self.features != "hilp":
+            raise ValueError(f"phi_input_norm standardises what HILP's φ nets read; "
+                             f"features={self.features!r} has none: use features='hilp' or "
+                             "drop phi_input_norm.")
 
     @classmethod
     def from_settings(cls, encoder_loss: str, features: str, actor: str,
