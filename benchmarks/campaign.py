@@ -246,6 +246,34 @@ def equivalence_long_unit() -> Unit:
     return Unit("equivalence_long", f"float64_{capability}", "equivalence_long", 1800, run)
 
 
+def self_divergence_unit() -> Unit:
+    """The long check's control: ours against ours with its initial weights nudged by a
+    rounding-sized 1e-15, the same batches, draws and sizes. Where the sides part beyond the
+    bound, this says whether ours parts from itself as fast (a training that amplifies
+    rounding) or the authors' code computes something else."""
+    import torch
+
+    capability = torch.backends.cpu.get_cpu_capability()
+
+    def run(work: Path) -> dict[str, Any]:
+        import equivalence
+        import train
+
+        defaults = train.build_parser().parse_args([])
+        sizes = train.sizes(defaults.width, defaults.batch_size)
+        nudge = 1e-15
+        return {"capability": capability, "dtype": "float64", "updates": LONG_UPDATES,
+                "record_every": LONG_RECORD_EVERY, "sizes": vars(sizes), "nudge": nudge,
+                "cases": [{"agent": agent, "obs_type": "states",
+                           "param_max_by_update": equivalence.self_divergence(
+                               agent, "states", sizes, LONG_UPDATES, "float64",
+                               record_every=LONG_RECORD_EVERY, nudge=nudge)}
+                          for agent in equivalence.AGENTS]}
+
+    return Unit("equivalence_long", f"self_float64_{capability}", "equivalence_long/self",
+                900, run)
+
+
 # --- (b) pixel twins with evaluation -------------------------------------------------------
 
 PIXEL_TWIN_SEEDS = (0, 1, 2)
@@ -454,7 +482,7 @@ def all_units() -> list[Unit]:
     plan = curve_plan()
     stable = stability.units(Unit)
     confirms = [u for u in stable if u.name.startswith("confirm_")]
-    return [equivalence_unit(), equivalence_long_unit(),
+    return [equivalence_unit(), equivalence_long_unit(), self_divergence_unit(),
             *(twin_states(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *(twin_cross(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *_extra_seed_units("fb"),  # the gap the controls left unexplained first

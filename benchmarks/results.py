@@ -401,31 +401,103 @@ def render_equivalence() -> str:
                       commits_of(list(units.values())), ""])
 
 
-def render_equivalence_long() -> str:
-    """The long float64 check: per CPU family and agent, the largest differences over all
-    updates, and the parameters' difference as the updates go on."""
+def long_verdicts() -> dict[tuple[str, str], str]:
+    """Per (CPU family, agent) of the long float64 check: within the bound; beyond it but no
+    faster than ours parts from itself after a rounding-sized nudge (the control unit); or
+    different."""
     units = load_units("equivalence_long")
-    if not units:
+    selves = {u["capability"]: {c["agent"]: c["param_max_by_update"] for c in u["cases"]}
+              for k, u in units.items() if k.startswith("self_")}
+    out = {}
+    for k, u in units.items():
+        if k.startswith("self_"):
+            continue
+        for c in u["cases"]:
+            own = selves.get(u["capability"], {}).get(c["agent"])
+            beyond = {m: v for m, v in c["param_max_by_update"].items() if v > u["param_tol"]}
+            if c["passed"]:
+                verdict = "within the bound"
+            elif own is None:
+                verdict = "**beyond the bound** (its control has not run)"
+            elif all(v <= 10 * own.get(m, 0.0) for m, v in beyond.items()):
+                verdict = "beyond the bound, as ours parts from itself"
+            else:
+                verdict = "**parts faster than ours from itself**"
+            out[(u["capability"], c["agent"])] = verdict
+    return out
+
+
+def render_equivalence_long() -> str:
+    """The long float64 check: per CPU family and agent, the parameters' largest relative
+    difference as the updates go on, ours against the authors' and (the control) ours
+    against ours nudged; the verdict; the figure ``benchmarks/twin/equivalence_long.png``."""
+    units = load_units("equivalence_long")
+    twins = [u for k, u in units.items() if not k.startswith("self_")]
+    if not twins:
         return "No unit has finished yet: `python benchmarks/campaign.py` runs them.\n"
-    first = next(iter(units.values()))
-    sz = first["sizes"]
-    marks = [str(u) for u in (first["record_every"], first["updates"] // 4,
-                              first["updates"] // 2, first["updates"])]
+    selves = {u["capability"]: {c["agent"]: c["param_max_by_update"] for c in u["cases"]}
+              for k, u in units.items() if k.startswith("self_")}
+    verdicts = long_verdicts()
+    first = twins[0]
+    sz, n = first["sizes"], first["updates"]
+    marks = [str(m) for m in (first["record_every"], n // 4, n // 2, 3 * n // 4, n)]
     lines = [f"float64 on walker states at the state twins' sizes (hidden {sz['hidden_dim']}, "
-             f"z_dim {sz['z_dim']}, batch {sz['batch_size']}), {first['updates']} updates; "
-             f"losses compared at every update, parameters every {first['record_every']}:",
-             "", "| CPU family (torch capability) | agent | max loss rel | max param rel | "
-             + " | ".join(f"param rel after {m}" for m in marks) + " | result |",
-             "|" + " --- |" * (5 + len(marks))]
-    for unit in units.values():
-        for c in unit["cases"]:
-            by = c["param_max_by_update"]
-            lines.append(f"| {unit['capability']} | {c['agent'].upper()} | {c['loss_max']:.1e} | "
-                         f"{c['param_max']:.1e} | "
-                         + " | ".join(f"{by[m]:.1e}" if m in by else "—" for m in marks)
-                         + f" | {'PASS' if c['passed'] else '**FAIL**'} |")
-    return "\n".join([*lines, "", machines_of(list(units.values())), "",
-                      commits_of(list(units.values())), ""])
+             f"z_dim {sz['z_dim']}, batch {sz['batch_size']}), {n} updates; the largest "
+             "relative parameter difference after N updates, ours − the authors' / ours − "
+             "ours with its initial weights nudged by 1e-15 (the control; — where it has "
+             f"not run); bound {first['param_tol']:g}:", "",
+             "| CPU family (torch capability) | agent | max loss rel | "
+             + " | ".join(f"after {m}" for m in marks) + " | verdict |",
+             "|" + " --- |" * (4 + len(marks))]
+    for u in twins:
+        for c in u["cases"]:
+            own = selves.get(u["capability"], {}).get(c["agent"], {})
+            cells = [f"{c['param_max_by_update'][m]:.1e} / "
+                     + (f"{own[m]:.1e}" if m in own else "—") for m in marks]
+            lines.append(f"| {u['capability']} | {c['agent'].upper()} | {c['loss_max']:.1e} | "
+                         + " | ".join(cells) + f" | {verdicts[(u['capability'], c['agent'])]} |")
+    path = figure_path("equivalence_long.png", "benchmarks/twin")
+    if path is not None:
+        _plot_equivalence_long(twins, selves, path)
+    figure = ["![the parameters' difference by update, ours − the authors' and ours − ours "
+              "nudged](equivalence_long.png)", ""]
+    all_units = list(units.values())
+    return "\n".join([*lines, "", *figure, machines_of(all_units), "", commits_of(all_units),
+                      ""])
+
+
+def _plot_equivalence_long(twins: list[dict[str, Any]], selves: dict[str, dict[str, Any]],
+                           path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from srcp_gym.atomic import save_figure
+
+    agents = [c["agent"] for c in twins[0]["cases"]]
+    fig, axes = plt.subplots(1, len(agents), figsize=(4.2 * len(agents), 3.3), sharey=True)
+    for ax, agent in zip(np.atleast_1d(axes), agents, strict=True):
+        for u in twins:
+            c = next(c for c in u["cases"] if c["agent"] == agent)
+            steps = sorted(c["param_max_by_update"], key=int)
+            ax.semilogy([int(m) for m in steps], [c["param_max_by_update"][m] for m in steps],
+                        "o-", ms=3, label=f"ours − authors' ({u['capability']})")
+            own = selves.get(u["capability"], {}).get(agent)
+            if own:
+                ms = sorted(own, key=int)
+                ax.semilogy([int(m) for m in ms], [max(own[m], 1e-17) for m in ms], "s--",
+                            ms=3, label=f"ours − ours nudged 1e-15 ({u['capability']})")
+        ax.axhline(twins[0]["param_tol"], color="k", lw=0.8, ls=":", label="bound")
+        ax.set_title(agent.upper(), fontsize=9)
+        ax.set_xlabel("update", fontsize=8)
+        ax.grid(alpha=0.3)
+    np.atleast_1d(axes)[0].set_ylabel("largest relative parameter difference", fontsize=8)
+    np.atleast_1d(axes)[0].legend(fontsize=7)
+    fig.suptitle("float64, walker states at the twins' sizes: how far the two codes part, "
+                 "beside how far ours parts from itself", fontsize=10)
+    fig.tight_layout()
+    save_figure(fig, path, dpi=80)  # closes it
 
 
 def render_twin_pixels() -> str:
@@ -665,15 +737,17 @@ def render_readme_summary() -> str:
                     "difference " + ", ".join(f"{v:.1e} on {k}" for k, v in worst.items())
                     + f" (n = {len(eq)} CPU famil{'y' if len(eq) == 1 else 'ies'}) | "
                     "[twins](docs/benchmarks/twin.md) |")
-    long = load_units("equivalence_long")
+    long = {k: u for k, u in load_units("equivalence_long").items()
+            if not k.startswith("self_")}
     if long:
-        worst = max(max(c["loss_max"], c["param_max"]) for u in long.values()
-                    for c in u["cases"])
+        by_verdict: dict[str, list[str]] = {}
+        for (_, agent), verdict in long_verdicts().items():
+            by_verdict.setdefault(verdict, []).append(agent.upper())
         first = next(iter(long.values()))
         rows.append(f"| the same, {first['updates']} updates on states at the twins' sizes | "
-                    + ("all pass" if all(c["passed"] for u in long.values() for c in u["cases"])
-                       else "**some fail**") + f"; largest relative difference {worst:.1e} "
-                    f"(n = {len(long)} CPU famil{'y' if len(long) == 1 else 'ies'}) | "
+                    + "; ".join(f"{', '.join(dict.fromkeys(a))}: {v}"
+                                for v, a in by_verdict.items())
+                    + f" (n = {len(long)} CPU famil{'y' if len(long) == 1 else 'ies'}) | "
                     "[twins](docs/benchmarks/twin.md) |")
     twins, timed = load_units("twin_states"), load_units("twin_timing")
     for method in TWIN_METHODS:

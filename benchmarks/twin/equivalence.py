@@ -420,6 +420,49 @@ def authors_env() -> tuple[str, str]:
     return src, py
 
 
+def case_inputs(agent: str, obs_type: str, sizes: Sizes, n_updates: int, dtype: str,
+                seed: int) -> tuple[list[dict[str, np.ndarray]], list[dict[str, np.ndarray]]]:
+    """A case's batches and random draws, one of each per update, from ``seed``."""
+    rng = np.random.default_rng(seed)
+    pad = PIXEL_SHAPE[-1] // 21  # the authors' RandomShiftsAug(pad=image_wh // 21)
+    batches = make_batches(obs_type, sizes, n_updates, rng, dtype)
+    return batches, [make_draws(agent, obs_type, sizes, rng, dtype, pad)
+                     for _ in range(n_updates)]
+
+
+def self_divergence(agent: str, obs_type: str, sizes: Sizes, n_updates: int,
+                    dtype: str = "float64", seed: int = 0, record_every: int = 1,
+                    nudge: float = 1e-15) -> dict[str, float]:
+    """Ours against ours with every initial weight scaled by ``1 + nudge``, on a case's
+    batches and draws (as :func:`run_case` trains ours): how fast our own training
+    amplifies a rounding-sized difference. The largest relative parameter difference
+    (the zero-gradient tensors left out), by update, every ``record_every`` updates."""
+    torch.set_num_threads(1)
+    batches, draws = case_inputs(agent, obs_type, sizes, n_updates, dtype, seed)
+    models = [build_ours(agent, obs_type, sizes, dtype) for _ in range(2)]
+    models[1].policy.load_state_dict(models[0].policy.state_dict())
+    with torch.no_grad():
+        for p in models[1].policy.parameters():
+            p.mul_(1.0 + nudge)
+    for m in models:
+        for opt in m.policy.optimizers.values():
+            for group in opt.param_groups:
+                group["eps"] = ADAM_EPS[dtype]
+    out: dict[str, float] = {}
+    with contextlib.ExitStack() as stack:
+        for m in models:
+            stack.enter_context(authors_behaviour(m, agent))
+        for i in range(n_updates):
+            for m in models:
+                with our_tape(our_streams(agent, obs_type, draws[i])):
+                    m.train_step(our_batch(batches[i], dtype))
+            if (i + 1) % record_every == 0 or i + 1 == n_updates:
+                a, b = our_params(models[0]), our_params(models[1])
+                out[str(i + 1)] = max(rel(b[k], a[k]) for k in a
+                                      if k not in ZERO_GRADIENT and a[k].is_floating_point())
+    return out
+
+
 def run_case(agent: str, obs_type: str, sizes: Sizes, n_updates: int = 3,
              dtype: str = "float32", seed: int = 0, threads: int = 1,
              show_map: bool = False, adam_eps: float | None = None,
@@ -431,10 +474,7 @@ def run_case(agent: str, obs_type: str, sizes: Sizes, n_updates: int = 3,
     if adam_eps is None:
         adam_eps = ADAM_EPS[dtype]
     torch.set_num_threads(threads)
-    rng = np.random.default_rng(seed)
-    pad = PIXEL_SHAPE[-1] // 21  # the authors' RandomShiftsAug(pad=image_wh // 21)
-    batches = make_batches(obs_type, sizes, n_updates, rng, dtype)
-    draws = [make_draws(agent, obs_type, sizes, rng, dtype, pad) for _ in range(n_updates)]
+    batches, draws = case_inputs(agent, obs_type, sizes, n_updates, dtype, seed)
     job = dict(agent=agent, obs_type=obs_type, obs_shape=obs_shape(obs_type), adam_eps=adam_eps,
                action_dim=ACTION_DIM, batch_size=sizes.batch_size, dtype=dtype, threads=threads,
                sizes={k: v for k, v in dataclasses.asdict(sizes).items() if k != "batch_size"},

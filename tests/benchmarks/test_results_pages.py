@@ -431,19 +431,38 @@ def test_pixel_curves_stop_where_about_two_hours_of_one_core_end(results_dir):
             in results.render_pixel_curves())
 
 
-def test_the_long_equivalence_shows_how_the_difference_grows_with_the_updates(results_dir):
-    case = {"agent": "hilp", "obs_type": "states", "loss_max": 6e-12, "param_max": 2e-13,
-            "loss_worst": "phi_loss (update 9)", "param_worst": "x (update 7)", "passed": True,
-            "param_max_by_update": {"50": 1e-14, "250": 5e-14, "500": 1e-13, "1000": 2e-13}}
+def test_the_long_equivalence_sets_the_sides_drift_beside_ours_from_itself(results_dir,
+                                                                           tmp_path,
+                                                                           monkeypatch):
+    """SRCP's sides part beyond the bound after ~800 float64 updates: whether that is the
+    authors' code computing something else or SRCP's training amplifying rounding is read
+    off the control, ours against ours nudged by 1e-15."""
+    monkeypatch.setattr(results, "REPO", tmp_path)  # the figure goes beside the twin page
+    (tmp_path / "benchmarks" / "twin").mkdir(parents=True)
+    grows = {"50": 1e-13, "250": 1e-11, "500": 1e-9, "750": 1e-6 * 3, "1000": 1e-2}
+    flat = {m: 1e-14 for m in grows}
+    cases = [{"agent": a, "obs_type": "states", "loss_max": 1e-12, "param_max": max(by.values()),
+              "loss_worst": "", "param_worst": "", "passed": max(by.values()) <= 1e-6,
+              "param_max_by_update": by}
+             for a, by in (("srcp", grows), ("hilp", flat), ("fb", grows))]
     results.write_unit("equivalence_long", "float64_AVX2", {
         "capability": "AVX2", "dtype": "float64", "updates": 1000, "record_every": 50,
         "sizes": {"hidden_dim": 256, "z_dim": 50, "batch_size": 256}, "loss_tol": 1e-6,
-        "param_tol": 1e-6, "cases": [case, {**case, "agent": "fb", "passed": False}]})
-    page = results.render_equivalence_long()
-    assert "| param rel after 50 | param rel after 250 | param rel after 500 | " \
-           "param rel after 1000 |" in page
-    assert "| AVX2 | HILP | 6.0e-12 | 2.0e-13 | 1.0e-14 | 5.0e-14 | 1.0e-13 | 2.0e-13 | PASS |" \
-        in page
-    assert "| AVX2 | FB |" in page and "**FAIL**" in page
-    assert "1000 updates on states at the twins' sizes | **some fail**" in \
+        "param_tol": 1e-6, "cases": cases})
+    assert "SRCP, FB: **beyond the bound** (its control has not run)" in \
         results.render_readme_summary()
+    results.write_unit("equivalence_long", "self_float64_AVX2", {
+        "capability": "AVX2", "updates": 1000, "record_every": 50, "nudge": 1e-15,
+        "cases": [{"agent": "srcp", "param_max_by_update": {m: v / 2 for m, v in grows.items()}},
+                  {"agent": "hilp", "param_max_by_update": flat},
+                  {"agent": "fb", "param_max_by_update": flat}]})
+    page = results.render_equivalence_long()
+    assert "| after 50 | after 250 | after 500 | after 750 | after 1000 | verdict |" in page
+    assert "| AVX2 | SRCP | 1.0e-12 | 1.0e-13 / 5.0e-14 |" in page
+    assert "beyond the bound, as ours parts from itself |" in page
+    assert "| AVX2 | FB |" in page and "**parts faster than ours from itself**" in page
+    assert "| AVX2 | HILP |" in page and "within the bound |" in page
+    assert (tmp_path / "benchmarks" / "twin" / "equivalence_long.png").stat().st_size > 0
+    summary = results.render_readme_summary()
+    assert "SRCP: beyond the bound, as ours parts from itself; HILP: within the bound; FB: " \
+           "**parts faster than ours from itself** (n = 1 CPU family)" in summary
