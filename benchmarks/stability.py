@@ -233,13 +233,14 @@ def screen_means() -> dict[str, float] | None:
 
 def confirm_arms() -> list[str] | None:
     """The confirmation's arms: the (at most two) variants whose screen mean beats SRCP's,
-    best first, then the baselines; None while the screen is incomplete."""
+    best first, then the baselines; none when no variant beats SRCP (the screen is then the
+    finding); None while the screen is incomplete."""
     means = screen_means()
     if means is None:
         return None
     better = sorted((v for v in VARIANTS if v != "srcp" and means[v] > means["srcp"]),
                     key=lambda v: -means[v])[:2]
-    return [*better, *CONFIRM_BASELINES]
+    return [*better, *CONFIRM_BASELINES] if better else []
 
 
 def screen_run(work: Path, variant: str, seed: int) -> Path:

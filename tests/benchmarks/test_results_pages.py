@@ -401,6 +401,17 @@ def test_confirmation_takes_the_variants_that_beat_srcp_on_the_screen(results_di
         "variant": "phi_lr", "settings": {}, "seed": 2, "steps": 3000,
         "returns": {t: 55.0 for t in tasks}})
     assert stability.confirm_arms() == ["std_floor", "phi_lr", "srcp", "hilp", "fb"]
+    for variant in means:  # had SRCP been the best, nothing would be confirmed
+        for seed in stability.SCREEN_SEEDS:
+            results.write_unit("stability", f"screen_{variant}_s{seed}", {
+                "variant": variant, "settings": {}, "seed": seed, "steps": 3000,
+                "returns": {t: 90.0 if variant == "srcp" else 10.0 for t in tasks}})
+    assert stability.confirm_arms() == []
+    for variant, m in means.items():
+        for seed in stability.SCREEN_SEEDS:
+            results.write_unit("stability", f"screen_{variant}_s{seed}", {
+                "variant": variant, "settings": {}, "seed": seed, "steps": 3000,
+                "returns": {t: m for t in tasks}})
     names = [u.name for u in stability.units(campaign.Unit) if u.name.startswith("confirm_")]
     assert names[:5] == [f"confirm_{a}_s0_3000" for a in stability.confirm_arms()]
     assert names[-1] == "confirm_fb_s4_8000" and len(names) == 5 * 5 * 2
