@@ -214,6 +214,14 @@ def equivalence_unit() -> Unit:
 LONG_UPDATES, LONG_RECORD_EVERY = 1000, 50
 
 
+def _state_twin_sizes() -> Any:
+    """The state twins' sizes: ``train.py``'s default width and batch."""
+    import train
+
+    defaults = train.build_parser().parse_args([])
+    return train.sizes(defaults.width, defaults.batch_size)
+
+
 def equivalence_long_unit() -> Unit:
     """``equivalence.py --dtype float64`` on states at the state twins' sizes (``train.py``'s
     width and batch) for :data:`LONG_UPDATES` updates. The float32 twins part within a few
@@ -225,10 +233,8 @@ def equivalence_long_unit() -> Unit:
 
     def run(work: Path) -> dict[str, Any]:
         import equivalence
-        import train
 
-        defaults = train.build_parser().parse_args([])
-        sizes = train.sizes(defaults.width, defaults.batch_size)
+        sizes = _state_twin_sizes()
         cases = []
         for agent in equivalence.AGENTS:
             r = equivalence.run_case(agent, "states", sizes, LONG_UPDATES, "float64",
@@ -257,10 +263,8 @@ def self_divergence_unit() -> Unit:
 
     def run(work: Path) -> dict[str, Any]:
         import equivalence
-        import train
 
-        defaults = train.build_parser().parse_args([])
-        sizes = train.sizes(defaults.width, defaults.batch_size)
+        sizes = _state_twin_sizes()
         nudge = 1e-15
         return {"capability": capability, "dtype": "float64", "updates": LONG_UPDATES,
                 "record_every": LONG_RECORD_EVERY, "sizes": vars(sizes), "nudge": nudge,

@@ -154,14 +154,10 @@ def diagnose(obs: str, method: str, seed: int = 0):
 
 def final_losses(progress: Path, last: int = 5) -> dict[str, float]:
     """φ and ψ losses of a run's log: the mean of its last ``last`` rows."""
-    import csv
-
-    with open(progress, newline="") as f:
-        rows = list(csv.DictReader(f))
+    curve = loss_curve(progress)
     out = {}
     for name in ("phi_loss", "sf_loss"):
-        col = next((c for c in rows[0] if c.split("/")[-1] == name), None) if rows else None
-        vals = [float(r[col]) for r in rows[-last:] if col and r.get(col) not in ("", None)]
+        vals = [v for v in curve[name][-last:] if not np.isnan(v)]
         out[name] = float(np.mean(vals)) if vals else float("nan")
     return out
 
