@@ -669,20 +669,45 @@ def render_stability_screen() -> str:
     screen = [u for k, u in units.items() if k.startswith("screen_")]
     if not screen:
         return "No unit has finished yet: `python benchmarks/campaign.py` runs them.\n"
-    lines = ["| variant | setting | seeds | average (95% CI) | final φ loss | final ψ loss |",
-             "| --- | --- | --- | --- | --- | --- |"]
+    lines = ["| variant | setting | seeds | average (95% CI) | − SRCP, paired by seed (95% CI) "
+             "| final φ loss | final ψ loss |", "| --- | --- | --- | --- | --- | --- | --- |"]
     import stability
 
+    from srcp_sb3.statistics import bootstrap_ci
+
+    def average(u: dict[str, Any]) -> float:
+        return float(np.mean(list(u["returns"].values())))
+
     order = list(stability.VARIANTS)  # the default first, then the variants as listed
+    base = {u["seed"]: average(u) for u in screen if u["variant"] == "srcp"}
+    verdicts: dict[str, list[str]] = {}
     for variant in sorted(dict.fromkeys(u["variant"] for u in screen),
                           key=lambda v: order.index(v) if v in order else len(order)):
         us = sorted((u for u in screen if u["variant"] == variant), key=lambda u: u["seed"])
-        avg = [np.mean(list(u["returns"].values())) for u in us]
+        avg = [average(u) for u in us]
+        diff = [average(u) - base[u["seed"]] for u in us if u["seed"] in base]
         phi = [u.get("final_losses", {}).get("phi_loss", float("nan")) for u in us]
         psi = [u.get("final_losses", {}).get("sf_loss", float("nan")) for u in us]
         setting = ", ".join(f"`{k}={v}`" for k, v in us[0]["settings"].items()) or "the default"
-        lines.append(f"| {variant} | {setting} | {len(us)} | {mean_ci(avg)} | "
+        paired = "–" if variant == "srcp" or not diff else mean_ci(diff)
+        lines.append(f"| {variant} | {setting} | {len(us)} | {mean_ci(avg)} | {paired} | "
                      f"{np.nanmean(phi):.3g} | {np.nanmean(psi):.3g} |")
+        if variant != "srcp" and len(diff) >= MIN_CI:
+            lo, hi = bootstrap_ci(np.asarray(diff))
+            where = "above 0" if lo > 0 else "below 0" if hi < 0 else "includes 0"
+            verdicts.setdefault(where, []).append(f"`{variant}`")
+    reading = []
+    if verdicts:
+        reading = ["Against SRCP on the same seeds, the paired difference's 95% CI "
+                   + "; ".join(f"{w} for {', '.join(v)}" for w, v in verdicts.items()) + ".",
+                   ""]
+    arms = stability.confirm_arms()
+    if arms is not None:
+        reading += [("The confirmation takes " + ", ".join(f"`{a}`" for a in arms
+                                                           if a in stability.VARIANTS)
+                     + " (see below)." if arms else
+                     "No variant beats SRCP or holds its φ and ψ losses down: nothing is "
+                     "confirmed, and this table is the finding."), ""]
     figure = []
     if any("loss_curve" in u for u in screen):
         path = figure_path("stability_screen.png")
@@ -690,7 +715,7 @@ def render_stability_screen() -> str:
             stability.plot_screen(screen, path)
         figure = ["![the variants' φ and ψ losses](stability_screen.png)", ""]
     return "\n".join([f"Walker states, {screen[0]['steps']} steps, zero_shot_small.py's "
-                      "protocol:", "", *lines, "", *figure, machines_of(screen), "",
+                      "protocol:", "", *lines, "", *reading, *figure, machines_of(screen), "",
                       commits_of(screen), ""])
 
 

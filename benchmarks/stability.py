@@ -13,9 +13,10 @@ Campaign units (``benchmarks/campaign.py``), one result file each under
    each, off by default in SRCP) with zero_shot_small.py's protocol: walker states, 3 seeds,
    3000 steps, z from 10,000 labelled transitions, 5 episodes per task.
 3. **Confirmation** (``confirm_<arm>_s<seed>_<steps>``), listed once the screen is complete:
-   the best one or two variants (those whose screen mean beats SRCP's) against SRCP, HILP and
-   FB, 5 seeds, the same protocol at 3000 and 8000 steps (one run folder per arm and seed,
-   continued from 3000 to 8000).
+   the best one or two variants (those whose screen mean beats SRCP's; if none does, the best
+   of those that hold φ and ψ below SRCP's) against SRCP, HILP and FB, 5 seeds, the same
+   protocol at 3000 and 8000 steps (one run folder per arm and seed, continued from 3000 to
+   8000).
 
     python benchmarks/campaign.py --only 'stability/*'
     python benchmarks/results.py          # the page's tables and figures from the files
@@ -52,8 +53,8 @@ VARIANTS: dict[str, dict[str, Any]] = {
 }
 SCREEN_SEEDS = (0, 1, 2)
 SCREEN_STEPS = 3000
-#: The confirmation: the screen's best variants (at most two that beat SRCP on the
-#: screen's mean) against SRCP, HILP and FB, 5 seeds, each run evaluated at both budgets.
+#: The confirmation: the screen's best variants (see :func:`confirm_arms`) against SRCP,
+#: HILP and FB, 5 seeds, each run evaluated at both budgets.
 CONFIRM_SEEDS = (0, 1, 2, 3, 4)
 CONFIRM_BUDGETS = (3000, 8000)
 CONFIRM_BASELINES = ("srcp", "hilp", "fb")
@@ -212,31 +213,40 @@ def screen(variant: str, seed: int):
     return run
 
 
-def screen_means() -> dict[str, float] | None:
-    """Each variant's mean 4-task return over the screen's seeds; None until every screen
-    unit has its file."""
+def screen_summary() -> dict[str, dict[str, float]] | None:
+    """Each variant's screen over its seeds: ``return`` (the mean 4-task return), ``phi`` and
+    ``psi`` (the mean final φ and ψ losses); None until every screen unit has its file."""
     import results
 
     units = results.load_units("stability")
-    means = {}
+    summary = {}
     for variant in VARIANTS:
         done = [units.get(f"screen_{variant}_s{s}") for s in SCREEN_SEEDS]
         if any(u is None for u in done):
             return None
-        means[variant] = float(np.mean([np.mean(list(u["returns"].values())) for u in done]))
-    return means
+        losses = [u.get("final_losses", {}) for u in done]
+        summary[variant] = {
+            "return": float(np.mean([np.mean(list(u["returns"].values())) for u in done])),
+            "phi": float(np.mean([f.get("phi_loss", np.nan) for f in losses])),
+            "psi": float(np.mean([f.get("sf_loss", np.nan) for f in losses]))}
+    return summary
 
 
 def confirm_arms() -> list[str] | None:
-    """The confirmation's arms: the (at most two) variants whose screen mean beats SRCP's,
-    best first, then the baselines; none when no variant beats SRCP (the screen is then the
-    finding); None while the screen is incomplete."""
-    means = screen_means()
-    if means is None:
+    """The confirmation's arms, then the baselines: the (at most two) variants whose screen
+    mean beats SRCP's, best first; when none does, the best-returning variant among those
+    that end with lower φ and ψ losses than SRCP (whether holding them down pays off at
+    8000 steps, where SRCP's have grown further, is the question the screen leaves); none
+    when no variant does either. None while the screen is incomplete."""
+    screen = screen_summary()
+    if screen is None:
         return None
-    better = sorted((v for v in VARIANTS if v != "srcp" and means[v] > means["srcp"]),
-                    key=lambda v: -means[v])[:2]
-    return [*better, *CONFIRM_BASELINES] if better else []
+    srcp = screen["srcp"]
+    variants = sorted((v for v in VARIANTS if v != "srcp"), key=lambda v: -screen[v]["return"])
+    arms = [v for v in variants if screen[v]["return"] > srcp["return"]][:2] or [
+        v for v in variants
+        if screen[v]["phi"] < srcp["phi"] and screen[v]["psi"] < srcp["psi"]][:1]
+    return [*arms, *CONFIRM_BASELINES] if arms else []
 
 
 def screen_run(work: Path, variant: str, seed: int) -> Path:
@@ -436,6 +446,6 @@ def units(unit_class: Any) -> list[Any]:
 
     arms = confirm_arms() or []  # listed once the screen is complete
     confirms = [unit_class("stability", f"confirm_{a}_s{s}_{b}", f"stability/confirm_{b}",
-                           {3000: 3600, 8000: 6000}[b], confirm(a, s, b))
+                           {3000: 700, 8000: 1100}[b], confirm(a, s, b))
                 for b in CONFIRM_BUDGETS for s in CONFIRM_SEEDS for a in arms]
     return [*diag("states"), *screens(SCREEN_SEEDS), *diag("pixels"), *confirms]

@@ -363,6 +363,27 @@ def test_the_screen_shows_each_variants_losses_beside_its_returns(results_dir, t
     assert (tmp_path / "docs" / "benchmarks" / "stability_screen.png").stat().st_size > 0
 
 
+def test_the_screen_pairs_each_variant_with_srcp_on_the_same_seed(results_dir):
+    """Seeds share data and start, so a variant is read against SRCP seed by seed; the page
+    says in words which variants' paired CIs leave 0."""
+    import stability
+
+    returns = {"srcp": (50.0, 60.0, 70.0), "std_floor": (45.0, 56.0, 64.0),
+               "phi_tau": (55.0, 55.0, 75.0)}
+    for variant, by_seed in returns.items():
+        for seed, value in enumerate(by_seed):
+            results.write_unit("stability", f"screen_{variant}_s{seed}", {
+                "variant": variant, "settings": stability.VARIANTS[variant], "seed": seed,
+                "steps": 3000, "returns": {"walk": value, "run": value},
+                "final_losses": {"phi_loss": 1.0, "sf_loss": 2.0}})
+    page = results.render_stability_screen()
+    assert "| std_floor | `encoder_std_floor=0.5` | 3 | 55.0 [" in page
+    assert "| -5.0 [-6.0, -4.0] |" in page  # −5, −4, −6: not the unpaired 55 − 60
+    assert "| srcp | the default | 3 | 60.0 [50.0, 70.0] | – |" in page
+    assert ("the paired difference's 95% CI below 0 for `std_floor`; includes 0 for "
+            "`phi_tau`.") in page
+
+
 def test_a_confirmation_run_starts_from_the_screens_run_of_its_variant_and_seed(tmp_path):
     """The confirmation's 3000-step runs of SRCP and its variants on seeds 0-2 are the
     screen's runs (same protocol, data and seed): copied, not trained again (~90 min)."""
@@ -382,7 +403,7 @@ def test_a_confirmation_run_starts_from_the_screens_run_of_its_variant_and_seed(
         assert not stability.start_from_screen(tmp_path, arm, seed, tmp_path / f"{arm}{seed}")
 
 
-def test_confirmation_takes_the_variants_that_beat_srcp_on_the_screen(results_dir):
+def test_confirmation_takes_the_variants_that_beat_srcp_or_hold_its_losses_down(results_dir):
     import stability
 
     tasks = ("flip", "run", "stand", "walk")
@@ -401,11 +422,27 @@ def test_confirmation_takes_the_variants_that_beat_srcp_on_the_screen(results_di
         "variant": "phi_lr", "settings": {}, "seed": 2, "steps": 3000,
         "returns": {t: 55.0 for t in tasks}})
     assert stability.confirm_arms() == ["std_floor", "phi_lr", "srcp", "hilp", "fb"]
-    for variant in means:  # had SRCP been the best, nothing would be confirmed
+    # SRCP best on returns: the best-returning variant that ends with lower φ and ψ losses
+    # is confirmed (does holding them down pay off at 8000 steps?); phi_tau returns more but
+    # its ψ ends higher
+    final = {"srcp": (3.5, 12.0), "std_floor": (1.4, 7.7), "phi_tau": (10.0, 160.0),
+             "phi_lr": (1.4, 11.0), "phi_input_norm": (1.1, 6.8)}
+    returns = {"srcp": 90.0, "std_floor": 20.0, "phi_tau": 60.0, "phi_lr": 30.0,
+               "phi_input_norm": 10.0}
+    for variant in means:
         for seed in stability.SCREEN_SEEDS:
             results.write_unit("stability", f"screen_{variant}_s{seed}", {
                 "variant": variant, "settings": {}, "seed": seed, "steps": 3000,
-                "returns": {t: 90.0 if variant == "srcp" else 10.0 for t in tasks}})
+                "returns": {t: returns[variant] for t in tasks},
+                "final_losses": {"phi_loss": final[variant][0], "sf_loss": final[variant][1]}})
+    assert stability.confirm_arms() == ["phi_lr", "srcp", "hilp", "fb"]
+    final = {v: (9.0, 99.0) if v != "srcp" else f for v, f in final.items()}
+    for variant in means:  # none beats SRCP or holds its losses down: nothing is confirmed
+        for seed in stability.SCREEN_SEEDS:
+            results.write_unit("stability", f"screen_{variant}_s{seed}", {
+                "variant": variant, "settings": {}, "seed": seed, "steps": 3000,
+                "returns": {t: returns[variant] for t in tasks},
+                "final_losses": {"phi_loss": final[variant][0], "sf_loss": final[variant][1]}})
     assert stability.confirm_arms() == []
     for variant, m in means.items():
         for seed in stability.SCREEN_SEEDS:
