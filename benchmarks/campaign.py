@@ -478,7 +478,8 @@ def all_units() -> list[Unit]:
     1000 on states at the twins' sizes); the state twins seed by seed
     (so a partial campaign has every method), their cross-evaluations, FB's extra seeds, the
     control cells (another stream; the authors' target timing); the pixel twins; the
-    stability diagnosis and screen; HILP's extra seeds (its gap is still unexplained); the
+    stability screen and diagnosis (states, then pixels); the pixel twins with the authors'
+    target timing; HILP's extra seeds (its gap is still unexplained); the
     stability confirmation; the pixel learning curves (budget by budget); SRCP's extra seeds
     (the target timing explains its gap) last."""
     import stability
@@ -495,8 +496,8 @@ def all_units() -> list[Unit]:
             *(twin_pixels(s) for s in PIXEL_TWIN_SEEDS),
             *(twin_pixels(s, "bf16") for s in PIXEL_TWIN_SEEDS),
             *(u for u in stable if u.name.startswith("screen_")),
-            *(twin_pixels(s, authors_timing=True) for s in PIXEL_TWIN_SEEDS),
             *(u for u in stable if u not in confirms and not u.name.startswith("screen_")),
+            *(twin_pixels(s, authors_timing=True) for s in PIXEL_TWIN_SEEDS),
             *_extra_seed_units("hilp"),
             *(twin_weights(m, s) for m in results.TWIN_METHODS
               for s in (*TWIN_SEEDS, *EXTRA_SEEDS.get(m, ()))),

@@ -663,14 +663,19 @@ def render_stability_diagnosis() -> str:
                       commits_of(list(diag.values())), ""])
 
 
+SCALES_HEADER = ("| variant | final φ loss | final \\|V\\| | √(φ loss) / \\|V\\| | final ψ loss "
+                 "| final \\|Q\\| | √(ψ loss) / \\|Q\\| |")
+
+
 def render_stability_screen() -> str:
     """The variants' zero-shot returns (walker states), mean over seeds with 95% CIs."""
     units = load_units("stability")
     screen = [u for k, u in units.items() if k.startswith("screen_")]
     if not screen:
         return "No unit has finished yet: `python benchmarks/campaign.py` runs them.\n"
-    lines = ["| variant | setting | seeds | average (95% CI) | − SRCP, paired by seed (95% CI) "
-             "| final φ loss | final ψ loss |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    lines = ["| variant | setting | seeds | average (95% CI) | − SRCP, paired by seed (95% CI) |",
+             "| --- | --- | --- | --- | --- |"]
+    scales = [SCALES_HEADER, "|" + " --- |" * 7]
     import stability
 
     from srcp_sb3.statistics import bootstrap_ci
@@ -686,12 +691,10 @@ def render_stability_screen() -> str:
         us = sorted((u for u in screen if u["variant"] == variant), key=lambda u: u["seed"])
         avg = [average(u) for u in us]
         diff = [average(u) - base[u["seed"]] for u in us if u["seed"] in base]
-        phi = [u.get("final_losses", {}).get("phi_loss", float("nan")) for u in us]
-        psi = [u.get("final_losses", {}).get("sf_loss", float("nan")) for u in us]
         setting = ", ".join(f"`{k}={v}`" for k, v in us[0]["settings"].items()) or "the default"
         paired = "–" if variant == "srcp" or not diff else mean_ci(diff)
-        lines.append(f"| {variant} | {setting} | {len(us)} | {mean_ci(avg)} | {paired} | "
-                     f"{np.nanmean(phi):.3g} | {np.nanmean(psi):.3g} |")
+        lines.append(f"| {variant} | {setting} | {len(us)} | {mean_ci(avg)} | {paired} |")
+        scales.append(f"| {variant} | " + " | ".join(_final_scales(us)) + " |")
         if variant != "srcp" and len(diff) >= MIN_CI:
             lo, hi = bootstrap_ci(np.asarray(diff))
             where = "above 0" if lo > 0 else "below 0" if hi < 0 else "includes 0"
@@ -715,8 +718,29 @@ def render_stability_screen() -> str:
             stability.plot_screen(screen, path)
         figure = ["![the variants' φ and ψ losses](stability_screen.png)", ""]
     return "\n".join([f"Walker states, {screen[0]['steps']} steps, zero_shot_small.py's "
-                      "protocol:", "", *lines, "", *reading, *figure, machines_of(screen), "",
+                      "protocol:", "", *lines, "", *reading,
+                      "Each TD loss beside the scale of what it fits (HILP's mean value V, "
+                      "the actor's mean Q = ψ·z), the mean of the last 5 logged rows over the "
+                      "seeds; a variant's seeds without the scales logged show –:", "",
+                      *scales, "", *figure, machines_of(screen), "",
                       commits_of(screen), ""])
+
+
+def _final_scales(units: list[dict[str, Any]]) -> list[str]:
+    """φ's loss, |V|, √(φ loss)/|V|, ψ's loss, |Q|, √(ψ loss)/|Q|: means over ``units``
+    (each ratio per unit first), "–" where no unit has it."""
+    def mean(values: list[float]) -> str:
+        v = np.asarray(values, float)
+        v = v[np.isfinite(v)]
+        return f"{v.mean():.3g}" if v.size else "–"
+
+    cells = []
+    for loss, scale in (("phi_loss", "phi_value"), ("sf_loss", "q")):
+        la = [u.get("final_losses", {}).get(loss, np.nan) for u in units]
+        sc = [abs(u.get("final_scales", {}).get(scale, np.nan)) for u in units]
+        cells += [mean(la), mean(sc), mean([np.sqrt(a) / b if b else np.nan
+                                            for a, b in zip(la, sc, strict=True)])]
+    return cells
 
 
 def render_stability_confirm() -> str:
@@ -736,11 +760,9 @@ def render_stability_confirm() -> str:
         tasks = sorted(at[0]["returns"])
         scores = {a: np.array([[u["returns"][t] for t in tasks] for u in at if u["arm"] == a])
                   for a in arms}
-        losses = ["| arm | final φ loss | final ψ loss |", "| --- | --- | --- |"]
-        for a in arms:
-            fl = [u.get("final_losses", {}) for u in at if u["arm"] == a]
-            losses.append(f"| {a} | {np.nanmean([f.get('phi_loss', np.nan) for f in fl]):.3g} "
-                          f"| {np.nanmean([f.get('sf_loss', np.nan) for f in fl]):.3g} |")
+        losses = [SCALES_HEADER.replace("variant", "arm"), "|" + " --- |" * 7]
+        losses += [f"| {a} | " + " | ".join(_final_scales([u for u in at if u["arm"] == a]))
+                   + " |" for a in arms]
         variant = next((a for a in arms if a not in TWIN_METHODS), arms[0])
         parts += [f"**{steps} steps**:", "", compare(scores, variant).rstrip(), "",
                   *losses, ""]

@@ -40,6 +40,9 @@ sys.path.insert(0, str(HERE / "twin"))
 
 DIAG_EVERY = 10
 LOSSES = ("phi_loss", "sf_loss", "rep_loss", "phi_value", "phi_advantage")
+#: What screen and confirmation units keep of their logs: φ's and ψ's losses and the scales
+#: of what they fit (V, HILP's mean value; Q = ψ·z, the actor's mean Q).
+CURVES = ("phi_loss", "sf_loss", "phi_value", "q")
 DIAGNOSE = {"states": dict(steps=3000, batch_size=256), "pixels": dict(steps=1000, batch_size=64)}
 #: One setting each; "srcp" is the authors' SRCP. Chosen by the diagnosis: with the
 #: dynamics loss alone, the encoding's per-dimension variance over the batch shrinks
@@ -153,18 +156,18 @@ def diagnose(obs: str, method: str, seed: int = 0):
     return run
 
 
-def final_losses(progress: Path, last: int = 5) -> dict[str, float]:
-    """φ and ψ losses of a run's log: the mean of its last ``last`` rows."""
+def final_means(progress: Path, names: tuple[str, ...], last: int = 5) -> dict[str, float]:
+    """The mean of the last ``last`` logged values of each of ``names`` in a run's log."""
     curve = loss_curve(progress)
     out = {}
-    for name in ("phi_loss", "sf_loss"):
+    for name in names:
         vals = [v for v in curve[name][-last:] if not np.isnan(v)]
         out[name] = float(np.mean(vals)) if vals else float("nan")
     return out
 
 
 def loss_curve(progress: Path) -> dict[str, list[float]]:
-    """φ's and ψ's losses of a run's log (each row the mean over its logging interval), by
+    """:data:`CURVES` of a run's log (each row the mean over its logging interval), by
     gradient step."""
     import csv
 
@@ -176,8 +179,36 @@ def loss_curve(progress: Path) -> dict[str, list[float]]:
         return [float(r[col]) if col and r.get(col) not in ("", None) else float("nan")
                 for r in rows]
 
-    return {"step": column("n_updates"), "phi_loss": column("phi_loss"),
-            "sf_loss": column("sf_loss")}
+    return {"step": column("n_updates"), **{name: column(name) for name in CURVES}}
+
+
+def curves_record(progress: Path) -> dict[str, Any]:
+    """What a screen or confirmation unit keeps of its run's log: the curves, the final φ
+    and ψ losses, and the final scales they are read against (V and Q)."""
+    return {"loss_curve": loss_curve(progress),
+            "final_losses": final_means(progress, ("phi_loss", "sf_loss")),
+            "final_scales": final_means(progress, ("phi_value", "q"))}
+
+
+def refresh_curves(work: Path) -> list[str]:
+    """Re-read the curves of committed screen units recorded before :data:`CURVES` had the
+    scales, from their run folders' logs (the runs are the same; only what is kept of their
+    logs grows): the units rewritten, each marked with the commit that re-read it."""
+    import results
+
+    done = []
+    for name, unit in results.load_units("stability").items():
+        progress = screen_run(work, unit.get("variant", ""), unit.get("seed", -1)) / \
+            "progress.csv"
+        if (not name.startswith("screen_") or "final_scales" in unit
+                or not progress.exists()):
+            continue
+        unit.update(curves_record(progress),
+                    curves_reread={"from": "the run folder's progress.csv",
+                                   "git": results.commit_record()})
+        results.write_unit("stability", name, unit)
+        done.append(name)
+    return done
 
 
 def protocol_args(arm: str, steps: int) -> argparse.Namespace:
@@ -207,8 +238,7 @@ def screen(variant: str, seed: int):
         return {"variant": variant, "settings": VARIANTS[variant], "seed": seed,
                 "steps": SCREEN_STEPS, "returns": {t: result.mean(t) for t in result.returns},
                 "episodes": result.returns, "train_seconds": seconds,
-                "final_losses": final_losses(Path(path).parents[1] / "progress.csv"),
-                "loss_curve": loss_curve(Path(path).parents[1] / "progress.csv")}
+                **curves_record(Path(path).parents[1] / "progress.csv")}
 
     return run
 
@@ -297,8 +327,7 @@ def confirm(arm: str, seed: int, budget: int):
                 "steps": budget, "returns": {t: result.mean(t) for t in result.returns},
                 "episodes": result.returns, "train_seconds_this_unit": trained,
                 "started_from_screen_run": from_screen,
-                "final_losses": final_losses(folder / "progress.csv"),
-                "loss_curve": loss_curve(folder / "progress.csv")}
+                **curves_record(folder / "progress.csv")}
 
     return run
 
@@ -362,8 +391,29 @@ def onset_table(runs: dict[str, dict[str, Any]]) -> list[str]:
     return lines
 
 
+def _curve(run: dict[str, list[float]], key: str) -> np.ndarray:
+    """One of a unit's logged curves, or a derived one: ``phi_relative`` = √(φ loss) / |V|,
+    ``sf_relative`` = √(ψ loss) / |Q| (a TD loss grows with the square of what it fits); NaN
+    where the unit did not log it."""
+    def get(name: str) -> np.ndarray:
+        return np.asarray(run.get(name, [np.nan] * len(run["step"])), float)
+
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if key == "phi_relative":
+            return np.sqrt(get("phi_loss")) / np.abs(get("phi_value"))
+        if key == "sf_relative":
+            return np.sqrt(get("sf_loss")) / np.abs(get("q"))
+    return np.abs(get(key)) if key in ("phi_value", "q") else get(key)
+
+
+SCREEN_PANELS = (("phi_loss", "φ loss (HILP value TD)"), ("phi_value", "|V|, HILP's mean value"),
+                 ("phi_relative", "√(φ loss) / |V|"), ("sf_loss", "ψ loss (SF TD)"),
+                 ("q", "|Q| = |ψ·z|, the actor's mean Q"), ("sf_relative", "√(ψ loss) / |Q|"))
+
+
 def plot_screen(units: list[dict[str, Any]], path: Path) -> Path | None:
-    """φ's and ψ's training losses of each variant: each seed thin, the seeds' mean thick."""
+    """φ's and ψ's training losses of each variant beside the scales they fit (V and Q) and
+    the losses relative to them: each seed thin, the seeds' mean thick."""
     curves = [u for u in units if "loss_curve" in u]
     if not curves:
         return None
@@ -374,19 +424,19 @@ def plot_screen(units: list[dict[str, Any]], path: Path) -> Path | None:
 
     from srcp_gym.atomic import save_figure
 
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    fig, axes = plt.subplots(2, 3, figsize=(13, 6.4))
     variants = [v for v in VARIANTS if any(u["variant"] == v for u in curves)]
     colors = dict(zip(variants, plt.get_cmap("tab10").colors, strict=False))
-    for ax, (key, title) in zip(axes, (("phi_loss", "φ loss (HILP value TD)"),
-                                       ("sf_loss", "ψ loss (SF TD)")), strict=True):
+    for ax, (key, title) in zip(axes.flat, SCREEN_PANELS, strict=True):
         for v in variants:
             runs = [u["loss_curve"] for u in curves if u["variant"] == v]
             n = min(len(r["step"]) for r in runs)
-            for r in runs:
-                ax.plot(r["step"][:n], r[key][:n], color=colors[v], lw=0.6, alpha=0.35)
+            ys = [_curve(r, key)[:n] for r in runs]
+            for r, y in zip(runs, ys, strict=True):
+                ax.plot(r["step"][:n], y, color=colors[v], lw=0.6, alpha=0.35)
             with warnings.catch_warnings():  # a step no seed logged stays NaN: a gap
                 warnings.simplefilter("ignore", RuntimeWarning)
-                mean = np.nanmean([r[key][:n] for r in runs], axis=0)
+                mean = np.nanmean(ys, axis=0)
             ax.plot(runs[0]["step"][:n], mean,
                     color=colors[v], lw=1.8, label=f"{v} ({len(runs)} seed"
                     f"{'s' * (len(runs) > 1)})")
@@ -394,9 +444,10 @@ def plot_screen(units: list[dict[str, Any]], path: Path) -> Path | None:
         ax.set_title(title, fontsize=9)
         ax.set_xlabel("gradient step", fontsize=8)
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
+    axes.flat[0].legend(fontsize=8)
     fig.suptitle(f"The variants' screen, walker states, {curves[0]['steps']} steps: training "
-                 "losses (thin: each seed; thick: their mean)", fontsize=10)
+                 "losses, the scales they fit, and the losses relative to them (thin: each "
+                 "seed; thick: their mean)", fontsize=10)
     fig.tight_layout()
     save_figure(fig, path, dpi=80)  # closes it
     return path
@@ -449,3 +500,22 @@ def units(unit_class: Any) -> list[Any]:
                            {3000: 700, 8000: 1100}[b], confirm(a, s, b))
                 for b in CONFIRM_BUDGETS for s in CONFIRM_SEEDS for a in arms]
     return [*diag("states"), *screens(SCREEN_SEEDS), *diag("pixels"), *confirms]
+
+
+def main(argv: list[str] | None = None) -> None:
+    from campaign import WORK
+
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--refresh-curves", action="store_true",
+                   help="re-read committed screen units' curves from their run folders")
+    p.add_argument("--work", type=Path, default=WORK, help="the campaign's work folder")
+    args = p.parse_args(argv)
+    if not args.refresh_curves:
+        p.error("nothing to do: the units run through benchmarks/campaign.py; "
+                "--refresh-curves re-reads the screen's curves")
+    for name in refresh_curves(args.work):
+        print(f"re-read: stability/{name}")
+
+
+if __name__ == "__main__":
+    main()

@@ -384,6 +384,42 @@ def test_the_screen_pairs_each_variant_with_srcp_on_the_same_seed(results_dir):
             "`phi_tau`.") in page
 
 
+def test_the_screen_reads_each_loss_against_the_scale_it_fits(results_dir, tmp_path):
+    """A TD loss grows with the square of its targets: √(φ loss)/|V| and √(ψ loss)/|Q| say
+    whether a loss rises because the fit worsens or because the values grow. Units recorded
+    before the scales were kept get them from their run folders' logs, nothing else
+    changed."""
+    import stability
+
+    progress = stability.screen_run(tmp_path, "phi_lr", 0) / "progress.csv"
+    progress.parent.mkdir(parents=True)
+    progress.write_text("train/n_updates,train/phi_loss,train/sf_loss,train/phi_value,train/q\n"
+                        "100,0.25,1.0,-2.0,4.0\n200,4.0,9.0,-10.0,30.0\n")
+    old = {"variant": "phi_lr", "settings": {"phi_lr_scale": 1.0}, "seed": 0, "steps": 200,
+           "returns": {"walk": 40.0}, "final_losses": {"phi_loss": 4.0, "sf_loss": 9.0},
+           "git": {"commit": "a" * 40, "dirty": False}}
+    results.write_unit("stability", "screen_phi_lr_s0", old)
+    results.write_unit("stability", "screen_srcp_s0", {  # has its scales: left as it is
+        "variant": "srcp", "settings": {}, "seed": 0, "steps": 200, "returns": {"walk": 50.0},
+        "final_losses": {"phi_loss": 1.0, "sf_loss": 4.0},
+        "final_scales": {"phi_value": -4.0, "q": -8.0}})
+    before = results.unit_path("stability", "screen_srcp_s0").read_text()
+    assert stability.refresh_curves(tmp_path) == ["screen_phi_lr_s0"]
+    unit = results.load_units("stability")["screen_phi_lr_s0"]
+    assert unit["final_scales"] == {"phi_value": -6.0, "q": 17.0}  # the last rows' mean
+    assert unit["loss_curve"]["phi_value"] == [-2.0, -10.0]
+    assert unit["returns"] == old["returns"] and unit["git"] == old["git"]
+    assert "curves_reread" in unit
+    assert results.unit_path("stability", "screen_srcp_s0").read_text() == before
+    assert stability.refresh_curves(tmp_path) == []  # once only
+    ratio = stability._curve(unit["loss_curve"], "phi_relative")
+    assert ratio == pytest.approx([0.25, 0.2])  # √0.25/2, √4/10
+    page = results.render_stability_screen()
+    # srcp: √1/4 = 0.25 and √4/8; phi_lr: its final rows' means 2.12, 6, √2.125/6 ≈ 0.243
+    assert "| srcp | 1 | 4 | 0.25 | 4 | 8 | 0.25 |" in page
+    assert "| phi_lr | 2.12 | 6 | 0.243 | 5 | 17 | 0.132 |" in page
+
+
 def test_a_confirmation_run_starts_from_the_screens_run_of_its_variant_and_seed(tmp_path):
     """The confirmation's 3000-step runs of SRCP and its variants on seeds 0-2 are the
     screen's runs (same protocol, data and seed): copied, not trained again (~90 min)."""
