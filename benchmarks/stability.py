@@ -338,13 +338,19 @@ PANELS = (("phi_loss", "φ loss (HILP value TD)"), ("sf_loss", "ψ loss (SF TD)"
           ("h_drift", "encoding drift per 10 steps (rel.)"), ("h_dim_var", "encoding variance"),
           ("h_saturated", "tanh units beyond ±0.99"), ("phi_norm", "‖φ1(h)‖"),
           ("phi_target_gap", "‖φ1 − φ̄1‖ on the same h"), ("value", "V1(s, g)"),
-          ("td_error", "|q − V1|"), ("psi_norm", "‖ψ1(h, a, z)‖"))
+          ("td_error", "|q − V1|"), ("td_relative", "|q − V1| / |V1|"),
+          ("running_mean_norm", "‖HILP running mean‖"), ("psi_norm", "‖ψ1(h, a, z)‖"))
 ONSET = ("phi_loss", "sf_loss", "h_drift", "h_norm", "h_dim_var", "h_saturated", "value",
          "phi_norm",
-         "phi_target_gap", "running_mean_norm", "td_error", "psi_norm")
+         "phi_target_gap", "running_mean_norm", "td_error", "td_relative", "psi_norm")
 
 
 def _series(unit: dict[str, Any], key: str) -> tuple[np.ndarray, np.ndarray]:
+    """One quantity of a diagnosis unit by step; ``td_relative`` is the TD error relative to
+    the value's scale, |q − V1| / |V1|."""
+    if key == "td_relative":
+        x, td = _series(unit, "td_error")
+        return x, td / np.abs(_series(unit, "value")[1])
     if key in unit["losses"]["columns"]:
         i = unit["losses"]["columns"].index(key)
         rows = np.array(unit["losses"]["rows"], float)
@@ -461,7 +467,7 @@ def plot_diagnosis(obs: str, runs: dict[str, dict[str, Any]], path: Path) -> Pat
 
     from srcp_gym.atomic import save_figure
 
-    fig, axes = plt.subplots(2, 5, figsize=(17, 6.4))
+    fig, axes = plt.subplots(2, 6, figsize=(20, 6.4))
     for ax, (key, title) in zip(axes.flat, PANELS, strict=True):
         for m, color in zip(sorted(runs), ("tab:blue", "tab:green", "tab:red"), strict=False):
             x, y = _series(runs[m], key)
