@@ -434,6 +434,7 @@ def pixel_curve(method: str, seed: int, budget: int) -> Unit:
         pretrain(cfg, folder, resume=(folder / "config.json").exists(), progress_bar=False,
                  verbose=0)
         trained = time.perf_counter() - t
+        keep_budget_model(folder, budget)
         result = ZeroShotResult.load(evaluate_run(
             folder, n_episodes=CURVE_EPISODES, progress_bar=False, n_rounds=1))
         return {"method": method, "seed": seed, "steps": budget,
@@ -446,6 +447,25 @@ def pixel_curve(method: str, seed: int, budget: int) -> Unit:
 
     return Unit("pixel_curves", f"{method}_s{seed}_{budget}", f"pixel_curves/{method}",
                 {"srcp": 2400, "hilp": 3000, "fb": 2400}[method], run)
+
+
+def budget_model(folder: Path, budget: int) -> Path:
+    """Where a curve run keeps its model at ``budget`` (its checkpoints keep only the last
+    two, and the run goes on past it)."""
+    return folder / "budgets" / f"step_{budget}.zip"
+
+
+def keep_budget_model(folder: Path, budget: int) -> Path:
+    """Copy the run's model at ``budget`` aside, atomically: (d) evaluates it under
+    color_hard once the curves have chosen their budget."""
+    import shutil
+
+    from srcp_gym.atomic import atomic_path
+
+    target = budget_model(folder, budget)
+    with atomic_path(target) as tmp:
+        shutil.copyfile(folder / "model.zip", tmp)
+    return target
 
 
 def planned_budgets(ms_per_step: float | None) -> tuple[int, ...]:
@@ -461,6 +481,114 @@ def curve_plan() -> dict[str, tuple[int, ...]]:
     """Per method, its planned budgets (from the ``pixel_curves/step_time`` unit, if any)."""
     ms = results.load_units("pixel_curves").get("step_time", {}).get("ms_per_step", {})
     return {m: planned_budgets(ms.get(m)) for m in CURVE_METHODS}
+
+
+# --- (d) the table at the budget where a method leaves the random level -------------------
+
+TABLE_SEEDS = (0, 1, 2)  # seed 0 is the curve's own run
+TABLE_EVALUATIONS = ("clean", "color_hard")
+#: "Clearly above random": the difference's interval above 0 and the difference at least
+#: this share of the random level (a significant gain of a point or two is not learning).
+CLEAR_GAIN = 0.10
+
+
+def curves_complete() -> bool:
+    """Whether (c) has finished: the step time, the random level and every planned budget."""
+    units = results.load_units("pixel_curves")
+    return {"step_time", "random"} <= set(units) and all(
+        f"{m}_s0_{b}" in units for m, budgets in curve_plan().items() for b in budgets)
+
+
+def above_random(episodes: dict[str, list[float]], random: dict[str, list[float]],
+                 reps: int = 10_000, seed: int = 0) -> tuple[float, float, float]:
+    """A method's 4-task average minus the random level's, with its 95% interval from a
+    bootstrap stratified by task (each task's episodes resampled, on both sides)."""
+    rng = np.random.default_rng(seed)
+    tasks = sorted(random)
+    boot = np.zeros(reps)
+    for t in tasks:
+        a, b = np.asarray(episodes[t], float), np.asarray(random[t], float)
+        boot += rng.choice(a, (reps, a.size)).mean(1) - rng.choice(b, (reps, b.size)).mean(1)
+    boot /= len(tasks)
+    diff = float(np.mean([np.mean(episodes[t]) - np.mean(random[t]) for t in tasks]))
+    lo, hi = np.percentile(boot, [2.5, 97.5])
+    return diff, float(lo), float(hi)
+
+
+def clearly_above(episodes: dict[str, list[float]], random: dict[str, list[float]]) -> bool:
+    """Whether a method is clearly above the random level: :func:`above_random`'s interval
+    above 0, and a gain of at least :data:`CLEAR_GAIN` of the random level."""
+    d, lo, _ = above_random(episodes, random)
+    level = float(np.mean([np.mean(v) for v in random.values()]))
+    return lo > 0 and d >= CLEAR_GAIN * abs(level)
+
+
+def table_budget() -> int | None:
+    """(d)'s budget: the smallest curve budget at which some method is
+    :func:`clearly_above` random. None while (c) is incomplete, and when no budget is (then
+    (d) is skipped: that is the finding)."""
+    if not curves_complete():
+        return None
+    units = results.load_units("pixel_curves")
+    random = units["random"]["episodes"]
+    for budget in CURVE_BUDGETS:
+        for m in CURVE_METHODS:
+            u = units.get(f"{m}_s0_{budget}")
+            if u is not None and clearly_above(u["episodes"], random):
+                return budget
+    return None
+
+
+def pixel_table(method: str, seed: int, budget: int) -> Unit:
+    """(d): ``method`` at ``budget`` on the curves' data, sizes and evaluation, clean and
+    under color_hard. Seed 0 is the curve's run, its model kept at that budget: evaluated
+    only; seeds 1 and 2 train their own runs."""
+    def run(work: Path) -> dict[str, Any]:
+        from srcp_sb3.evaluation import ZeroShotResult
+        from srcp_sb3.runs import evaluate_run, pretrain
+
+        trained = 0.0
+        if seed == 0:
+            folder = work / "pixel_curves" / "runs" / f"{method}_s0"
+            checkpoint = budget_model(folder, budget)
+            if not checkpoint.exists():
+                raise FileNotFoundError(
+                    f"{checkpoint} is missing: the curve unit pixel_curves/{method}_s0_{budget} "
+                    "keeps it; rerun that unit (delete its result file) to make it again.")
+        else:
+            folder = work / "pixel_table" / "runs" / f"{method}_s{seed}"
+            checkpoint = None
+            t = time.perf_counter()
+            pretrain(_curve_config(_rnd_pixels(work), method, seed, budget), folder,
+                     resume=(folder / "config.json").exists(), progress_bar=False, verbose=0)
+            trained = time.perf_counter() - t
+        evals = {}
+        for name in TABLE_EVALUATIONS:
+            evals[name] = ZeroShotResult.load(evaluate_run(
+                folder, n_episodes=CURVE_EPISODES, progress_bar=False, n_rounds=1,
+                checkpoint=str(checkpoint) if checkpoint else None,
+                distraction=None if name == "clean" else name))
+        return {"method": method, "seed": seed, "steps": budget,
+                "returns": {k: {t: r.mean(t) for t in r.returns} for k, r in evals.items()},
+                "episodes": {k: r.returns for k, r in evals.items()},
+                "eval_episodes": CURVE_EPISODES, "train_seconds_this_unit": trained,
+                "from_curve_run": seed == 0,
+                "settings": {"data": "walker rnd, 100000 transitions", "obs_type": "pixels",
+                             "look": "fast", "batch_size": 64, "width": 256,
+                             "precision": _recorded_precision(folder)}}
+
+    ms = results.load_units("pixel_curves").get("step_time", {}).get("ms_per_step", {})
+    estimate = 600 + (0 if seed == 0 else budget * ms.get(method, 1500.0) / 1000)
+    return Unit("pixel_table", f"{method}_s{seed}_{budget}", f"pixel_table/{method}",
+                estimate, run)
+
+
+def table_units() -> list[Unit]:
+    """(d)'s units, seed by seed, once (c) has chosen a budget; none before, or without one."""
+    budget = table_budget()
+    if budget is None:
+        return []
+    return [pixel_table(m, s, budget) for s in TABLE_SEEDS for m in CURVE_METHODS]
 
 
 def _recorded_precision(folder: Path) -> str:
@@ -480,7 +608,8 @@ def all_units() -> list[Unit]:
     control cells (another stream; the authors' target timing); the pixel twins; the
     stability screen and diagnosis (states, then pixels); the pixel twins with the authors'
     target timing; HILP's extra seeds (its gap is still unexplained); the
-    stability confirmation; the pixel learning curves (budget by budget); SRCP's extra seeds
+    stability confirmation; the pixel learning curves (budget by budget); the table at the
+    budget where a method leaves random, once the curves have found one; SRCP's extra seeds
     (the target timing explains its gap) last."""
     import stability
 
@@ -506,6 +635,7 @@ def all_units() -> list[Unit]:
             Unit("pixel_curves", "random", "pixel_curves/random", 900, pixel_random),
             *(pixel_curve(m, 0, b) for b in CURVE_BUDGETS for m in CURVE_METHODS
               if b in plan[m]),
+            *table_units(),
             *_extra_seed_units("srcp")]
 
 

@@ -612,6 +612,75 @@ def render_pixel_curves() -> str:
                       commits_of(list(units.values())), ""])
 
 
+def render_pixel_table() -> str:
+    """(c)'s answer (each method's distance from the random level at each budget, with its
+    interval) and (d): the three methods at the first budget where one leaves random, 3 seeds,
+    clean and under color_hard, IQM with stratified-bootstrap intervals and P(SRCP > X); or
+    the plain statement that no budget did and (d) is skipped."""
+    import campaign
+
+    curves = load_units("pixel_curves")
+    if "random" not in curves:
+        return ("(c)'s answer and (d) wait for the random level and the curves "
+                "(`pixel_curves/*` units).\n")
+    random = curves["random"]["episodes"]
+    runs = {k: u for k, u in curves.items() if k not in ("random", "step_time")}
+    if not runs:
+        return "(c)'s answer waits for the curves' first budget.\n"
+    budgets = sorted({u["steps"] for u in runs.values()})
+    lines = ["Each method's 4-task average minus the random level's, with its 95% interval "
+             "(bootstrap over each task's episodes, both sides); **bold**: clearly above "
+             f"random (the interval above 0 and a gain of at least "
+             f"{campaign.CLEAR_GAIN:.0%} of the random level):", "",
+             "| method | " + " | ".join(f"{b} steps" for b in budgets) + " |",
+             "|" + " --- |" * (len(budgets) + 1)]
+    for m in campaign.CURVE_METHODS:
+        cells = []
+        for b in budgets:
+            u = runs.get(f"{m}_s0_{b}")
+            if u is None:
+                cells.append("–")
+                continue
+            d, lo, hi = campaign.above_random(u["episodes"], random)
+            cell = f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}]"
+            cells.append(f"**{cell}**" if campaign.clearly_above(u["episodes"], random)
+                         else cell)
+        lines.append(f"| {m.upper()} | " + " | ".join(cells) + " |")
+    lines.append("")
+    if not campaign.curves_complete():
+        return "\n".join([*lines, "(d) waits until every planned budget has its unit.", ""])
+    budget = campaign.table_budget()
+    if budget is None:
+        return "\n".join([*lines, f"**No method is clearly above random at any budget up to "
+                           f"{budgets[-1]} steps, so (d) is skipped: that is the finding.** "
+                           "On one core, these pixel budgets are too small for SRCP, HILP or "
+                           "FB to leave the random-action level.", ""])
+    lines.append(f"The first budget at which a method is clearly above random: **{budget} "
+                 f"steps**. (d) runs SRCP, HILP and FB there with {len(campaign.TABLE_SEEDS)} "
+                 "seeds (seed 0 is the curve's run), clean and under DMC-GB's `color_hard`.")
+    lines.append("")
+    table = [u for u in load_units("pixel_table").values() if u["steps"] == budget]
+    if not table:
+        return "\n".join([*lines, "No (d) unit has finished yet (`pixel_table/*`).", ""])
+    import srcp_gym
+    from srcp_sb3.statistics import aggregate_table
+
+    top = float(srcp_gym.DOMAINS["walker"].steps_per_episode())
+    for evaluation in campaign.TABLE_EVALUATIONS:
+        scores = {}
+        for m in campaign.CURVE_METHODS:
+            us = sorted((u for u in table if u["method"] == m), key=lambda u: u["seed"])
+            if us:
+                tasks = sorted(us[0]["returns"][evaluation])
+                scores[m] = np.array([[u["returns"][evaluation][t] / top for t in tasks]
+                                      for u in us])
+        seeds = ", ".join(f"{m.upper()} {len(v)} seeds" for m, v in scores.items())
+        lines += [f"**{evaluation}** ({seeds}; return ÷ {top:.0f}, over seeds × tasks; "
+                  "P(srcp > method): rliable's probability of improvement):", "",
+                  aggregate_table(scores, "srcp" if "srcp" in scores else None).rstrip(), ""]
+    return "\n".join([*lines, machines_of(table), "", commits_of(table), ""])
+
+
 def _plot_pixel_curves(runs: list[dict[str, Any]], methods: list[str],
                        rand: float | None, path: Path) -> None:
     import matplotlib
@@ -828,6 +897,16 @@ def render_readme_summary() -> str:
     rows.append(f"| Pixel learning curves (SRCP, HILP, FB, every {CURVE_BUDGETS[0]} steps up "
                 f"to {CURVE_BUDGETS[-1]} or about {CURVE_HOURS:.0f} h of one core) | "
                 f"{len(curves)} of {planned} budgets | [pixels](docs/benchmarks/pixels.md) |")
+    import campaign
+
+    budget = campaign.table_budget()
+    status = ("waits for the curves" if not campaign.curves_complete() else
+              "skipped: no method clearly above random at any budget" if budget is None else
+              f"at {budget} steps: {len(load_units('pixel_table'))} of "
+              f"{len(campaign.TABLE_SEEDS) * len(campaign.CURVE_METHODS)} runs")
+    rows.append("| Pixel table (SRCP, HILP, FB, 3 seeds, clean and `color_hard`) at the first "
+                f"budget where a method leaves random | {status} | "
+                "[pixels](docs/benchmarks/pixels.md) |")
     import stability
 
     stab = load_units("stability")
@@ -845,6 +924,7 @@ RENDERERS: dict[str, Callable[[], str]] = {
     "twin_states": render_twin_states, "twin_why": render_twin_why,
     "equivalence": render_equivalence, "equivalence_long": render_equivalence_long,
     "twin_pixels": render_twin_pixels, "pixel_curves": render_pixel_curves,
+    "pixel_table": render_pixel_table,
     "stability_diagnosis": render_stability_diagnosis,
     "stability_screen": render_stability_screen,
     "stability_confirm": render_stability_confirm}

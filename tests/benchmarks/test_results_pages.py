@@ -550,3 +550,92 @@ def test_the_long_equivalence_sets_the_sides_drift_beside_ours_from_itself(resul
     summary = results.render_readme_summary()
     assert "SRCP: beyond the bound, as ours parts from itself; HILP: within the bound; FB: " \
            "**parts faster than ours from itself** (n = 1 CPU family)" in summary
+
+
+def test_above_random_is_a_stratified_interval_over_episodes():
+    rng = np.random.default_rng(0)
+    tasks = ("flip", "run", "stand", "walk")
+    random = {t: list(rng.normal(30.0, 5.0, 10)) for t in tasks}
+    same = {t: list(rng.normal(30.0, 5.0, 5)) for t in tasks}
+    better = {t: list(rng.normal(60.0, 5.0, 5)) for t in tasks}
+    d, lo, hi = campaign.above_random(better, random)
+    assert 25 < d < 35 and lo > 0 and lo < d < hi
+    d, lo, hi = campaign.above_random(same, random)
+    assert lo < 0 < hi
+    assert campaign.above_random(better, random) == campaign.above_random(better, random)
+    assert campaign.clearly_above(better, random) and not campaign.clearly_above(same, random)
+    nudged = {t: [x + 2.0 for x in v] for t, v in random.items()}  # +2: a sure, small gain
+    assert campaign.above_random(nudged, random)[1] > 0
+    assert not campaign.clearly_above(nudged, random)  # under 10% of the random level
+
+
+def _curve_units(levels: dict[tuple[str, int], float], random: float = 30.0) -> None:
+    """The (c) units: the step time (planning budgets 2000 and 4000 for every method), the
+    random level and one unit per (method, budget) at ``levels``, 5 episodes per task."""
+    tasks = ("flip", "run", "stand", "walk")
+    results.write_unit("pixel_curves", "step_time", {
+        "threads": 1, "precision": "fp32", "ms_per_step": dict.fromkeys(campaign.CURVE_METHODS,
+                                                                         2000.0),
+        "hours_for_10k": dict.fromkeys(campaign.CURVE_METHODS, 5.6)})
+    spread = (-2.0, -1.0, 0.0, 1.0, 2.0)
+    results.write_unit("pixel_curves", "random", {
+        "method": "random", "eval_episodes": 10, "returns": dict.fromkeys(tasks, random),
+        "episodes": {t: [random + x for x in (*spread, *spread)] for t in tasks}})
+    for (method, budget), level in levels.items():
+        results.write_unit("pixel_curves", f"{method}_s0_{budget}", {
+            "method": method, "seed": 0, "steps": budget, "eval_episodes": 5,
+            "returns": dict.fromkeys(tasks, level),
+            "episodes": {t: [level + x for x in spread] for t in tasks}})
+
+
+def test_the_pixel_table_waits_for_the_curves_and_takes_the_first_budget_clear_of_random(
+        results_dir):
+    """(d) runs at the first budget where some method is clearly above random, once every
+    planned budget of (c) has its unit; seed 0 is the curve's own run."""
+    assert campaign.planned_budgets(2000.0) == (2000, 4000)
+    levels = {("srcp", 2000): 31.0, ("hilp", 2000): 30.0, ("fb", 2000): 29.0,
+              ("srcp", 4000): 31.0, ("hilp", 4000): 45.0}
+    _curve_units(levels)
+    assert not campaign.curves_complete() and campaign.table_budget() is None
+    page = results.render_pixel_table()
+    assert "| HILP | +0.0 [" in page and "**+15.0 [" in page  # HILP at 4000: bold
+    assert "(d) waits until every planned budget has its unit." in page
+    assert not [u for u in campaign.all_units() if u.benchmark == "pixel_table"]
+    _curve_units({**levels, ("fb", 4000): 30.0})
+    assert campaign.curves_complete() and campaign.table_budget() == 4000
+    queued = [u.name for u in campaign.all_units() if u.benchmark == "pixel_table"]
+    assert queued == [f"{m}_s{s}_4000" for s in campaign.TABLE_SEEDS
+                      for m in campaign.CURVE_METHODS]
+    assert "clearly above random: **4000 steps**" in results.render_pixel_table()
+    tasks = ("flip", "run", "stand", "walk")
+    for m, level in (("srcp", 500.0), ("hilp", 300.0), ("fb", 100.0)):
+        for seed in campaign.TABLE_SEEDS:
+            results.write_unit("pixel_table", f"{m}_s{seed}_4000", {
+                "method": m, "seed": seed, "steps": 4000,
+                "returns": {e: dict.fromkeys(tasks, level + 10 * seed)
+                            for e in campaign.TABLE_EVALUATIONS}})
+    page = results.render_pixel_table()
+    assert "**clean** (SRCP 3 seeds, HILP 3 seeds, FB 3 seeds; return ÷ 1000" in page
+    assert "**color_hard**" in page and "P(srcp > method)" in page
+    assert "| hilp | 3 × 4 | 0.310 (" in page  # IQM of 0.30, 0.31, 0.32
+
+
+def test_without_a_budget_clear_of_random_the_pixel_table_is_skipped_and_says_so(
+        results_dir):
+    _curve_units({(m, b): 30.5 for m in campaign.CURVE_METHODS for b in (2000, 4000)})
+    assert campaign.curves_complete() and campaign.table_budget() is None
+    assert not [u for u in campaign.all_units() if u.benchmark == "pixel_table"]
+    assert ("No method is clearly above random at any budget up to 4000 steps, so (d) is "
+            "skipped: that is the finding." in results.render_pixel_table())
+
+
+def test_a_curve_run_keeps_its_model_at_each_budget_for_the_table(tmp_path):
+    folder = tmp_path / "pixel_curves" / "runs" / "srcp_s0"
+    folder.mkdir(parents=True)
+    (folder / "model.zip").write_text("at 2000")
+    kept = campaign.keep_budget_model(folder, 2000)
+    (folder / "model.zip").write_text("at 4000")  # the run goes on
+    assert kept == campaign.budget_model(folder, 2000) and kept.read_text() == "at 2000"
+    assert not [p for p in kept.parent.iterdir() if p.name.startswith(".")]  # no temporary
+    with pytest.raises(FileNotFoundError, match="pixel_curves/srcp_s0_4000 keeps it"):
+        campaign.pixel_table("srcp", 0, 4000).run(tmp_path)
