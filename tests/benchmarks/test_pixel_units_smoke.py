@@ -1,0 +1,59 @@
+"""The pixel curve and table units of the campaign, end to end at tiny sizes: a curve unit
+keeps its model at its budget, the table's seed 0 evaluates that model clean and under
+color_hard without training, and another seed trains its own run."""
+
+import dataclasses
+import functools
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+
+import campaign  # noqa: E402
+import results  # noqa: E402
+
+import srcp_sb3.runs  # noqa: E402
+from srcp_sb3.cli import main  # noqa: E402
+
+TINY = {"repr_dim": 16, "encoder_hidden_dim": 16, "icm_hidden_dim": 16, "sf_hidden_dim": 16,
+        "sf_embed_dim": 16, "phi_hidden_dim": 16, "backward_hidden_dim": 16,
+        "actor_hidden_dim": 16, "actor_embed_dim": 16, "t_dim": 8}
+
+
+def test_a_curve_unit_and_the_tables_units_run_at_tiny_sizes(tmp_path, monkeypatch):
+    data = tmp_path / "walker"
+    assert main(["collect", "--domain", "walker", "--agent", "random_skill", "--episodes",
+                 "2", "--max-episode-steps", "12", "--out", str(data), "--workers", "0",
+                 "--no-progress"]) == 0
+    real_config = campaign._curve_config
+
+    def tiny_config(dataset, method, seed, steps):
+        return dataclasses.replace(real_config(dataset, method, seed, steps), batch_size=4,
+                                   checkpoint_every=2, policy_kwargs=TINY, precision="fp32",
+                                   hyperparameters={"z_dim": 4})
+
+    monkeypatch.setattr(results, "RESULTS", tmp_path / "results")
+    monkeypatch.setattr(campaign, "_rnd_pixels", lambda work: data)
+    monkeypatch.setattr(campaign, "_curve_config", tiny_config)
+    monkeypatch.setattr(srcp_sb3.runs, "evaluate_run", functools.partial(
+        srcp_sb3.runs.evaluate_run, max_episode_steps=3, n_inference=20))
+    work = tmp_path / "work"
+
+    curve = campaign.pixel_curve("srcp", 0, 2).run(work)
+    folder = work / "pixel_curves" / "runs" / "srcp_s0"
+    assert curve["steps"] == 2 and set(curve["returns"]) == {"stand", "walk", "run", "flip"}
+    kept = campaign.budget_model(folder, 2)
+    assert kept.read_bytes() == (folder / "model.zip").read_bytes()
+
+    first = campaign.pixel_table("srcp", 0, 2).run(work)
+    assert first["from_curve_run"] and first["train_seconds_this_unit"] == 0.0
+    assert set(first["returns"]) == set(campaign.TABLE_EVALUATIONS)
+    evals = [json.loads(p.read_text()) for p in (folder / "eval").glob("*.json")]
+    assert any(e.get("settings", {}).get("distraction") == "color_hard" for e in evals)
+
+    other = campaign.pixel_table("srcp", 1, 2).run(work)
+    assert not other["from_curve_run"] and other["train_seconds_this_unit"] > 0
+    run = work / "pixel_table" / "runs" / "srcp_s1"
+    assert json.loads((run / "config.json").read_text())["seed"] == 1
+    assert set(other["episodes"]["color_hard"]) == {"stand", "walk", "run", "flip"}
