@@ -500,12 +500,22 @@ def _plot_equivalence_long(twins: list[dict[str, Any]], selves: dict[str, dict[s
     save_figure(fig, path, dpi=80)  # closes it
 
 
+def _pixel_twins(units: dict[str, dict[str, Any]]) -> tuple[list[dict[str, Any]],
+                                                            list[tuple[float, float, float]]]:
+    """The fp32 pixel twins by seed, and for the seeds with a timing control each (ours with
+    the authors' timing, ours, authors') 4-task average."""
+    fp32 = sorted((u for u in units.values() if u.get("precision", "fp32") == "fp32"
+                   and not u.get("authors_timing")), key=lambda u: u["seed"])
+    timed = {u["seed"]: u for u in units.values() if u.get("authors_timing")}
+    return fp32, [(_avg(timed[u["seed"]]["ours"]), _avg(u["ours"]), _avg(u["theirs"]))
+                  for u in fp32 if u["seed"] in timed]
+
+
 def render_twin_pixels() -> str:
     """Per seed: both SRCPs' zero-shot returns after the same batches, the paired difference,
     their φ and ψ losses at the last step; ours in bf16 beside ours in fp32 where run."""
     units = load_units("twin_pixels")
-    fp32 = sorted((u for u in units.values() if u.get("precision", "fp32") == "fp32"
-                   and not u.get("authors_timing")), key=lambda u: u["seed"])
+    fp32, pairs = _pixel_twins(units)
     if not fp32:
         return "No unit has finished yet: `python benchmarks/campaign.py` runs them.\n"
     tasks = sorted(fp32[0]["ours"])
@@ -533,11 +543,7 @@ def render_twin_pixels() -> str:
     else:
         summary.append("Ours in bf16 on the same batches: not run yet (its units need a CPU "
                        "with native bf16).")
-    timed = {u["seed"]: u for u in units.values() if u.get("authors_timing")}
-    if timed:
-        pairs = [(np.mean([timed[u["seed"]]["ours"][k] for k in tasks]),
-                  np.mean([u["ours"][k] for k in tasks]), np.mean([u["theirs"][k] for k in tasks]))
-                 for u in fp32 if u["seed"] in timed]
+    if pairs:
         summary.append(f"Ours with the authors' target timing (`phi_targets_in_loss=True`) on "
                        f"the same batches and draws ({len(pairs)} seed(s)): "
                        f"{mean_ci([p for p, _, _ in pairs])}; − ours "
@@ -887,9 +893,16 @@ def render_readme_summary() -> str:
                        f"− theirs: {mean_ci(timed_gap)} (n = {len(timed_gap)})"
                        if timed_gap else "")
                     + " | [twins](docs/benchmarks/twin.md) |")
-    pixel = load_units("twin_pixels")
-    rows.append(f"| SRCP pixel twins with evaluation | {len(pixel)} of 3 seeds | "
-                "[twins](docs/benchmarks/twin.md) |")
+    fp32, pairs = _pixel_twins(load_units("twin_pixels"))
+    if fp32:
+        ours, theirs = [_avg(u["ours"]) for u in fp32], [_avg(u["theirs"]) for u in fp32]
+        rows.append(f"| SRCP trained beside the authors' on the same batches (walker RND "
+                    f"pixels, {fp32[0]['steps']} steps) | ours {mean_ci(ours)}, theirs "
+                    f"{mean_ci(theirs)}, paired difference "
+                    f"{mean_ci(np.subtract(ours, theirs))} (n = {len(fp32)} seeds)"
+                    + (f"; ours with the authors' target timing − theirs: "
+                       f"{mean_ci([p - t for p, _, t in pairs])} (n = {len(pairs)})"
+                       if pairs else "") + " | [twins](docs/benchmarks/twin.md) |")
     from campaign import CURVE_BUDGETS, CURVE_HOURS, curve_plan
 
     curves = [k for k in load_units("pixel_curves") if k not in ("random", "step_time")]

@@ -31,8 +31,17 @@ def _twin_unit(method: str, seed: int, ours: float, theirs: float) -> dict:
 
 @pytest.fixture
 def results_dir(tmp_path, monkeypatch):
+    """Units in a temporary folder; renderers draw no figures (they would land beside the
+    real pages) unless a test sends them elsewhere with :func:`draw_into`."""
     monkeypatch.setattr(results, "RESULTS", tmp_path / "results")
+    monkeypatch.setitem(results._DRAW, "on", False)
     return tmp_path / "results"
+
+
+def draw_into(folder: Path, monkeypatch) -> None:
+    """Renderers draw their figures under ``folder`` instead of the repository."""
+    monkeypatch.setattr(results, "REPO", folder)
+    monkeypatch.setitem(results._DRAW, "on", True)
 
 
 def test_unit_file_records_machine_commit_and_returns(results_dir):
@@ -188,7 +197,7 @@ def test_a_stale_git_lock_is_named_before_the_queue_starts(tmp_path, monkeypatch
     fail, each with the same message at the end of a long log."""
     import os
 
-    monkeypatch.setattr(results, "REPO", tmp_path)
+    draw_into(tmp_path, monkeypatch)
     (tmp_path / ".git").mkdir()
     assert results.stale_git_lock() is None
     lock = tmp_path / ".git" / "index.lock"
@@ -237,7 +246,7 @@ def test_a_unit_that_reads_other_units_waits_until_they_land(results_dir):
 def test_every_renderer_renders_units_of_its_benchmark(results_dir, tmp_path, monkeypatch):
     # What each benchmark's units will hold when they land: each page's renderer must take
     # them (a renderer that fails would only be found when the campaign commits a unit).
-    monkeypatch.setattr(results, "REPO", tmp_path)
+    draw_into(tmp_path, monkeypatch)
     (tmp_path / "docs" / "benchmarks").mkdir(parents=True)
     tasks = ("flip", "run", "stand", "walk")
     ret = {t: 10.0 + i for i, t in enumerate(tasks)}
@@ -302,7 +311,7 @@ def test_onset_says_which_way_and_when_a_quantity_leaves_its_level_for_good():
 def test_twin_why_separates_evaluation_code_from_training(results_dir, tmp_path, monkeypatch):
     # The same networks score the same under both codes (code effect 0, skills equal); the
     # gap is in the weights; another random stream moves ours by +2 on every seed.
-    monkeypatch.setattr(results, "REPO", tmp_path)  # the figure goes beside the twin page
+    draw_into(tmp_path, monkeypatch)  # the figure goes beside the twin page
     (tmp_path / "benchmarks" / "twin").mkdir(parents=True)
     tasks = ("flip", "run", "stand", "walk")
     z = [[1.0, 0.0], [0.6, 0.8]]
@@ -345,7 +354,7 @@ def test_the_screen_shows_each_variants_losses_beside_its_returns(results_dir, t
     """Whether a variant keeps φ and ψ bounded is read off their curves, not one number."""
     import stability
 
-    monkeypatch.setattr(results, "REPO", tmp_path)  # the figure goes beside the page
+    draw_into(tmp_path, monkeypatch)  # the figure goes beside the page
     progress = tmp_path / "progress.csv"
     progress.write_text("train/phi_loss,train/n_updates,train/sf_loss\n0.5,60,1.0\n"
                         "0.25,120,\n")
@@ -521,7 +530,7 @@ def test_the_long_equivalence_sets_the_sides_drift_beside_ours_from_itself(resul
     """SRCP's sides part beyond the bound after ~800 float64 updates: whether that is the
     authors' code computing something else or SRCP's training amplifying rounding is read
     off the control, ours against ours nudged by 1e-15."""
-    monkeypatch.setattr(results, "REPO", tmp_path)  # the figure goes beside the twin page
+    draw_into(tmp_path, monkeypatch)  # the figure goes beside the twin page
     (tmp_path / "benchmarks" / "twin").mkdir(parents=True)
     grows = {"50": 1e-13, "250": 1e-11, "500": 1e-9, "750": 1e-6 * 3, "1000": 1e-2}
     flat = {m: 1e-14 for m in grows}
