@@ -346,9 +346,9 @@ ONSET = ("phi_loss", "sf_loss", "h_drift", "h_norm", "h_dim_var", "h_saturated",
 
 
 def _series(unit: dict[str, Any], key: str) -> tuple[np.ndarray, np.ndarray]:
-    """One quantity of a diagnosis unit by step; ``td_relative`` is the TD error relative to
-    the value's scale, |q − V1| / |V1|."""
-    if key == "td_relative":
+    """One quantity of a diagnosis unit by step; ``td_relative`` (|q − V1| / |V1|), which
+    units recorded before the diagnostics logged it lack, from their TD error and value."""
+    if key == "td_relative" and "td_relative" not in unit["diagnostics"][0]:
         x, td = _series(unit, "td_error")
         return x, td / np.abs(_series(unit, "value")[1])
     if key in unit["losses"]["columns"]:

@@ -10,6 +10,8 @@ numbers, logged every few steps, say which quantity moves first:
 - ``phi_norm``, ``phi_target_gap``: ‖φ1(h)‖ and ‖φ1(h) − φ̄1(h)‖ on the same encodings;
 - ``running_mean_norm``: HILP's running mean of φ1;
 - ``value``, ``value_target``, ``td_error``: V1(s, g), V̄1(s, g) and |q − V1| of the φ loss;
+- ``td_relative``: ``td_error`` over the values' mean magnitude: a squared TD loss grows with
+  the square of the values it fits, so this says whether the fit worsens or the values grow;
 - ``adv_weight``: the expectile weights' mean (constant 0.5 at the authors' τ = 0.5);
 - ``psi_norm``: ‖ψ1(h, a, z)‖ at the probe's skills.
 
@@ -32,7 +34,8 @@ from srcp_sb3.common.hilbert import HilbertFeatures, hilbert_value, states_equal
 from srcp_sb3.common.skills import sample_skills
 
 COLUMNS = ("h_norm", "h_dim_var", "h_saturated", "h_drift", "phi_norm", "phi_target_gap",
-           "running_mean_norm", "value", "value_target", "td_error", "adv_weight", "psi_norm")
+           "running_mean_norm", "value", "value_target", "td_error", "td_relative", "adv_weight",
+           "psi_norm")
 
 
 def probe_batch(model: Any, n: int = 256, seed: int = 0) -> dict[str, Tensor]:
@@ -81,7 +84,9 @@ def representation_diagnostics(model: Any, probe: dict[str, Tensor],
                    phi_target_gap=float((phi1 - phi1_t).norm(dim=-1).mean()),
                    running_mean_norm=float(feats.running_mean.norm()),
                    value=float(v.mean()), value_target=float(v_t.mean()),
-                   td_error=float((q - v).abs().mean()), adv_weight=float(weight.mean()))
+                   td_error=float((q - v).abs().mean()),
+                   td_relative=float((q - v).abs().mean() / v.abs().mean()),
+                   adv_weight=float(weight.mean()))
     fmap = getattr(p.representation, "forward_map", None)
     if fmap is not None:
         f1 = fmap(h, probe["action"], probe["z"])[0]

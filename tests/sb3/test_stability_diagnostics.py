@@ -5,6 +5,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -61,6 +62,10 @@ def test_diagnostics_by_hand_on_a_fixed_probe():
     again, _ = representation_diagnostics(model, probe, previous_h=h)
     assert again["h_drift"] == 0.0  # the same weights, the same probe
     assert values["adv_weight"] == 0.5  # the authors' expectile 0.5 weighs every sample alike
+    # V1 = −‖φ1(s) − φ1(g)‖ ≤ 0: the relative TD error is the TD error over −mean V1
+    assert values["value"] < 0
+    assert values["td_relative"] == pytest.approx(values["td_error"] / -values["value"],
+                                                  rel=1e-6)
 
 
 def test_with_phi_input_norm_phi_is_diagnosed_on_what_it_reads():
