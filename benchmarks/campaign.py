@@ -652,8 +652,9 @@ def measured_seconds(work: Path, unit: Unit) -> float:
 
 
 def eta_seconds(work: Path, units: list[Unit]) -> list[float]:
-    """Each pending unit's expected remaining time: the mean measured time of the finished
-    units of its kind, else its estimate; less what it has already run."""
+    """Each pending unit's expected remaining time: the median measured time of the finished
+    units of its kind (one slow outlier, a unit run beside heavy work, does not set it), else
+    its estimate; less what it has already run."""
     finished: dict[str, list[float]] = {}
     for u in all_units():
         if u.done:
@@ -663,7 +664,7 @@ def eta_seconds(work: Path, units: list[Unit]) -> list[float]:
     out = []
     for u in units:
         times = finished.get(u.kind)
-        full = sum(times) / len(times) if times else u.estimate_s
+        full = float(np.median(times)) if times else u.estimate_s
         out.append(max(full - measured_seconds(work, u), 0.1 * full))
     return out
 
