@@ -322,7 +322,7 @@ def confirm(arm: str, seed: int, budget: int):
         trained = time.perf_counter() - t
         result = ZeroShotResult.load(evaluate_run(
             folder, n_episodes=args.eval_episodes, n_inference=args.inference_transitions,
-            progress_bar=False))
+            max_episode_steps=args.max_episode_steps, progress_bar=False))
         return {"arm": arm, "method": method, "settings": VARIANTS.get(arm, {}), "seed": seed,
                 "steps": budget, "returns": {t: result.mean(t) for t in result.returns},
                 "episodes": result.returns, "train_seconds_this_unit": trained,

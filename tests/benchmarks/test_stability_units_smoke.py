@@ -1,0 +1,47 @@
+"""The stability study's screen and confirmation units end to end at tiny sizes: a
+confirmation run of a screened variant continues the screen's own run (copied, not trained
+again), a baseline's starts afresh, and both keep the curves the page reads."""
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+
+import results  # noqa: E402
+import stability  # noqa: E402
+
+from srcp_gym.datasets.collect import collect  # noqa: E402
+from srcp_sb3.runs import RunConfig, model_steps  # noqa: E402
+
+
+def test_a_confirmation_continues_the_screens_run_at_tiny_sizes(tmp_path, monkeypatch):
+    data = tmp_path / "walker"
+    collect("walker", "random_skill", 2, out=data, max_episode_steps=12, progress=False)
+    real_args = stability.protocol_args
+
+    def tiny_args(arm, steps):
+        args = real_args(arm, steps)
+        args.batch_size, args.checkpoint_every, args.max_episode_steps = 4, 2, 3
+        args.eval_episodes, args.inference_transitions = 1, 20
+        return args
+
+    monkeypatch.setattr(results, "RESULTS", tmp_path / "results")
+    monkeypatch.setattr(stability, "states_data", lambda work: data)
+    monkeypatch.setattr(stability, "protocol_args", tiny_args)
+    monkeypatch.setattr(stability, "SCREEN_STEPS", 2)
+    work = tmp_path / "work"
+
+    screened = stability.screen("std_floor", 0)(work)
+    assert screened["settings"] == {"encoder_std_floor": 0.5}
+    assert {"phi_value", "q"} == set(screened["final_scales"])
+
+    continued = stability.confirm("std_floor", 0, 4)(work)
+    folder = work / "stability" / "confirm" / "std_floor_s0"
+    assert continued["started_from_screen_run"] and continued["steps"] == 4
+    assert model_steps(folder / "model.zip") == 4
+    assert RunConfig.load(folder).hyperparameters == {"encoder_std_floor": 0.5}
+    assert continued["loss_curve"]["step"][-1] == 4.0  # the screen's 2 steps, then 2 more
+
+    fresh = stability.confirm("hilp", 0, 4)(work)
+    assert not fresh["started_from_screen_run"] and fresh["method"] == "hilp"
+    assert set(fresh["returns"]) == {"stand", "walk", "run", "flip"}
