@@ -781,9 +781,15 @@ def render_stability_screen() -> str:
                    ""]
     arms = stability.confirm_arms()
     if arms is not None:
-        reading += [("The confirmation takes " + ", ".join(f"`{a}`" for a in arms
-                                                           if a in stability.VARIANTS)
-                     + " (see below)." if arms else
+        summary = stability.screen_summary() or {}
+        beat = [v for v in stability.VARIANTS
+                if v != "srcp" and summary[v]["return"] > summary["srcp"]["return"]]
+        chosen = ", ".join(f"`{a}`" for a in arms if a in stability.VARIANTS and a != "srcp")
+        reading += [(f"{', '.join(f'`{v}`' for v in beat)} beat SRCP's mean; the "
+                     f"confirmation takes {chosen} (below)." if beat else
+                     f"No variant's mean beats SRCP's; the confirmation takes {chosen}, the "
+                     "best-returning of those that end with lower φ and ψ losses than SRCP "
+                     "(below)." if arms else
                      "No variant beats SRCP or holds its φ and ψ losses down: nothing is "
                      "confirmed, and this table is the finding."), ""]
     figure = []

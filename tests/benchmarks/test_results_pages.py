@@ -467,6 +467,8 @@ def test_confirmation_takes_the_variants_that_beat_srcp_or_hold_its_losses_down(
         "variant": "phi_lr", "settings": {}, "seed": 2, "steps": 3000,
         "returns": {t: 55.0 for t in tasks}})
     assert stability.confirm_arms() == ["std_floor", "phi_lr", "srcp", "hilp", "fb"]
+    assert ("`std_floor`, `phi_lr`, `phi_input_norm` beat SRCP's mean; the confirmation "
+            "takes `std_floor`, `phi_lr` (below).") in results.render_stability_screen()
     # SRCP best on returns: the best-returning variant that ends with lower φ and ψ losses
     # is confirmed (does holding them down pay off at 8000 steps?); phi_tau returns more but
     # its ψ ends higher
@@ -481,6 +483,8 @@ def test_confirmation_takes_the_variants_that_beat_srcp_or_hold_its_losses_down(
                 "returns": {t: returns[variant] for t in tasks},
                 "final_losses": {"phi_loss": final[variant][0], "sf_loss": final[variant][1]}})
     assert stability.confirm_arms() == ["phi_lr", "srcp", "hilp", "fb"]
+    assert ("No variant's mean beats SRCP's; the confirmation takes `phi_lr`, the "
+            "best-returning of those") in results.render_stability_screen()
     final = {v: (9.0, 99.0) if v != "srcp" else f for v, f in final.items()}
     for variant in means:  # none beats SRCP or holds its losses down: nothing is confirmed
         for seed in stability.SCREEN_SEEDS:
@@ -489,6 +493,8 @@ def test_confirmation_takes_the_variants_that_beat_srcp_or_hold_its_losses_down(
                 "returns": {t: returns[variant] for t in tasks},
                 "final_losses": {"phi_loss": final[variant][0], "sf_loss": final[variant][1]}})
     assert stability.confirm_arms() == []
+    assert "nothing is confirmed, and this table is the finding" in \
+        results.render_stability_screen()
     for variant, m in means.items():
         for seed in stability.SCREEN_SEEDS:
             results.write_unit("stability", f"screen_{variant}_s{seed}", {
