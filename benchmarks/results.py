@@ -930,11 +930,23 @@ def render_readme_summary() -> str:
 
     stab = load_units("stability")
     n_screen = len(stability.VARIANTS) * len(stability.SCREEN_SEEDS)
+    screen = stability.screen_summary()
+    verdict = ""
+    if screen is not None:
+        best = max((v for v in screen if v != "srcp"), key=lambda v: screen[v]["return"])
+        verdict = (f"; screen (walker states, {stability.SCREEN_STEPS} steps, "
+                   f"n = {len(stability.SCREEN_SEEDS)} seeds): SRCP "
+                   f"{screen['srcp']['return']:.1f}, best variant `{best}` "
+                   f"{screen[best]['return']:.1f}"
+                   + (", none above SRCP" if screen[best]["return"] <= screen["srcp"]["return"]
+                      else ""))
+    arms = stability.confirm_arms() or []
+    n_confirm = len(arms) * len(stability.CONFIRM_SEEDS) * len(stability.CONFIRM_BUDGETS)
     rows.append(f"| φ/ψ stability: diagnosis, variants' screen, confirmation | "
                 f"{sum(k.startswith('diagnose_') for k in stab)} of 4 diagnoses, "
                 f"{sum(k.startswith('screen_') for k in stab)} of {n_screen} screen runs, "
-                f"{sum(k.startswith('confirm_') for k in stab)} confirmation runs | "
-                "[stability](docs/benchmarks/stability.md) |")
+                f"{sum(k.startswith('confirm_') for k in stab)} of {n_confirm} confirmation "
+                f"runs{verdict} | [stability](docs/benchmarks/stability.md) |")
     return "\n".join(rows) + "\n"
 
 

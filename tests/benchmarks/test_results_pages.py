@@ -469,6 +469,8 @@ def test_confirmation_takes_the_variants_that_beat_srcp_or_hold_its_losses_down(
     assert stability.confirm_arms() == ["std_floor", "phi_lr", "srcp", "hilp", "fb"]
     assert ("`std_floor`, `phi_lr`, `phi_input_norm` beat SRCP's mean; the confirmation "
             "takes `std_floor`, `phi_lr` (below).") in results.render_stability_screen()
+    assert ("0 of 50 confirmation runs; screen (walker states, 3000 steps, n = 3 seeds): "
+            "SRCP 50.0, best variant `std_floor` 60.0 |") in results.render_readme_summary()
     # SRCP best on returns: the best-returning variant that ends with lower φ and ψ losses
     # is confirmed (does holding them down pay off at 8000 steps?); phi_tau returns more but
     # its ψ ends higher
