@@ -501,10 +501,17 @@ def units(unit_class: Any) -> list[Any]:
         return [unit_class("stability", f"screen_{v}_s{s}", "stability/screen", 900,
                            screen(v, s)) for s in seeds for v in VARIANTS]
 
+    def confirmation(arm: str, seed: int, budget: int) -> Any:
+        # A screen run of the same arm and seed at the first budget is evaluated, not trained.
+        copied = arm in VARIANTS and seed in SCREEN_SEEDS and budget == SCREEN_STEPS
+        kind = f"stability/confirm_{budget}" + ("_from_screen" if copied else "")
+        estimate = 90 if copied else {3000: 700, 8000: 1100}[budget]
+        return unit_class("stability", f"confirm_{arm}_s{seed}_{budget}", kind, estimate,
+                          confirm(arm, seed, budget))
+
     arms = confirm_arms() or []  # listed once the screen is complete
-    confirms = [unit_class("stability", f"confirm_{a}_s{s}_{b}", f"stability/confirm_{b}",
-                           {3000: 700, 8000: 1100}[b], confirm(a, s, b))
-                for b in CONFIRM_BUDGETS for s in CONFIRM_SEEDS for a in arms]
+    confirms = [confirmation(a, s, b) for b in CONFIRM_BUDGETS for s in CONFIRM_SEEDS
+                for a in arms]
     return [*diag("states"), *screens(SCREEN_SEEDS), *diag("pixels"), *confirms]
 
 
