@@ -108,9 +108,18 @@ class StabilityDiagnostics(BaseCallback):
     def _on_training_start(self) -> None:
         self._probe = probe_batch(self.model, self.probe_size)
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        header = ["step", *COLUMNS]
         if not self.path.exists():
             with open(self.path, "w", newline="") as f:
-                csv.writer(f).writerow(["step", *COLUMNS])
+                csv.writer(f).writerow(header)
+            return
+        with open(self.path, newline="") as f:  # a resumed run appends to its own file
+            found = next(csv.reader(f), [])
+        if found != header:
+            raise ValueError(
+                f"{self.path} has other columns ({', '.join(found) or 'none'}) than these "
+                f"diagnostics write: give StabilityDiagnostics another path, or move that "
+                "file away.")
 
     def _on_step(self) -> bool:
         step = self.model.num_timesteps

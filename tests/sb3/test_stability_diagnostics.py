@@ -49,6 +49,22 @@ def test_the_callback_logs_every_quantity_and_leaves_training_as_it_was(tmp_path
         assert np.all(np.isfinite(values)), key
 
 
+def test_a_resumed_run_appends_to_its_file_and_a_foreign_file_is_left_alone(tmp_path):
+    path = tmp_path / "diag.csv"
+    model = tiny()
+    model.learn(2, callback=StabilityDiagnostics(path, every=2, probe_size=32),
+                progress_bar=False)
+    model.learn(2, callback=StabilityDiagnostics(path, every=2, probe_size=32),
+                progress_bar=False, reset_num_timesteps=False)
+    with open(path, newline="") as f:
+        assert [int(r["step"]) for r in csv.DictReader(f)] == [2, 4]
+    other = tmp_path / "other.csv"
+    other.write_text("step,h_norm\n10,1.0\n")  # an older version's columns, or not ours
+    with pytest.raises(ValueError, match="other columns .*step, h_norm"):
+        model.learn(2, callback=StabilityDiagnostics(other, every=2), progress_bar=False)
+    assert other.read_text() == "step,h_norm\n10,1.0\n"
+
+
 def test_diagnostics_by_hand_on_a_fixed_probe():
     model = tiny()
     probe = probe_batch(model, 32)
