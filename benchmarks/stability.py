@@ -337,7 +337,8 @@ def confirm(arm: str, seed: int, budget: int):
 PANELS = (("phi_loss", "φ loss (HILP value TD)"), ("sf_loss", "ψ loss (SF TD)"),
           ("h_drift", "encoding drift per 10 steps (rel.)"), ("h_dim_var", "encoding variance"),
           ("h_saturated", "tanh units beyond ±0.99"), ("phi_norm", "‖φ1(h)‖"),
-          ("phi_target_gap", "‖φ1 − φ̄1‖ on the same h"), ("value", "V1(s, g)"),
+          ("phi_target_gap", "‖φ1 − φ̄1‖ on the same h"),
+          ("value", "−V1(s, g); dashed: its bound 1/(1 − γ_h)"),
           ("td_error", "|q − V1|"), ("td_relative", "|q − V1| / |V1|"),
           ("running_mean_norm", "‖HILP running mean‖"), ("psi_norm", "‖ψ1(h, a, z)‖"))
 ONSET = ("phi_loss", "sf_loss", "h_drift", "h_norm", "h_dim_var", "h_saturated", "value",
@@ -466,12 +467,15 @@ def plot_diagnosis(obs: str, runs: dict[str, dict[str, Any]], path: Path) -> Pat
     import matplotlib.pyplot as plt
 
     from srcp_gym.atomic import save_figure
+    from srcp_sb3.srcp.components.basic_features import FeaturesConfig
 
     fig, axes = plt.subplots(2, 6, figsize=(20, 6.4))
     for ax, (key, title) in zip(axes.flat, PANELS, strict=True):
         for m, color in zip(sorted(runs), ("tab:blue", "tab:green", "tab:red"), strict=False):
             x, y = _series(runs[m], key)
-            ax.plot(x, y, color=color, lw=1.0, label=m)
+            ax.plot(x, -y if key == "value" else y, color=color, lw=1.0, label=m)
+        if key == "value":  # V = −Σ γ_h^t: no discounted distance is farther than this
+            ax.axhline(1 / (1 - FeaturesConfig.hilp_discount), color="grey", ls="--", lw=0.8)
         v = np.concatenate([np.abs(_series(u, key)[1]) for u in runs.values()])
         v = v[np.isfinite(v) & (v > 0)]
         if v.size and v.max() / v.min() > 30:
