@@ -728,8 +728,9 @@ def render_stability_diagnosis() -> str:
         path = figure_path(name)
         if path is not None:
             stability.plot_diagnosis(obs, runs, path)
-        out += [f"**{obs}** ({', '.join(sorted(runs))}; {next(iter(runs.values()))['steps']} "
-                "steps): when each quantity leaves its level at step 100 for good (↑ N: "
+        arms = ", ".join(stability.arm_order(runs))
+        out += [f"**{obs}** ({arms}; {next(iter(runs.values()))['steps']} steps): when each "
+                "quantity leaves its level at step 100 for good (↑ N: "
                 "from step N it stays above twice that level; ↓ N: below half of it; – : "
                 "never), and its value at the first diagnostic (step 10) and at the end:",
                 "", *stability.onset_table(runs), "",

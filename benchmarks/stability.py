@@ -5,10 +5,11 @@ Campaign units (``benchmarks/campaign.py``), one result file each under
 
 1. **Diagnosis** (``diagnose_<obs>_<method>_s0``): SRCP and SRCP w/o SE trained on walker
    states (zero_shot_small.py's sizes, 3000 steps) and pixels (the pixel twins' sizes, 1000
-   steps); every step's φ and ψ losses, and every ``DIAG_EVERY`` steps the quantities of
-   :mod:`srcp_sb3.analysis.stability` on a fixed probe batch (the encoding's norm, variance,
-   saturation and drift, φ's norm and gap to its target, HILP's running mean, the values,
-   the TD error, the advantage weights, ψ's norm).
+   steps; there also :data:`PIXEL_DIAGNOSED_VARIANTS`); every step's φ and ψ losses, and
+   every ``DIAG_EVERY`` steps the quantities of :mod:`srcp_sb3.analysis.stability` on a
+   fixed probe batch (the encoding's norm, variance, saturation and drift, φ's norm and gap
+   to its target, HILP's running mean, the values, the TD error, the advantage weights, ψ's
+   norm).
 2. **Screen** (``screen_<variant>_s<seed>``): each variant of :data:`VARIANTS` (one setting
    each, off by default in SRCP) with zero_shot_small.py's protocol: walker states, 3 seeds,
    3000 steps, z from 10,000 labelled transitions, 5 episodes per task.
@@ -54,6 +55,10 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "phi_lr": {"phi_lr_scale": 1.0},  # φ at ψ's learning rate (5× slower)
     "phi_input_norm": {"phi_input_norm": True},  # φ reads the encoding standardised
 }
+#: Diagnosed on pixels too, beside SRCP and w/o SE: there the encoding's spread collapses
+#: ~100× (on states ~4×) and φ grows its output to separate what it reads; these act on
+#: that input (φ reads it standardised) or on the collapse itself.
+PIXEL_DIAGNOSED_VARIANTS = ("phi_input_norm", "std_floor")
 SCREEN_SEEDS = (0, 1, 2)
 SCREEN_STEPS = 3000
 #: The confirmation: the screen's best variants (see :func:`confirm_arms`) against SRCP,
@@ -82,7 +87,9 @@ def pixels_data(work: Path) -> Any:
     return loss_curves.load_data(str(work / "twin_pixels"), 30_000)
 
 
-def build(obs: str, method: str, dataset: Any, seed: int) -> Any:
+def build(obs: str, arm: str, dataset: Any, seed: int) -> Any:
+    """The diagnosis's model: ``arm`` a method, or a variant of :data:`VARIANTS` (SRCP with
+    its setting)."""
     from srcp_sb3 import SRCP
     from srcp_sb3.methods import method_kwargs
 
@@ -96,11 +103,13 @@ def build(obs: str, method: str, dataset: Any, seed: int) -> Any:
         kwargs = loss_curves.our_policy_kwargs(256)
     return SRCP("MlpPolicy" if obs == "states" else "CnnPolicy", None, dataset=dataset,
                 batch_size=DIAGNOSE[obs]["batch_size"], seed=seed, device="cpu",
-                precision="fp32", prefetch=False, policy_kwargs=kwargs, **method_kwargs(method))
+                precision="fp32", prefetch=False, policy_kwargs=kwargs,
+                **method_kwargs("srcp" if arm in VARIANTS else arm), **VARIANTS.get(arm, {}))
 
 
 def diagnose(obs: str, method: str, seed: int = 0):
-    """The unit's function: train with the diagnostics; checkpoints every 500 steps."""
+    """The unit's function: train ``method`` (or a variant of :data:`VARIANTS`) with the
+    diagnostics; checkpoints every 500 steps."""
     def run(work: Path) -> dict[str, Any]:
         import torch
 
@@ -148,7 +157,8 @@ def diagnose(obs: str, method: str, seed: int = 0):
                 model.save(folder / "model.zip")
                 write_json_atomic(state, {"step": step, "sampler": rng.bit_generator.state,
                                           "rows": rows, "diag": diag})
-        return {"obs_type": obs, "method": method, "seed": seed, "steps": steps,
+        return {"obs_type": obs, "method": method, "settings": VARIANTS.get(method, {}),
+                "seed": seed, "steps": steps,
                 "batch_size": batch_size, "diag_every": DIAG_EVERY,
                 "losses": {"columns": ["step", *LOSSES], "rows": rows[::5]},
                 "diagnostics": diag, "train_seconds_this_run": time.perf_counter() - t0}
@@ -346,6 +356,11 @@ ONSET = ("phi_loss", "sf_loss", "h_drift", "h_norm", "h_dim_var", "h_saturated",
          "phi_target_gap", "running_mean_norm", "td_error", "td_relative", "psi_norm")
 
 
+#: One colour per diagnosed arm, the same in every figure (the screen's variants as there).
+DIAGNOSIS_COLORS = {"srcp": "tab:blue", "srcp_no_se": "tab:green",
+                    "std_floor": "tab:orange", "phi_input_norm": "tab:purple"}
+
+
 def _series(unit: dict[str, Any], key: str) -> tuple[np.ndarray, np.ndarray]:
     """One quantity of a diagnosis unit by step; ``td_relative`` (|q − V1| / |V1|), which
     units recorded before the diagnostics logged it lack, from their TD error and value."""
@@ -379,8 +394,13 @@ def onset(x: np.ndarray, y: np.ndarray, after: int = 100, factor: float = 2.0) -
     return "–"
 
 
+def arm_order(runs: dict[str, Any]) -> list[str]:
+    """The diagnosed arms in :data:`DIAGNOSIS_COLORS`' order (SRCP first), others after."""
+    return [m for m in DIAGNOSIS_COLORS if m in runs] + sorted(set(runs) - set(DIAGNOSIS_COLORS))
+
+
 def onset_table(runs: dict[str, dict[str, Any]]) -> list[str]:
-    methods = sorted(runs)
+    methods = arm_order(runs)
     lines = ["| quantity | " + " | ".join(f"{m}: leaves its step-100 level | {m}: start → end"
                                          for m in methods) + " |",
              "|" + " --- |" * (2 * len(methods) + 1)]
@@ -470,10 +490,12 @@ def plot_diagnosis(obs: str, runs: dict[str, dict[str, Any]], path: Path) -> Pat
     from srcp_sb3.srcp.components.basic_features import FeaturesConfig
 
     fig, axes = plt.subplots(2, 6, figsize=(20, 6.4))
+    order = arm_order(runs)
     for ax, (key, title) in zip(axes.flat, PANELS, strict=True):
-        for m, color in zip(sorted(runs), ("tab:blue", "tab:green", "tab:red"), strict=False):
+        for m in order:
             x, y = _series(runs[m], key)
-            ax.plot(x, -y if key == "value" else y, color=color, lw=1.0, label=m)
+            ax.plot(x, -y if key == "value" else y, color=DIAGNOSIS_COLORS.get(m, "tab:gray"),
+                    lw=1.0, label=m)
         if key == "value":  # V = −Σ γ_h^t: no discounted distance is farther than this
             ax.axhline(1 / (1 - FeaturesConfig.hilp_discount), color="grey", ls="--", lw=0.8)
         v = np.concatenate([np.abs(_series(u, key)[1]) for u in runs.values()])
@@ -485,7 +507,7 @@ def plot_diagnosis(obs: str, runs: dict[str, dict[str, Any]], path: Path) -> Pat
         ax.grid(alpha=0.3)
     axes.flat[0].legend(fontsize=8)
     u = next(iter(runs.values()))
-    fig.suptitle(f"SRCP vs SRCP w/o SE, walker {obs}, seed {u['seed']}, {u['steps']} steps at "
+    fig.suptitle(f"{', '.join(order)}: walker {obs}, seed {u['seed']}, {u['steps']} steps at "
                  f"batch {u['batch_size']}: losses and diagnostics on a fixed probe batch",
                  fontsize=10)
     fig.tight_layout()
@@ -497,9 +519,10 @@ def units(unit_class: Any) -> list[Any]:
     """The stability units, in the campaign's order: the states diagnosis, the screen (seed
     by seed), the pixel diagnosis, the confirmation."""
     def diag(obs: str) -> list[Any]:
+        arms = ("srcp", "srcp_no_se", *(PIXEL_DIAGNOSED_VARIANTS if obs == "pixels" else ()))
         return [unit_class("stability", f"diagnose_{obs}_{m}_s0", f"stability/diagnose_{obs}",
                            {"states": 1200, "pixels": 1500}[obs], diagnose(obs, m))
-                for m in ("srcp", "srcp_no_se")]
+                for m in arms]
 
     def screens(seeds: tuple[int, ...]) -> list[Any]:
         return [unit_class("stability", f"screen_{v}_s{s}", "stability/screen", 900,

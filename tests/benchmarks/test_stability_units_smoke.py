@@ -45,3 +45,22 @@ def test_a_confirmation_continues_the_screens_run_at_tiny_sizes(tmp_path, monkey
     fresh = stability.confirm("hilp", 0, 4)(work)
     assert not fresh["started_from_screen_run"] and fresh["method"] == "hilp"
     assert set(fresh["returns"]) == {"stand", "walk", "run", "flip"}
+
+
+def test_the_pixel_diagnosis_also_diagnoses_the_variants_that_act_on_the_collapse():
+    """On pixels the encoding's spread collapses ~100×: the variants that standardise φ's
+    input or hold the spread are diagnosed there beside SRCP and w/o SE, each its setting."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sb3"))
+    import campaign
+    from fakes import tiny_state_dataset
+
+    names = [u.name for u in stability.units(campaign.Unit) if u.name.startswith("diagnose_")]
+    assert names == ["diagnose_states_srcp_s0", "diagnose_states_srcp_no_se_s0",
+                     "diagnose_pixels_srcp_s0", "diagnose_pixels_srcp_no_se_s0",
+                     "diagnose_pixels_phi_input_norm_s0", "diagnose_pixels_std_floor_s0"]
+    norm = stability.build("states", "phi_input_norm", tiny_state_dataset(), 0)
+    assert norm.policy.representation.features.input_norm
+    floor = stability.build("states", "std_floor", tiny_state_dataset(), 0)
+    assert floor.policy.objective.config.encoder_std_floor == 0.5
+    plain = stability.build("states", "srcp", tiny_state_dataset(), 0)
+    assert plain.policy.objective.config.encoder_std_floor == 0.0
