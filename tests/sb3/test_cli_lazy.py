@@ -69,3 +69,19 @@ def test_the_package_names_stay_importable():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120)
     assert out.returncode == 0, out.stderr
+
+
+def test_a_name_shared_with_its_submodule_stays_the_function_after_that_import():
+    """``srcp_gym.datasets.collect`` is the function even once ``collect.py`` itself was
+    imported (which binds the module to the package): a benchmark that imported it first
+    turned every later ``from srcp_gym.datasets import collect`` into a module."""
+    code = ("import srcp_gym.datasets.collect\n"
+            "from srcp_gym.datasets import collect, CollectReport\n"
+            "from srcp_gym.datasets.collect import collect as direct\n"
+            "assert callable(collect) and collect is direct, collect\n"
+            "assert CollectReport.__module__ == 'srcp_gym.datasets.collect'\n"
+            "import sys; assert type(sys.modules['srcp_gym.datasets.collect']).__name__ "
+            "== 'module'\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
