@@ -58,6 +58,13 @@ def test_help_loads_no_torch_or_dm_control(args):
     assert result["loaded"] == [], f"srcp {' '.join(args)} --help imported {result['loaded']}"
 
 
+def _fresh_python(code: str) -> None:
+    """Run ``code`` in a fresh interpreter (nothing imported yet); it must succeed."""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+
+
 def test_the_package_names_stay_importable():
     code = ("import sys, srcp_sb3; assert 'torch' not in sys.modules; "
             "assert {'SRCP', 'FB', 'HILP', 'SRCPFB', 'METHODS'} <= set(dir(srcp_sb3)); "
@@ -66,9 +73,7 @@ def test_the_package_names_stay_importable():
             "assert set(srcp_sb3.__all__) <= set(dir(srcp_sb3)); "
             "assert set(s.__all__) <= set(dir(s)) and s.ACTORS and s.CnnPolicy; "
             "import pytest; pytest.raises(AttributeError, getattr, srcp_sb3, 'nope')")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=120)
-    assert out.returncode == 0, out.stderr
+    _fresh_python(code)
 
 
 def test_a_name_shared_with_its_submodule_stays_the_function_after_that_import():
@@ -82,6 +87,4 @@ def test_a_name_shared_with_its_submodule_stays_the_function_after_that_import()
             "assert CollectReport.__module__ == 'srcp_gym.datasets.collect'\n"
             "import sys; assert type(sys.modules['srcp_gym.datasets.collect']).__name__ "
             "== 'module'\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=120)
-    assert out.returncode == 0, out.stderr
+    _fresh_python(code)
