@@ -944,7 +944,9 @@ def render_readme_summary() -> str:
     arms = stability.confirm_arms() or []
     n_confirm = len(arms) * len(stability.CONFIRM_SEEDS) * len(stability.CONFIRM_BUDGETS)
     rows.append(f"| φ/ψ stability: diagnosis, variants' screen, confirmation | "
-                f"{sum(k.startswith('diagnose_') for k in stab)} of 4 diagnoses, "
+                f"{sum(k.startswith('diagnose_') for k in stab)} of "
+                f"{sum(u.name.startswith('diagnose_') for u in stability.units(campaign.Unit))}"
+                " diagnoses, "
                 f"{sum(k.startswith('screen_') for k in stab)} of {n_screen} screen runs, "
                 f"{sum(k.startswith('confirm_') for k in stab)} of {n_confirm} confirmation "
                 f"runs{verdict} | [stability](docs/benchmarks/stability.md) |")
