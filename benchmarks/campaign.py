@@ -441,9 +441,7 @@ def pixel_curve(method: str, seed: int, budget: int) -> Unit:
                 "returns": {t: result.mean(t) for t in result.returns},
                 "episodes": result.returns, "eval_episodes": CURVE_EPISODES,
                 "inference_transitions": result.n_inference, "train_seconds_this_unit": trained,
-                "settings": {"data": "walker rnd, 100000 transitions", "obs_type": "pixels",
-                             "look": "fast", "batch_size": cfg.batch_size, "width": 256,
-                             "precision": _recorded_precision(folder)}}
+                "settings": _curve_settings(folder)}
 
     return Unit("pixel_curves", f"{method}_s{seed}_{budget}", f"pixel_curves/{method}",
                 {"srcp": 2400, "hilp": 3000, "fb": 2400}[method], run)
@@ -573,9 +571,7 @@ def pixel_table(method: str, seed: int, budget: int) -> Unit:
                 "episodes": {k: r.returns for k, r in evals.items()},
                 "eval_episodes": CURVE_EPISODES, "train_seconds_this_unit": trained,
                 "from_curve_run": seed == 0,
-                "settings": {"data": "walker rnd, 100000 transitions", "obs_type": "pixels",
-                             "look": "fast", "batch_size": 64, "width": 256,
-                             "precision": _recorded_precision(folder)}}
+                "settings": _curve_settings(folder)}
 
     ms = results.load_units("pixel_curves").get("step_time", {}).get("ms_per_step", {})
     estimate = 600 + (0 if seed == 0 else budget * ms.get(method, 1500.0) / 1000)
@@ -591,9 +587,14 @@ def table_units() -> list[Unit]:
     return [pixel_table(m, s, budget) for s in TABLE_SEEDS for m in CURVE_METHODS]
 
 
-def _recorded_precision(folder: Path) -> str:
-    """The precision a run recorded (``auto`` is resolved when it starts)."""
-    return json.loads((folder / "config.json").read_text())["precision"]
+def _curve_settings(folder: Path) -> dict[str, Any]:
+    """What a curve or table unit records of its run's settings, from the run's config
+    (whose precision is what ``auto`` resolved to when the run started)."""
+    from srcp_sb3.runs import RunConfig
+
+    cfg = RunConfig.load(folder)
+    return {"data": "walker rnd, 100000 transitions", "obs_type": "pixels", "look": "fast",
+            "batch_size": cfg.batch_size, "width": 256, "precision": cfg.precision}
 
 
 def _extra_seed_units(method: str) -> list[Unit]:

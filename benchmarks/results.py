@@ -756,17 +756,14 @@ def render_stability_screen() -> str:
 
     from srcp_sb3.statistics import bootstrap_ci
 
-    def average(u: dict[str, Any]) -> float:
-        return float(np.mean(list(u["returns"].values())))
-
     order = list(stability.VARIANTS)  # the default first, then the variants as listed
-    base = {u["seed"]: average(u) for u in screen if u["variant"] == "srcp"}
+    base = {u["seed"]: _avg(u["returns"]) for u in screen if u["variant"] == "srcp"}
     verdicts: dict[str, list[str]] = {}
     for variant in sorted(dict.fromkeys(u["variant"] for u in screen),
                           key=lambda v: order.index(v) if v in order else len(order)):
         us = sorted((u for u in screen if u["variant"] == variant), key=lambda u: u["seed"])
-        avg = [average(u) for u in us]
-        diff = [average(u) - base[u["seed"]] for u in us if u["seed"] in base]
+        avg = [_avg(u["returns"]) for u in us]
+        diff = [_avg(u["returns"]) - base[u["seed"]] for u in us if u["seed"] in base]
         setting = ", ".join(f"`{k}={v}`" for k, v in us[0]["settings"].items()) or "the default"
         paired = "–" if variant == "srcp" or not diff else mean_ci(diff)
         lines.append(f"| {variant} | {setting} | {len(us)} | {mean_ci(avg)} | {paired} |")
@@ -782,9 +779,7 @@ def render_stability_screen() -> str:
                    ""]
     arms = stability.confirm_arms()
     if arms is not None:
-        summary = stability.screen_summary() or {}
-        beat = [v for v in stability.VARIANTS
-                if v != "srcp" and summary[v]["return"] > summary["srcp"]["return"]]
+        beat = stability.beat_srcp(stability.screen_summary() or {})
         chosen = ", ".join(f"`{a}`" for a in arms if a in stability.VARIANTS and a != "srcp")
         reading += [(f"{', '.join(f'`{v}`' for v in beat)} beat SRCP's mean; the "
                      f"confirmation takes {chosen} (below)." if beat else
@@ -910,15 +905,14 @@ def render_readme_summary() -> str:
                     + (f"; ours with the authors' target timing − theirs: "
                        f"{mean_ci([p - t for p, _, t in pairs])} (n = {len(pairs)})"
                        if pairs else "") + " | [twins](docs/benchmarks/twin.md) |")
-    from campaign import CURVE_BUDGETS, CURVE_HOURS, curve_plan
-
-    curves = [k for k in load_units("pixel_curves") if k not in ("random", "step_time")]
-    planned = sum(len(b) for b in curve_plan().values())
-    rows.append(f"| Pixel learning curves (SRCP, HILP, FB, every {CURVE_BUDGETS[0]} steps up "
-                f"to {CURVE_BUDGETS[-1]} or about {CURVE_HOURS:.0f} h of one core) | "
-                f"{len(curves)} of {planned} budgets | [pixels](docs/benchmarks/pixels.md) |")
     import campaign
 
+    curves = [k for k in load_units("pixel_curves") if k not in ("random", "step_time")]
+    planned = sum(len(b) for b in campaign.curve_plan().values())
+    rows.append(f"| Pixel learning curves (SRCP, HILP, FB, every {campaign.CURVE_BUDGETS[0]} "
+                f"steps up to {campaign.CURVE_BUDGETS[-1]} or about "
+                f"{campaign.CURVE_HOURS:.0f} h of one core) | "
+                f"{len(curves)} of {planned} budgets | [pixels](docs/benchmarks/pixels.md) |")
     budget = campaign.table_budget()
     status = ("waits for the curves" if not campaign.curves_complete() else
               "skipped: no method clearly above random at any budget" if budget is None else

@@ -166,9 +166,10 @@ def diagnose(obs: str, method: str, seed: int = 0):
     return run
 
 
-def final_means(progress: Path, names: tuple[str, ...], last: int = 5) -> dict[str, float]:
-    """The mean of the last ``last`` logged values of each of ``names`` in a run's log."""
-    curve = loss_curve(progress)
+def final_means(curve: dict[str, list[float]], names: tuple[str, ...], last: int = 5
+                ) -> dict[str, float]:
+    """The mean of the last ``last`` logged values of each of ``names`` in a run's
+    :func:`loss_curve`."""
     out = {}
     for name in names:
         vals = [v for v in curve[name][-last:] if not np.isnan(v)]
@@ -195,9 +196,9 @@ def loss_curve(progress: Path) -> dict[str, list[float]]:
 def curves_record(progress: Path) -> dict[str, Any]:
     """What a screen or confirmation unit keeps of its run's log: the curves, the final φ
     and ψ losses, and the final scales they are read against (V and Q)."""
-    return {"loss_curve": loss_curve(progress),
-            "final_losses": final_means(progress, ("phi_loss", "sf_loss")),
-            "final_scales": final_means(progress, ("phi_value", "q"))}
+    curve = loss_curve(progress)
+    return {"loss_curve": curve, "final_losses": final_means(curve, ("phi_loss", "sf_loss")),
+            "final_scales": final_means(curve, ("phi_value", "q"))}
 
 
 def refresh_curves(work: Path) -> list[str]:
@@ -272,6 +273,14 @@ def screen_summary() -> dict[str, dict[str, float]] | None:
     return summary
 
 
+def beat_srcp(screen: dict[str, dict[str, float]]) -> list[str]:
+    """The variants whose screen mean beats SRCP's, best first (``screen`` as
+    :func:`screen_summary` gives it)."""
+    return sorted((v for v in VARIANTS if v != "srcp"
+                   and screen[v]["return"] > screen["srcp"]["return"]),
+                  key=lambda v: -screen[v]["return"])
+
+
 def confirm_arms() -> list[str] | None:
     """The confirmation's arms, then the baselines: the (at most two) variants whose screen
     mean beats SRCP's, best first; when none does, the best-returning variant among those
@@ -283,7 +292,7 @@ def confirm_arms() -> list[str] | None:
         return None
     srcp = screen["srcp"]
     variants = sorted((v for v in VARIANTS if v != "srcp"), key=lambda v: -screen[v]["return"])
-    arms = [v for v in variants if screen[v]["return"] > srcp["return"]][:2] or [
+    arms = beat_srcp(screen)[:2] or [
         v for v in variants
         if screen[v]["phi"] < srcp["phi"] and screen[v]["psi"] < srcp["psi"]][:1]
     return [*arms, *CONFIRM_BASELINES] if arms else []

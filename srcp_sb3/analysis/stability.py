@@ -80,12 +80,12 @@ def representation_diagnostics(model: Any, probe: dict[str, Tensor],
         v2_t = hilbert_value(feats.phi2_target(x), feats.phi2_target(goal_x))
         adv = q - 0.5 * (v_t + v2_t)
         weight = (feats.expectile - (adv < 0).to(h.dtype)).abs()
+        td = (q - v).abs().mean()
         out.update(phi_norm=float(phi1.norm(dim=-1).mean()),
                    phi_target_gap=float((phi1 - phi1_t).norm(dim=-1).mean()),
                    running_mean_norm=float(feats.running_mean.norm()),
                    value=float(v.mean()), value_target=float(v_t.mean()),
-                   td_error=float((q - v).abs().mean()),
-                   td_relative=float((q - v).abs().mean() / v.abs().mean()),
+                   td_error=float(td), td_relative=float(td / v.abs().mean()),
                    adv_weight=float(weight.mean()))
     fmap = getattr(p.representation, "forward_map", None)
     if fmap is not None:
