@@ -8,8 +8,10 @@ underscores); flags given on the command line override it.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
-from collections.abc import Sequence
+import warnings
+from collections.abc import Iterator, Sequence
 
 from ..constants import RunInUseError
 from . import analyze, demo, envs, pretrain, report, saliency, sweep, video
@@ -59,6 +61,20 @@ def _write_hint(args: argparse.Namespace) -> str:
             "copy the run somewhere you can write and pass that.")
 
 
+@contextlib.contextmanager
+def _one_line_warnings(command: str) -> Iterator[None]:
+    """Warnings as ``srcp CMD: warning: ...`` lines, without the library's file and source
+    line that Python's default format adds (they mean nothing to a command-line user)."""
+
+    def show(message, category, filename, lineno, file=None, line=None) -> None:
+        kind = "" if category is UserWarning else f" ({category.__name__})"
+        print(f"srcp {command}: warning{kind}: {message}", file=file or sys.stderr)
+
+    with warnings.catch_warnings():  # restores Python's format when the command returns
+        warnings.showwarning = show
+        yield
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser, commands = _build()
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -67,10 +83,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        if args.config:
-            name = f"analyze {args.analysis}" if args.command == "analyze" else args.command
-            args = apply_config(parser, commands[name], args, argv)
-        return int(args.func(args) or 0)
+        with _one_line_warnings(args.command):
+            if args.config:
+                name = f"analyze {args.analysis}" if args.command == "analyze" else args.command
+                args = apply_config(parser, commands[name], args, argv)
+            return int(args.func(args) or 0)
     except PermissionError as exc:
         print(f"srcp {args.command}: error: cannot write {exc.filename or ''} ({exc.strerror}). "
               f"{_write_hint(args)}", file=sys.stderr)

@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -102,6 +103,20 @@ def test_eval_errors(walker_data, tmp_path, capsys):
     assert "n_episodes must be a positive" in err(capsys)
     assert main(["eval", "--run", str(run), "--checkpoint", str(tmp_path / "nope.zip")]) == 1
     assert "No checkpoint file" in err(capsys) and not (run / "eval").exists()
+
+
+def test_a_warning_is_one_line_naming_the_command(walker_data, tmp_path, capsys):
+    run = tmp_path / "run"
+    assert main(pretrain_args(walker_data, run, 1)) == 0
+    capsys.readouterr()
+    shown = warnings.showwarning
+    assert main(["eval", "--run", str(run), "--tasks", "stand", "--episodes", "1",
+                 "--max-episode-steps", "3", "--inference-transitions", "100000",
+                 "--no-progress"]) == 0
+    lines = [x for x in err(capsys).splitlines() if "warning" in x]
+    assert lines and lines[0].startswith("srcp eval: warning: The dataset holds"), lines
+    assert not any("UserWarning" in x or ".py:" in x for x in lines), lines
+    assert warnings.showwarning is shown  # Python's format is back for library callers
 
 
 def test_names_from_a_config_cannot_escape_the_run(walker_data, tmp_path, capsys):
