@@ -8,6 +8,7 @@ from pathlib import Path
 from srcp_gym.datasets.cli import SEED_HELP, non_negative_int
 
 from ..constants import DEFAULT_EPISODES, DEFAULT_ROUNDS
+from .config import Many
 
 
 def add_parser(subparsers) -> dict[str, argparse.ArgumentParser]:
@@ -19,8 +20,8 @@ def add_parser(subparsers) -> dict[str, argparse.ArgumentParser]:
     analyses: dict[str, argparse.ArgumentParser] = {}
     a = analyses["analyze probe"] = asub.add_parser(
         "probe", help="linear probe of the frozen encoder onto physics states")
-    a.add_argument("--run", required=True, action="append",
-                   help="run folder (repeat for several runs in one figure)")
+    a.add_argument("--run", required=True, action=Many,
+                   help="run folder; several (`--run a b` or `--run a --run b`) share one figure")
     a.add_argument("--out", default=None, help="figure of every run's curve (default "
                    "<first run>/analysis/probe.png, or probe_compare.png for several runs)")
     a.add_argument("--iterations", type=int, default=1000)
@@ -35,7 +36,7 @@ def add_parser(subparsers) -> dict[str, argparse.ArgumentParser]:
         "value", help="Spearman of return with predicted reward and value")
     a.add_argument("--run", required=True)
     a.add_argument("--task", required=True)
-    a.add_argument("--noise-scales", type=float, nargs="+", default=[0.0, 0.2, 0.5, 1.0],
+    a.add_argument("--noise-scales", type=float, action=Many, default=[0.0, 0.2, 0.5, 1.0],
                    help="std of the Gaussian action noise added to the zero-shot policy")
     a.add_argument("--episodes", type=int, default=3, help="episodes per noise scale")
     a.add_argument("--random-episodes", type=int, default=None,
@@ -50,8 +51,8 @@ def add_parser(subparsers) -> dict[str, argparse.ArgumentParser]:
     a = analyses["analyze budget"] = asub.add_parser(
         "budget", help="zero-shot return against the inference budget")
     a.add_argument("--run", required=True)
-    a.add_argument("--budgets", type=int, nargs="+", default=[100, 1000, 5000, 10000, 20000])
-    a.add_argument("--tasks", nargs="+", default=["all"])
+    a.add_argument("--budgets", type=int, action=Many, default=[100, 1000, 5000, 10000, 20000])
+    a.add_argument("--tasks", action=Many, default=["all"])
     a.add_argument("--episodes", type=int, default=DEFAULT_EPISODES)
     a.add_argument("--rounds", type=int, default=DEFAULT_ROUNDS)
     a.add_argument("--seed", type=non_negative_int, default=None,

@@ -12,6 +12,21 @@ from ..config_files import load_config_file
 CONFIG_HELP = "JSON/TOML file of flag values (flags override it)"
 
 
+class Many(argparse.Action):
+    """A flag of several values that a repeated flag adds to: ``--run a --run b`` is
+    ``--run a b`` (argparse's ``nargs="+"`` keeps only the last), and the first use replaces
+    the default instead of extending it (argparse's ``extend`` keeps the default)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str, **kwargs: Any) -> None:
+        kwargs.setdefault("nargs", "+")
+        super().__init__(option_strings, dest, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        items = getattr(namespace, self.dest, None)
+        first = items is None or items is self.default
+        setattr(namespace, self.dest, list(values) if first else [*items, *values])
+
+
 def add_config_flag(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", default=None, help=CONFIG_HELP)
 
@@ -28,7 +43,7 @@ def apply_config(parser: argparse.ArgumentParser, command: argparse.ArgumentPars
     # its flag would be, naming the key (`{"seed": true}` was taken as seed 1).
     actions = {a.dest: a for a in command._actions}  # argparse has no public list
     values = {k: _checked(actions.get(k), k, v, args.config) for k, v in values.items()}
-    # An append flag (`--run`) would add to the file's list: take each flag the command
+    # A repeatable flag (`--run`) would add to the file's list: take each flag the command
     # line gives from a parse whose defaults for the file's keys are None.
     command.set_defaults(**dict.fromkeys(values))
     given = {k: v for k, v in vars(parser.parse_args(argv)).items()

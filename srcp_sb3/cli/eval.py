@@ -8,12 +8,13 @@ from srcp_gym.datasets.cli import non_negative_int
 from srcp_gym.distractions import DISTRACTIONS
 
 from ..constants import DEFAULT_EPISODES, DEFAULT_INFERENCE_TRANSITIONS, DEFAULT_ROUNDS
+from .config import Many
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser("eval", help="zero-shot evaluation of a run on its domain's tasks")
     p.add_argument("--run", required=True, help="run folder written by `srcp pretrain`")
-    p.add_argument("--tasks", nargs="+", default=["all"])
+    p.add_argument("--tasks", action=Many, default=["all"])
     p.add_argument("--episodes", type=int, default=DEFAULT_EPISODES,
                    help="episodes per task (authors' final evaluation: 50)")
     p.add_argument("--inference-transitions", type=int, default=DEFAULT_INFERENCE_TRANSITIONS,

@@ -6,7 +6,7 @@ import json
 import pytest
 
 from srcp_gym.datasets import cli as data_cli
-from srcp_sb3.cli import analyze, main, pretrain, sweep
+from srcp_sb3.cli import analyze, build_parser, main, pretrain, saliency, sweep
 from srcp_sb3.cli import eval as evaluate
 
 # (handler's module, its name, argv, config, expected values): argv gives a flag for some of
@@ -32,6 +32,11 @@ CASES = {
         ["analyze", "value", "--run", "r", "--task", "walk", "--noise-scales", "0.1", "0.3"],
         {"noise_scales": [0.0, 1.0], "episodes": 9},
         {"noise_scales": [0.1, 0.3], "episodes": 9}),
+    "saliency repeated --run": (
+        saliency, "run",
+        ["saliency", "--run", "b", "--run", "c"],
+        {"run": ["a"], "frames": 2},
+        {"run": ["b", "c"], "frames": 2}),
     "sweep float, int": (
         sweep, "run",
         ["sweep", "s.toml", "--cpus-per-run", "2", "--retries", "1"],
@@ -60,3 +65,18 @@ def test_a_flag_wins_over_its_config_key(case, suffix, monkeypatch, tmp_path):
     assert main([*argv, "--config", str(conf)]) == 0
     got = {k: getattr(seen[0], k) for k in expected}
     assert got == expected
+
+
+@pytest.mark.parametrize("argv, dest, expected", [
+    (["saliency", "--run", "a", "--run", "b"], "run", ["a", "b"]),
+    (["saliency", "--run", "a", "b"], "run", ["a", "b"]),
+    (["analyze", "probe", "--run", "a", "--run", "b", "c"], "run", ["a", "b", "c"]),
+    (["eval", "--run", "r", "--tasks", "stand", "--tasks", "walk"], "tasks", ["stand", "walk"]),
+    (["eval", "--run", "r", "--tasks", "walk"], "tasks", ["walk"]),  # replaces the default
+    (["eval", "--run", "r"], "tasks", ["all"]),
+])
+def test_a_repeated_flag_adds_its_values(argv, dest, expected):
+    """`--run a --run b` once kept only b for `srcp saliency`: the comparison lost a run."""
+    parser = build_parser()
+    assert getattr(parser.parse_args(argv), dest) == expected
+    assert getattr(parser.parse_args(argv), dest) == expected  # the default is not changed
