@@ -200,14 +200,44 @@ def equivalence_unit() -> Unit:
         for agent in equivalence.AGENTS:
             for obs_type in equivalence.OBS_TYPES:
                 r = equivalence.run_case(agent, obs_type, equivalence.Sizes(), 3, "float64")
-                cases.append({k: r[k] for k in ("agent", "obs_type", "loss_max", "param_max",
-                                                "loss_worst", "param_worst", "passed")})
+                cases.append(equivalence.case_record(r))
         return {"capability": capability, "dtype": "float64", "updates": 3,
                 "loss_tol": equivalence.LOSS_TOL["float64"],
                 "param_tol": equivalence.PARAM_TOL["float64"], "cases": cases,
                 "authors_versions": r["versions"]}
 
     return Unit("equivalence", f"float64_{capability}", "equivalence", 300, run)
+
+
+#: Kernels every x86-64 CPU runs (torch's scalar ATen kernels, MKL and oneDNN at SSE4), set
+#: before torch loads, on both sides: another summation order than the host family's own.
+PORTABLE_KERNELS = {"ATEN_CPU_CAPABILITY": "default", "MKL_ENABLE_INSTRUCTIONS": "SSE4_2",
+                    "ONEDNN_MAX_CPU_ISA": "SSE41"}
+
+
+def portable_equivalence_unit() -> Unit:
+    """The same check with :data:`PORTABLE_KERNELS` on this machine: whether the agreement
+    holds when every kernel sums in another order (where the AVX-512 failure came from)."""
+    import subprocess
+
+    import torch
+
+    host = torch.backends.cpu.get_cpu_capability()
+
+    def run(work: Path) -> dict[str, Any]:
+        import equivalence
+
+        out = work / "equivalence_portable.json"
+        subprocess.run([sys.executable, str(HERE / "twin" / "equivalence.py"), "--dtype",
+                        "float64", "--json", str(out)], check=False,
+                       env={**os.environ, **PORTABLE_KERNELS})
+        record = json.loads(out.read_text())  # absent only if the check crashed
+        out.unlink()
+        return {**record, "host_capability": host, "kernels": PORTABLE_KERNELS,
+                "dtype": "float64", "updates": 3, "loss_tol": equivalence.LOSS_TOL["float64"],
+                "param_tol": equivalence.PARAM_TOL["float64"]}
+
+    return Unit("equivalence", f"float64_portable_on_{host}", "equivalence", 120, run)
 
 
 #: The long float64 check: updates, and every how many the parameters are compared.
@@ -603,21 +633,22 @@ def _extra_seed_units(method: str) -> list[Unit]:
 
 
 def all_units() -> list[Unit]:
-    """The queue, in order: this CPU family's equivalence checks (3 updates of every case;
-    1000 on states at the twins' sizes); the state twins seed by seed
-    (so a partial campaign has every method), their cross-evaluations, FB's extra seeds, the
-    control cells (another stream; the authors' target timing); the pixel twins; the
-    stability screen and diagnosis (states, then pixels); the pixel twins with the authors'
-    target timing; HILP's extra seeds (its gap is still unexplained); the
-    stability confirmation; the pixel learning curves (budget by budget); the table at the
-    budget where a method leaves random, once the curves have found one; SRCP's extra seeds
-    (the target timing explains its gap) last."""
+    """The queue, in order: this CPU family's equivalence checks (3 updates of every case,
+    with its own kernels and with portable ones; 1000 on states at the twins' sizes); the
+    state twins seed by seed (so a partial campaign has every method), their
+    cross-evaluations, FB's extra seeds, the control cells (another stream; the authors'
+    target timing); the pixel twins; the stability screen and diagnosis (states, then
+    pixels); the pixel twins with the authors' target timing; HILP's extra seeds (its gap is
+    still unexplained); the stability confirmation; the pixel learning curves (budget by
+    budget); the table at the budget where a method leaves random, once the curves have found
+    one; SRCP's extra seeds (the target timing explains its gap) last."""
     import stability
 
     plan = curve_plan()
     stable = stability.units(Unit)
     confirms = [u for u in stable if u.name.startswith("confirm_")]
-    return [equivalence_unit(), equivalence_long_unit(), self_divergence_unit(),
+    return [equivalence_unit(), portable_equivalence_unit(), equivalence_long_unit(),
+            self_divergence_unit(),
             *(twin_states(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *(twin_cross(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *_extra_seed_units("fb"),  # the gap the controls left unexplained first

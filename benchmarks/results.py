@@ -382,8 +382,17 @@ def _tasks(units: dict[str, dict[str, Any]]) -> list[str]:
     return sorted(next(iter(units.values()))["ours"])
 
 
+def kernel_family(unit: dict[str, Any]) -> str:
+    """A float64 check's CPU family, or the portable kernels it forced on its host."""
+    if "kernels" not in unit:
+        return unit["capability"]
+    return (f"{unit['capability']}: portable kernels forced on {unit['host_capability']} ("
+            + ", ".join(f"{k}={v}" for k, v in unit["kernels"].items()) + ")")
+
+
 def render_equivalence() -> str:
-    """One row per agent, observation and CPU family of the float64 step check."""
+    """One row per agent, observation and CPU family (or forced kernels) of the float64
+    step check."""
     units = load_units("equivalence")
     if not units:
         return "No unit has finished yet: `python benchmarks/campaign.py` runs them.\n"
@@ -394,7 +403,7 @@ def render_equivalence() -> str:
              "result | worst parameter |", "| --- | --- | --- | --- | --- | --- | --- |"]
     for unit in units.values():
         for c in unit["cases"]:
-            lines.append(f"| {unit['capability']} | {c['agent'].upper()} | {c['obs_type']} | "
+            lines.append(f"| {kernel_family(unit)} | {c['agent'].upper()} | {c['obs_type']} | "
                          f"{c['loss_max']:.1e} | {c['param_max']:.1e} | "
                          f"{'PASS' if c['passed'] else '**FAIL**'} | `{c['param_worst']}` |")
     return "\n".join([*lines, "", machines_of(list(units.values())), "",
@@ -853,13 +862,15 @@ def render_readme_summary() -> str:
     rows = ["| campaign result | so far | page |", "| --- | --- | --- |"]
     eq = load_units("equivalence")
     if eq:
-        worst = {cap: max(max(c["loss_max"], c["param_max"]) for c in u["cases"])
-                 for cap, u in ((u["capability"], u) for u in eq.values())}
+        worst = {(f"portable kernels on {u['host_capability']}" if "kernels" in u
+                  else u["capability"]): max(max(c["loss_max"], c["param_max"])
+                                             for c in u["cases"]) for u in eq.values()}
         passed = all(c["passed"] for u in eq.values() for c in u["cases"])
+        families = sum("kernels" not in u for u in eq.values())
         rows.append("| float64 step equivalence with the authors' agents (6 cases, 3 updates) | "
                     + ("all pass" if passed else "**some fail**") + "; largest relative "
                     "difference " + ", ".join(f"{v:.1e} on {k}" for k, v in worst.items())
-                    + f" (n = {len(eq)} CPU famil{'y' if len(eq) == 1 else 'ies'}) | "
+                    + f" (n = {families} CPU famil{'y' if families == 1 else 'ies'}) | "
                     "[twins](docs/benchmarks/twin.md) |")
     long = {k: u for k, u in load_units("equivalence_long").items()
             if not k.startswith("self_")}

@@ -28,6 +28,7 @@ import subprocess
 import sys
 import tempfile
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -562,6 +563,15 @@ def machine() -> str:
             f"{datetime.date.today().isoformat()}")
 
 
+#: What a result file keeps of a case (``run_case``'s record has every loss and tensor too).
+CASE_FIELDS = ("agent", "obs_type", "loss_max", "param_max", "loss_worst", "param_worst",
+               "passed")
+
+
+def case_record(r: dict) -> dict:
+    return {k: r[k] for k in CASE_FIELDS}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--cases", nargs="+", default=[f"{a}:{o}" for a in AGENTS
@@ -577,6 +587,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--top", type=int, default=0,
                         help="print the N most different parameters after each update")
     parser.add_argument("--show-map", action="store_true", help="print the state-dict map")
+    parser.add_argument("--json", type=Path, default=None,
+                        help="also write each case's result, the torch CPU capability and the "
+                        "authors' versions to this file")
     for field in dataclasses.fields(Sizes):
         parser.add_argument(f"--{field.name.replace('_', '-')}", type=int, default=field.default)
     args = parser.parse_args(argv)
@@ -614,6 +627,13 @@ def main(argv: list[str] | None = None) -> int:
               f"  {'PASS' if r['passed'] else 'FAIL':6s}  {r['loss_worst']} / {r['param_worst']}")
     if results:
         print(f"# authors' venv: {results[0]['versions']}")
+    if args.json is not None:
+        from srcp_gym.atomic import write_json_atomic
+
+        write_json_atomic(args.json, {
+            "capability": torch.backends.cpu.get_cpu_capability(),
+            "cases": [case_record(r) for r in results],
+            "authors_versions": results[0]["versions"] if results else None})
     return 0 if all(r["passed"] for r in results) else 1
 
 

@@ -656,3 +656,36 @@ def test_a_curve_run_keeps_its_model_at_each_budget_for_the_table(tmp_path):
     assert not [p for p in kept.parent.iterdir() if p.name.startswith(".")]  # no temporary
     with pytest.raises(FileNotFoundError, match="pixel_curves/srcp_s0_4000 keeps it"):
         campaign.pixel_table("srcp", 0, 4000).run(tmp_path)
+
+
+def test_the_portable_kernels_check_is_its_own_row_and_not_a_cpu_family(results_dir):
+    """The float64 check run with kernels every x86-64 CPU has, beside the host's own: the
+    page names what was forced, and the README still counts the CPU families it has met."""
+    case = {"agent": "srcp", "obs_type": "pixels", "loss_max": 1e-12, "param_max": 4e-10,
+            "loss_worst": "", "param_worst": "actor.x", "passed": True}
+    common = {"dtype": "float64", "updates": 3, "loss_tol": 1e-6, "param_tol": 1e-6,
+              "cases": [case]}
+    results.write_unit("equivalence", "float64_AVX2", {**common, "capability": "AVX2"})
+    results.write_unit("equivalence", "float64_portable_on_AVX2", {
+        **common, "capability": "DEFAULT", "host_capability": "AVX2",
+        "kernels": campaign.PORTABLE_KERNELS, "cases": [{**case, "param_max": 6e-10}]})
+    page = results.render_equivalence()
+    assert "| AVX2 | SRCP | pixels | 1.0e-12 | 4.0e-10 | PASS |" in page
+    assert ("| DEFAULT: portable kernels forced on AVX2 (ATEN_CPU_CAPABILITY=default, "
+            "MKL_ENABLE_INSTRUCTIONS=SSE4_2, ONEDNN_MAX_CPU_ISA=SSE41) | SRCP | pixels |") in page
+    summary = results.render_readme_summary()
+    assert ("largest relative difference 4.0e-10 on AVX2, 6.0e-10 on portable kernels on AVX2 "
+            "(n = 1 CPU family)") in summary
+
+
+def test_the_portable_kernels_reach_torch():
+    """The unit's settings take effect only before torch loads: a fresh interpreter with
+    them dispatches torch's scalar kernels, whatever this CPU's family."""
+    import os
+    import subprocess
+
+    out = subprocess.run([sys.executable, "-c", "import torch; "
+                          "print(torch.backends.cpu.get_cpu_capability())"],
+                         env={**os.environ, **campaign.PORTABLE_KERNELS}, capture_output=True,
+                         text=True, check=True).stdout.strip()
+    assert out == "DEFAULT"
