@@ -64,15 +64,18 @@ def _write_hint(args: argparse.Namespace) -> str:
 @contextlib.contextmanager
 def _one_line_warnings(command: str) -> Iterator[None]:
     """Warnings as ``srcp CMD: warning: ...`` lines, without the library's file and source
-    line that Python's default format adds (they mean nothing to a command-line user)."""
+    line that Python's default format adds (they mean nothing to a command-line user). Only
+    the format changes: a caller recording warnings (``pytest.warns``) still gets them."""
 
-    def show(message, category, filename, lineno, file=None, line=None) -> None:
+    def one_line(message, category, filename, lineno, line=None) -> str:
         kind = "" if category is UserWarning else f" ({category.__name__})"
-        print(f"srcp {command}: warning{kind}: {message}", file=file or sys.stderr)
+        return f"srcp {command}: warning{kind}: {message}\n"
 
-    with warnings.catch_warnings():  # restores Python's format when the command returns
-        warnings.showwarning = show
+    default, warnings.formatwarning = warnings.formatwarning, one_line
+    try:
         yield
+    finally:  # Python's format again for whoever calls main() in-process
+        warnings.formatwarning = default
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -106,17 +106,23 @@ def test_eval_errors(walker_data, tmp_path, capsys):
 
 
 def test_a_warning_is_one_line_naming_the_command(walker_data, tmp_path, capsys):
+    """As a user runs it (pytest records warnings instead of printing them): the warning is
+    one line that names the command, without the library's file and source line."""
     run = tmp_path / "run"
     assert main(pretrain_args(walker_data, run, 1)) == 0
-    capsys.readouterr()
-    shown = warnings.showwarning
-    assert main(["eval", "--run", str(run), "--tasks", "stand", "--episodes", "1",
-                 "--max-episode-steps", "3", "--inference-transitions", "100000",
-                 "--no-progress"]) == 0
-    lines = [x for x in err(capsys).splitlines() if "warning" in x]
+    shown = warnings.formatwarning
+    done = subprocess.run(
+        [sys.executable, "-m", "srcp_sb3", "eval", "--run", str(run), "--tasks", "stand",
+         "--episodes", "1", "--max-episode-steps", "3", "--inference-transitions", "100000",
+         "--no-progress"], capture_output=True, text=True, env={**os.environ,
+                                                                  "OMP_NUM_THREADS": "1"})
+    assert done.returncode == 0, done.stderr
+    lines = [x for x in done.stderr.splitlines() if "warning" in x.lower()]
     assert lines and lines[0].startswith("srcp eval: warning: The dataset holds"), lines
     assert not any("UserWarning" in x or ".py:" in x for x in lines), lines
-    assert warnings.showwarning is shown  # Python's format is back for library callers
+    assert main(["eval", "--run", str(run), "--tasks", "stand", "--episodes", "1",
+                 "--max-episode-steps", "3", "--no-progress"]) == 0
+    assert warnings.formatwarning is shown  # Python's format is back for library callers
 
 
 def test_names_from_a_config_cannot_escape_the_run(walker_data, tmp_path, capsys):
