@@ -386,8 +386,7 @@ def kernel_family(unit: dict[str, Any]) -> str:
     """A float64 check's CPU family, or the portable kernels it forced on its host."""
     if "kernels" not in unit:
         return unit["capability"]
-    return (f"{unit['capability']}: portable kernels forced on {unit['host_capability']} ("
-            + ", ".join(f"{k}={v}" for k, v in unit["kernels"].items()) + ")")
+    return f"portable kernels on {unit['host_capability']}"
 
 
 def render_equivalence() -> str:
@@ -401,12 +400,17 @@ def render_equivalence() -> str:
              f"and every parameter tensor ≤ {first['param_tol']:g} (relative):", "",
              "| CPU family (torch capability) | agent | obs | max loss rel | max param rel | "
              "result | worst parameter |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    forced = {", ".join(f"`{k}={v}`" for k, v in u["kernels"].items())
+              for u in units.values() if "kernels" in u}
     for unit in units.values():
         for c in unit["cases"]:
             lines.append(f"| {kernel_family(unit)} | {c['agent'].upper()} | {c['obs_type']} | "
                          f"{c['loss_max']:.1e} | {c['param_max']:.1e} | "
                          f"{'PASS' if c['passed'] else '**FAIL**'} | `{c['param_worst']}` |")
-    return "\n".join([*lines, "", machines_of(list(units.values())), "",
+    notes = [f"Portable kernels: {k}, set before torch loads, on both sides (torch then "
+             "reports capability DEFAULT)." for k in sorted(forced)]
+    return "\n".join([*lines, "", *notes, *([""] if notes else []),
+                      machines_of(list(units.values())), "",
                       commits_of(list(units.values())), ""])
 
 
@@ -510,31 +514,34 @@ def _plot_equivalence_long(twins: list[dict[str, Any]], selves: dict[str, dict[s
 
 
 def _pixel_twins(units: dict[str, dict[str, Any]]) -> tuple[list[dict[str, Any]],
-                                                            list[tuple[float, float, float]]]:
-    """The fp32 pixel twins by seed, and for the seeds with a timing control each (ours with
-    the authors' timing, ours, authors') 4-task average."""
+                                                            dict[int, tuple[float, float, float]]]:
+    """The fp32 pixel twins by seed, and by seed with a timing control its (ours with the
+    authors' timing, ours, authors') 4-task average."""
     fp32 = sorted((u for u in units.values() if u.get("precision", "fp32") == "fp32"
                    and not u.get("authors_timing")), key=lambda u: u["seed"])
     timed = {u["seed"]: u for u in units.values() if u.get("authors_timing")}
-    return fp32, [(_avg(timed[u["seed"]]["ours"]), _avg(u["ours"]), _avg(u["theirs"]))
-                  for u in fp32 if u["seed"] in timed]
+    return fp32, {u["seed"]: (_avg(timed[u["seed"]]["ours"]), _avg(u["ours"]),
+                              _avg(u["theirs"])) for u in fp32 if u["seed"] in timed}
 
 
 def render_twin_pixels() -> str:
     """Per seed: both SRCPs' zero-shot returns after the same batches, the paired difference,
-    their φ and ψ losses at the last step; ours in bf16 beside ours in fp32 where run."""
+    ours with the authors' target timing, their φ and ψ losses at the last step; ours in bf16
+    beside ours in fp32 where run."""
     units = load_units("twin_pixels")
-    fp32, pairs = _pixel_twins(units)
+    fp32, timed = _pixel_twins(units)
     if not fp32:
         return "No unit has finished yet: `python benchmarks/campaign.py` runs them.\n"
     tasks = sorted(fp32[0]["ours"])
     last = str(fp32[0]["steps"])
-    lines = ["| seed | ours | authors' | ours − authors' | φ ours / authors' | "
-             "ψ ours / authors' |", "| --- | --- | --- | --- | --- | --- |"]
+    lines = ["| seed | ours | authors' | ours − authors' | ours, the authors' timing | "
+             "φ ours / authors' | ψ ours / authors' |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
     for u in fp32:
         o, t = np.mean([u["ours"][k] for k in tasks]), np.mean([u["theirs"][k] for k in tasks])
         lo, lt = u["losses_at"]["ours"][last], u["losses_at"]["theirs"][last]
-        lines.append(f"| {u['seed']} | {o:.1f} | {t:.1f} | {o - t:+.1f} | "
+        timing = f"{timed[u['seed']][0]:.1f}" if u["seed"] in timed else "—"
+        lines.append(f"| {u['seed']} | {o:.1f} | {t:.1f} | {o - t:+.1f} | {timing} | "
                      f"{lo['phi_loss']:.3g} / {lt['phi_loss']:.3g} | "
                      f"{lo['sf_loss']:.3g} / {lt['sf_loss']:.3g} |")
     ours = [np.mean([u["ours"][k] for k in tasks]) for u in fp32]
@@ -552,12 +559,13 @@ def render_twin_pixels() -> str:
     else:
         summary.append("Ours in bf16 on the same batches: not run yet (its units need a CPU "
                        "with native bf16).")
-    if pairs:
+    if timed:
+        trios = list(timed.values())
         summary.append(f"Ours with the authors' target timing (`phi_targets_in_loss=True`) on "
-                       f"the same batches and draws ({len(pairs)} seed(s)): "
-                       f"{mean_ci([p for p, _, _ in pairs])}; − ours "
-                       f"{mean_ci([p - o for p, o, _ in pairs])}, − authors' "
-                       f"{mean_ci([p - t for p, _, t in pairs])}.")
+                       f"the same batches and draws ({len(trios)} seed(s)): "
+                       f"{mean_ci([p for p, _, _ in trios])}; − ours "
+                       f"{mean_ci([p - o for p, o, _ in trios])}, − authors' "
+                       f"{mean_ci([p - t for p, _, t in trios])}.")
     else:
         summary.append("Ours with the authors' target timing on the same batches: not run "
                        "yet (`twin_pixels/srcp_timing_s*` units).")
@@ -862,9 +870,8 @@ def render_readme_summary() -> str:
     rows = ["| campaign result | so far | page |", "| --- | --- | --- |"]
     eq = load_units("equivalence")
     if eq:
-        worst = {(f"portable kernels on {u['host_capability']}" if "kernels" in u
-                  else u["capability"]): max(max(c["loss_max"], c["param_max"])
-                                             for c in u["cases"]) for u in eq.values()}
+        worst = {kernel_family(u): max(max(c["loss_max"], c["param_max"]) for c in u["cases"])
+                 for u in eq.values()}
         passed = all(c["passed"] for u in eq.values() for c in u["cases"])
         families = sum("kernels" not in u for u in eq.values())
         rows.append("| float64 step equivalence with the authors' agents (6 cases, 3 updates) | "
@@ -906,7 +913,7 @@ def render_readme_summary() -> str:
                        f"− theirs: {mean_ci(timed_gap)} (n = {len(timed_gap)})"
                        if timed_gap else "")
                     + " | [twins](docs/benchmarks/twin.md) |")
-    fp32, pairs = _pixel_twins(load_units("twin_pixels"))
+    fp32, timed = _pixel_twins(load_units("twin_pixels"))
     if fp32:
         ours, theirs = [_avg(u["ours"]) for u in fp32], [_avg(u["theirs"]) for u in fp32]
         rows.append(f"| SRCP trained beside the authors' on the same batches (walker RND "
@@ -914,8 +921,8 @@ def render_readme_summary() -> str:
                     f"{mean_ci(theirs)}, paired difference "
                     f"{mean_ci(np.subtract(ours, theirs))} (n = {len(fp32)} seeds)"
                     + (f"; ours with the authors' target timing − theirs: "
-                       f"{mean_ci([p - t for p, _, t in pairs])} (n = {len(pairs)})"
-                       if pairs else "") + " | [twins](docs/benchmarks/twin.md) |")
+                       f"{mean_ci([p - t for p, _, t in timed.values()])} (n = {len(timed)})"
+                       if timed else "") + " | [twins](docs/benchmarks/twin.md) |")
     import campaign
 
     curves = [k for k in load_units("pixel_curves") if k not in ("random", "step_time")]

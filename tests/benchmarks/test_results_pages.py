@@ -282,10 +282,17 @@ def test_every_renderer_renders_units_of_its_benchmark(results_dir, tmp_path, mo
         "seed": 1, "steps": 1000, "precision": "fp32", "authors_timing": True,
         "ours": {t: v - 2.0 for t, v in ret.items()},
         "losses_at": {"ours_fp32-timing": {"1000": losses}}})
+    # With the bf16 units too (the two controls' sentences once shared a variable).
+    results.write_unit("twin_pixels", "srcp_bf16_s0", {
+        "seed": 0, "steps": 1000, "precision": "bf16", "ours": {t: v + 1.0 for t, v in
+                                                                 ret.items()},
+        "losses_at": {"ours_bf16": {"1000": losses}}})
     pixels = results.render_twin_pixels()
-    assert "| 1 | 11.5 | 11.5 | +0.0 |" in pixels and "| 3 |" not in pixels  # not a seed row
+    assert "| 1 | 11.5 | 11.5 | +0.0 | 9.5 |" in pixels and "| 3 |" not in pixels  # not a seed
+    assert "| 0 | 11.5 | 11.5 | +0.0 | — |" in pixels  # no timing control for seed 0
     assert ("target timing (`phi_targets_in_loss=True`) on the same batches and draws "
             "(1 seed(s)): 9.5; − ours -2.0, − authors' -2.0.") in pixels
+    assert "Ours in bf16 on the same batches (1 seed(s)): 12.5; bf16 − fp32 1.0." in pixels
     curves = results.render_pixel_curves()
     assert "| SRCP | 11.5 | 11.5 |" in curves and "500 ms per step" in curves
     assert (tmp_path / "docs" / "benchmarks" / "pixel_curves.png").stat().st_size > 0
@@ -671,8 +678,9 @@ def test_the_portable_kernels_check_is_its_own_row_and_not_a_cpu_family(results_
         "kernels": campaign.PORTABLE_KERNELS, "cases": [{**case, "param_max": 6e-10}]})
     page = results.render_equivalence()
     assert "| AVX2 | SRCP | pixels | 1.0e-12 | 4.0e-10 | PASS |" in page
-    assert ("| DEFAULT: portable kernels forced on AVX2 (ATEN_CPU_CAPABILITY=default, "
-            "MKL_ENABLE_INSTRUCTIONS=SSE4_2, ONEDNN_MAX_CPU_ISA=SSE41) | SRCP | pixels |") in page
+    assert "| portable kernels on AVX2 | SRCP | pixels | 1.0e-12 | 6.0e-10 | PASS |" in page
+    assert ("Portable kernels: `ATEN_CPU_CAPABILITY=default`, `MKL_ENABLE_INSTRUCTIONS=SSE4_2`, "
+            "`ONEDNN_MAX_CPU_ISA=SSE41`, set before torch loads") in page
     summary = results.render_readme_summary()
     assert ("largest relative difference 4.0e-10 on AVX2, 6.0e-10 on portable kernels on AVX2 "
             "(n = 1 CPU family)") in summary
