@@ -71,9 +71,9 @@ class Unit:
 
 TWIN_SEEDS = (0, 1, 2, 3, 4)
 #: Five more seeds, each with its control cell (another stream), where seeds 0-4 left a
-#: paired gap that the controls did not explain: FB's kept one sign over seeds 0-4 (and was
-#: gone at ten); HILP's is about two standard errors of its controls' spread; SRCP's, which
-#: the authors' target timing accounts for, was four of its five stream controls'.
+#: paired gap that the controls did not explain: FB's and HILP's kept one sign over seeds
+#: 0-4 (both were gone at ten); SRCP's, which the authors' target timing accounts for, was
+#: four of its five stream controls'.
 EXTRA_SEEDS = {"fb": (5, 6, 7, 8, 9), "srcp": (5, 6, 7, 8, 9), "hilp": (5, 6, 7, 8, 9)}
 
 
