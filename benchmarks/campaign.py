@@ -638,8 +638,8 @@ def all_units() -> list[Unit]:
     state twins seed by seed (so a partial campaign has every method), their
     cross-evaluations, FB's extra seeds, the control cells (another stream; the authors'
     target timing); the pixel twins; the stability screen and diagnosis (states, then
-    pixels); the pixel twins with the authors' target timing; HILP's extra seeds (its gap is
-    still unexplained); the stability confirmation; the pixel learning curves (budget by
+    pixels); the pixel twins with the authors' target timing; HILP's extra seeds (its
+    five-seed gap, chance at ten); the stability confirmation; the pixel learning curves (budget by
     budget); the table at the budget where a method leaves random, once the curves have found
     one; SRCP's extra seeds (the target timing explains its gap) last."""
     import stability
