@@ -128,12 +128,14 @@ def train_and_evaluate(args, data: str, method: str, seed: int, out: str) -> tup
 
 def earlier_evaluation(run: Path, args) -> Path | None:
     """A finished evaluation of the run's final model with this protocol's settings, if
-    one is there (a rerun of the benchmark reuses it; another protocol's file is not it)."""
-    from srcp_sb3.evaluation import ZeroShotResult
+    one is there (a rerun of the benchmark reuses it; another protocol's file, or one that
+    older evaluation code wrote, is not it)."""
+    from srcp_sb3.evaluation import EVALUATION_VERSION, ZeroShotResult
 
     for path in sorted((run / "eval").glob("*.json")):
         r = ZeroShotResult.load(path)
-        if (r.protocol, r.n_episodes, r.n_inference, r.n_rounds) == (
+        if r.evaluation_version == EVALUATION_VERSION and (
+                r.protocol, r.n_episodes, r.n_inference, r.n_rounds) == (
                 "reward", args.eval_episodes, args.inference_transitions, 1) \
                 and r.meta.get("steps") == args.steps and not r.settings \
                 and (args.max_episode_steps is None

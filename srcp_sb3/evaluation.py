@@ -35,6 +35,9 @@ from .constants import (  # noqa: F401 - re-exported; the CLI reads them from .c
     DEFAULT_ROUNDS,
 )
 
+#: Bumped when the same model, seed and settings would give other returns: 2 = the actor's
+#: samples follow the episode seed (SRCP's sampler drew from torch's stream as it stood).
+EVALUATION_VERSION = 2
 GOAL_MARK = " (goal)"
 GOAL_SOURCES = ("dataset", "target")
 SKILL_UPDATES = ("per_step", "per_episode")
@@ -72,6 +75,8 @@ class ZeroShotResult:
     round_returns: dict[str, list[list[float]]] = field(default_factory=dict)
     #: protocol options that change the numbers (goal source, skill update, checkpoint…).
     settings: dict[str, Any] = field(default_factory=dict)
+    #: :data:`EVALUATION_VERSION` of the code that wrote it (1: a file from before it).
+    evaluation_version: int = 1
 
     def mean(self, task: str) -> float:
         return float(np.mean(self.returns[task]))
@@ -315,7 +320,8 @@ def evaluate_zero_shot(
                       stacklevel=2)
         n_inference = available
     rng = np.random.default_rng(seed)
-    result = ZeroShotResult(method=_method_name(model, method),
+    result = ZeroShotResult(evaluation_version=EVALUATION_VERSION,
+                            method=_method_name(model, method),
                             domain=domain, dataset=_dataset_name(dataset, dataset_name),
                             seed=seed, obs_type=obs_type, n_inference=n_inference,
                             deterministic=deterministic, n_rounds=n_rounds)
@@ -407,7 +413,8 @@ def evaluate_goal_reaching(
     if dataset is not None:
         n_inference = min(n_inference, getattr(dataset, "n_transitions", n_inference))
     rng = np.random.default_rng(seed)
-    result = ZeroShotResult(method=_method_name(model, method), domain=domain.name,
+    result = ZeroShotResult(evaluation_version=EVALUATION_VERSION,
+                            method=_method_name(model, method), domain=domain.name,
                             dataset=_dataset_name(dataset, dataset_name), seed=seed,
                             obs_type=obs_type,
                             n_inference=n_inference if goal_source == "dataset" else 0,

@@ -427,6 +427,12 @@ def evaluate_run(run: str | os.PathLike, tasks: list[str] | None = None,
         result.settings["len"] = result.meta["episode_steps"]
     path = inside(run / "eval", result.filename)
     older = _readable_result(path)
+    if older is not None and older.evaluation_version != result.evaluation_version:
+        # Another evaluation code's returns (the same settings give other numbers): kept
+        # under its own name, never merged into this file.
+        older.settings["evaluation"] = older.evaluation_version
+        older.save(inside(run / "eval", older.filename))
+        older = None
     if older is not None and older.meta.get("steps", result.meta["steps"]) != \
             result.meta["steps"]:
         # An earlier model's evaluation (the run trained on since): kept under its step, as

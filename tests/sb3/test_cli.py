@@ -7,6 +7,7 @@ import pytest
 import torch
 
 from srcp_sb3.cli import main
+from srcp_sb3.evaluation import EVALUATION_VERSION
 from srcp_sb3.runs import RunConfig, checkpoints, load_run_model
 
 TINY = {"repr_dim": 16, "encoder_hidden_dim": 16, "icm_hidden_dim": 16, "sf_hidden_dim": 16,
@@ -380,6 +381,28 @@ def test_a_run_trained_on_keeps_its_earlier_evaluation_apart(walker_data, tmp_pa
     assert main([*base, "--tasks", "stand"]) == 0  # the same model: joins its file
     assert set(json.loads(first.read_text())["returns"]) == {"walk", "stand"}
     assert len(list((run / "eval").glob("*.json"))) == 2
+
+
+def test_an_older_evaluation_codes_file_is_kept_apart(walker_data, tmp_path):
+    """The same model, seed and settings evaluated by older code (before the actor's samples
+    followed the episode seed) gave other returns: its file is kept under its own name, and
+    not merged into, or reused as, the new evaluation."""
+    run = tmp_path / "run"
+    assert main(pretrain_args(walker_data, run, 1, "--method", "hilp")) == 0
+    base = ["eval", "--run", str(run), "--inference-transitions", "40",
+            "--max-episode-steps", "5", "--episodes", "1", "--no-progress"]
+    assert main([*base, "--tasks", "walk", "stand"]) == 0
+    (first,) = (run / "eval").glob("*.json")
+    older = json.loads(first.read_text())
+    assert older.pop("evaluation_version") == EVALUATION_VERSION
+    older["returns"] = {"walk": [-7.0], "stand": [-8.0]}
+    first.write_text(json.dumps(older))  # as a file of the earlier code (no version key)
+    assert main([*base, "--tasks", "walk"]) == 0
+    now = json.loads(first.read_text())
+    assert now["evaluation_version"] == EVALUATION_VERSION and set(now["returns"]) == {"walk"}
+    (kept,) = [f for f in (run / "eval").glob("*.json") if f != first]
+    assert "evaluation-1" in kept.name
+    assert json.loads(kept.read_text())["returns"] == older["returns"]
 
 
 def test_a_report_does_not_pool_two_budgets_as_seeds(walker_data, tmp_path):
