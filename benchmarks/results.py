@@ -953,15 +953,20 @@ def render_readme_summary() -> str:
                    f"{screen[best]['return']:.1f}"
                    + (", none above SRCP" if screen[best]["return"] <= screen["srcp"]["return"]
                       else ""))
-    arms = stability.confirm_arms() or []
-    n_confirm = len(arms) * len(stability.CONFIRM_SEEDS) * len(stability.CONFIRM_BUDGETS)
+    arms = stability.confirm_arms()
+    landed = sum(k.startswith('confirm_') for k in stab)
+    # The confirmation's size is the screen's choice: unknown while a screen unit is pending.
+    if arms is None:
+        confirm = f"{landed} confirmation runs (their number waits for the screen)"
+    else:
+        planned = len(arms) * len(stability.CONFIRM_SEEDS) * len(stability.CONFIRM_BUDGETS)
+        confirm = f"{landed} of {planned} confirmation runs"
     rows.append(f"| φ/ψ stability: diagnosis, variants' screen, confirmation | "
                 f"{sum(k.startswith('diagnose_') for k in stab)} of "
                 f"{sum(u.name.startswith('diagnose_') for u in stability.units(campaign.Unit))}"
                 " diagnoses, "
                 f"{sum(k.startswith('screen_') for k in stab)} of {n_screen} screen runs, "
-                f"{sum(k.startswith('confirm_') for k in stab)} of {n_confirm} confirmation "
-                f"runs{verdict} | [stability](docs/benchmarks/stability.md) |")
+                f"{confirm}{verdict} | [stability](docs/benchmarks/stability.md) |")
     return "\n".join(rows) + "\n"
 
 

@@ -470,6 +470,10 @@ def test_confirmation_takes_the_variants_that_beat_srcp_or_hold_its_losses_down(
                 "variant": variant, "settings": stability.VARIANTS[variant], "seed": seed,
                 "steps": 3000, "returns": {t: m for t in tasks}})
     assert stability.confirm_arms() is None
+    results.write_unit("stability", "confirm_srcp_s0_3000", {"arm": "srcp", "seed": 0})
+    assert "1 confirmation runs (their number waits for the screen)" in \
+        results.render_readme_summary()  # a screen unit re-queued after confirmations ran
+    results.unit_path("stability", "confirm_srcp_s0_3000").unlink()
     results.write_unit("stability", "screen_phi_lr_s2", {
         "variant": "phi_lr", "settings": {}, "seed": 2, "steps": 3000,
         "returns": {t: 55.0 for t in tasks}})
