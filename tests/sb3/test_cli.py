@@ -360,15 +360,21 @@ def test_evaluations_with_other_settings_or_tasks_keep_earlier_results(walker_da
     assert "corrupt.json" in capsys.readouterr().err
 
 
-def test_a_run_trained_on_keeps_its_earlier_evaluation_apart(walker_data, tmp_path):
-    """Trained on past an evaluation, then evaluated on one task: the new file merged the
-    earlier model's other tasks in and labelled them all with the new step count."""
+def _evaluated_run(walker_data, tmp_path):
+    """A 1-step HILP run evaluated on walk and stand: (run, the eval command, its file)."""
     run = tmp_path / "run"
     assert main(pretrain_args(walker_data, run, 1, "--method", "hilp")) == 0
     base = ["eval", "--run", str(run), "--inference-transitions", "40",
             "--max-episode-steps", "5", "--episodes", "1", "--no-progress"]
     assert main([*base, "--tasks", "walk", "stand"]) == 0
     (first,) = (run / "eval").glob("*.json")
+    return run, base, first
+
+
+def test_a_run_trained_on_keeps_its_earlier_evaluation_apart(walker_data, tmp_path):
+    """Trained on past an evaluation, then evaluated on one task: the new file merged the
+    earlier model's other tasks in and labelled them all with the new step count."""
+    run, base, first = _evaluated_run(walker_data, tmp_path)
     earlier = json.loads(first.read_text())
     assert main(pretrain_args(walker_data, run, 2, "--method", "hilp", "--resume")) == 0
     assert main([*base, "--tasks", "walk"]) == 0
@@ -387,12 +393,7 @@ def test_an_older_evaluation_codes_file_is_kept_apart(walker_data, tmp_path):
     """The same model, seed and settings evaluated by older code (before the actor's samples
     followed the episode seed) gave other returns: its file is kept under its own name, and
     not merged into, or reused as, the new evaluation."""
-    run = tmp_path / "run"
-    assert main(pretrain_args(walker_data, run, 1, "--method", "hilp")) == 0
-    base = ["eval", "--run", str(run), "--inference-transitions", "40",
-            "--max-episode-steps", "5", "--episodes", "1", "--no-progress"]
-    assert main([*base, "--tasks", "walk", "stand"]) == 0
-    (first,) = (run / "eval").glob("*.json")
+    run, base, first = _evaluated_run(walker_data, tmp_path)
     older = json.loads(first.read_text())
     assert older.pop("evaluation_version") == EVALUATION_VERSION
     older["returns"] = {"walk": [-7.0], "stand": [-8.0]}
