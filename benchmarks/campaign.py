@@ -186,6 +186,18 @@ TIMED_METHODS = ("srcp", "hilp")
 
 # --- the float64 step equivalence, once per CPU family --------------------------------------
 
+EQUIVALENCE_UPDATES = 3
+
+
+def _check_settings() -> dict[str, Any]:
+    """What every float64 equivalence unit records of its check."""
+    import equivalence
+
+    return {"dtype": "float64", "updates": EQUIVALENCE_UPDATES,
+            "loss_tol": equivalence.LOSS_TOL["float64"],
+            "param_tol": equivalence.PARAM_TOL["float64"]}
+
+
 def equivalence_unit() -> Unit:
     """``equivalence.py --dtype float64`` (6 cases, 3 updates) on this machine's CPU family:
     the unit is named for its torch CPU capability, so each family adds its own file."""
@@ -199,11 +211,10 @@ def equivalence_unit() -> Unit:
         cases = []
         for agent in equivalence.AGENTS:
             for obs_type in equivalence.OBS_TYPES:
-                r = equivalence.run_case(agent, obs_type, equivalence.Sizes(), 3, "float64")
+                r = equivalence.run_case(agent, obs_type, equivalence.Sizes(),
+                                         EQUIVALENCE_UPDATES, "float64")
                 cases.append(equivalence.case_record(r))
-        return {"capability": capability, "dtype": "float64", "updates": 3,
-                "loss_tol": equivalence.LOSS_TOL["float64"],
-                "param_tol": equivalence.PARAM_TOL["float64"], "cases": cases,
+        return {"capability": capability, **_check_settings(), "cases": cases,
                 "authors_versions": r["versions"]}
 
     return Unit("equivalence", f"float64_{capability}", "equivalence", 300, run)
@@ -225,17 +236,14 @@ def portable_equivalence_unit() -> Unit:
     host = torch.backends.cpu.get_cpu_capability()
 
     def run(work: Path) -> dict[str, Any]:
-        import equivalence
-
         out = work / "equivalence_portable.json"
         subprocess.run([sys.executable, str(HERE / "twin" / "equivalence.py"), "--dtype",
-                        "float64", "--json", str(out)], check=False,
-                       env={**os.environ, **PORTABLE_KERNELS})
+                        "float64", "--updates", str(EQUIVALENCE_UPDATES), "--json", str(out)],
+                       check=False, env={**os.environ, **PORTABLE_KERNELS})
         record = json.loads(out.read_text())  # absent only if the check crashed
         out.unlink()
         return {**record, "host_capability": host, "kernels": PORTABLE_KERNELS,
-                "dtype": "float64", "updates": 3, "loss_tol": equivalence.LOSS_TOL["float64"],
-                "param_tol": equivalence.PARAM_TOL["float64"]}
+                **_check_settings()}
 
     return Unit("equivalence", f"float64_portable_on_{host}", "equivalence", 120, run)
 
@@ -639,9 +647,9 @@ def all_units() -> list[Unit]:
     cross-evaluations, FB's extra seeds, the control cells (another stream; the authors'
     target timing); the pixel twins; the stability screen and diagnosis (states, then
     pixels); the pixel twins with the authors' target timing; HILP's extra seeds (its
-    five-seed gap, chance at ten); the stability confirmation; the pixel learning curves (budget by
-    budget); the table at the budget where a method leaves random, once the curves have found
-    one; SRCP's extra seeds (the target timing explains its gap) last."""
+    five-seed gap, chance at ten); the stability confirmation; the pixel learning curves
+    (budget by budget); the table at the budget where a method leaves random, once the curves
+    have found one; SRCP's extra seeds (the target timing explains its gap) last."""
     import stability
 
     plan = curve_plan()

@@ -427,24 +427,27 @@ def evaluate_run(run: str | os.PathLike, tasks: list[str] | None = None,
         result.settings["len"] = result.meta["episode_steps"]
     path = inside(run / "eval", result.filename)
     older = _readable_result(path)
-    if older is not None and older.evaluation_version != result.evaluation_version:
-        # Another evaluation code's returns (the same settings give other numbers): kept
-        # under its own name, never merged into this file.
-        older.settings["evaluation"] = older.evaluation_version
-        older.save(inside(run / "eval", older.filename))
-        older = None
-    if older is not None and older.meta.get("steps", result.meta["steps"]) != \
-            result.meta["steps"]:
-        # An earlier model's evaluation (the run trained on since): kept under its step, as
-        # an evaluation of that checkpoint is named, never merged into this model's file.
-        older.settings["step"] = int(older.meta["steps"])
-        step_path = inside(run / "eval", older.filename)
-        kept = _readable_result(step_path)
-        (older.merged_into(kept) if kept is not None else older).save(step_path)
+    apart = None if older is None else _kept_apart(older, result)
+    if apart:  # its own name, as an evaluation with that setting is named; never merged in
+        older.settings.update(apart)
+        apart_path = inside(run / "eval", older.filename)
+        kept = _readable_result(apart_path)
+        (older.merged_into(kept) if kept is not None else older).save(apart_path)
         older = None
     if older is not None:
         result = result.merged_into(older)
     return result.save(path)
+
+
+def _kept_apart(older: ZeroShotResult, new: ZeroShotResult) -> dict[str, int]:
+    """The setting that keeps an earlier file of the same name apart from a new result:
+    older evaluation code's returns (the same settings gave other numbers), or an earlier
+    model's (the run trained on since); empty when the new result joins it."""
+    if older.evaluation_version != new.evaluation_version:
+        return {"evaluation": older.evaluation_version}
+    if older.meta.get("steps", new.meta["steps"]) != new.meta["steps"]:
+        return {"step": int(older.meta["steps"])}
+    return {}
 
 
 def _readable_result(path: Path) -> ZeroShotResult | None:
