@@ -32,7 +32,8 @@ REPO = HERE.parent
 RESULTS = HERE / "results"
 #: The files whose marked blocks are rendered.
 PAGES = [REPO / "README.md", REPO / "benchmarks" / "twin" / "README.md",
-         REPO / "docs" / "benchmarks" / "pixels.md", REPO / "docs" / "benchmarks" / "stability.md"]
+         REPO / "docs" / "benchmarks" / "pixels.md", REPO / "docs" / "benchmarks" / "stability.md",
+         REPO / "docs" / "benchmarks" / "zero-shot-small.md"]
 BLOCK = re.compile(r"(<!-- results: (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /results -->)",
                    re.S)
 
@@ -837,32 +838,119 @@ def _final_scales(units: list[dict[str, Any]]) -> list[str]:
     return cells
 
 
+def _confirmation() -> tuple[dict[int, list[dict[str, Any]]], list[dict[str, Any]]]:
+    """The stability confirmation's units by budget (seed order), and the random-action
+    units of the same protocol."""
+    units = load_units("stability")
+    confirm = sorted((u for k, u in units.items() if k.startswith("confirm_")),
+                     key=lambda u: u["seed"])
+    randoms = sorted((u for k, u in units.items() if k.startswith("random_")),
+                     key=lambda u: u["seed"])
+    return ({b: [u for u in confirm if u["steps"] == b]
+             for b in sorted({u["steps"] for u in confirm})}, randoms)
+
+
+def _scores(at: list[dict[str, Any]], arms: list[str], randoms: list[dict[str, Any]],
+            tasks: list[str]) -> dict[str, np.ndarray]:
+    """(seeds, tasks) returns per arm, then random actions' (when it has landed)."""
+    scores = {a: np.array([[u["returns"][t] for t in tasks] for u in at if u["arm"] == a])
+              for a in arms}
+    if randoms:
+        scores["random actions"] = np.array([[u["returns"][t] for t in tasks]
+                                             for u in randoms])
+    return scores
+
+
 def render_stability_confirm() -> str:
     """The confirmation: per budget, each arm's mean over seeds with its CI, its final φ and
     ψ losses, and P(best variant > arm) (the first arm is the screen's best variant)."""
     from srcp_sb3.statistics import compare
 
-    units = load_units("stability")
-    confirm = [u for k, u in units.items() if k.startswith("confirm_")]
-    if not confirm:
+    by_budget, randoms = _confirmation()
+    if not by_budget:
         return ("No confirmation unit has finished yet: they are queued once the screen is "
                 "complete (`python benchmarks/campaign.py --list`).\n")
     parts = []
-    for steps in sorted({u["steps"] for u in confirm}):
-        at = [u for u in confirm if u["steps"] == steps]
-        arms = list(dict.fromkeys(u["arm"] for u in sorted(at, key=lambda u: u["seed"])))
+    for steps, at in by_budget.items():
+        arms = list(dict.fromkeys(u["arm"] for u in at))
         tasks = sorted(at[0]["returns"])
-        scores = {a: np.array([[u["returns"][t] for t in tasks] for u in at if u["arm"] == a])
-                  for a in arms}
         losses = [SCALES_HEADER.replace("variant", "arm"), "|" + " --- |" * 7]
         losses += [f"| {a} | " + " | ".join(_final_scales([u for u in at if u["arm"] == a]))
                    + " |" for a in arms]
         variant = next((a for a in arms if a not in TWIN_METHODS), arms[0])
-        parts += [f"**{steps} steps**:", "", compare(scores, variant).rstrip(), "",
+        parts += [f"**{steps} steps**:", "",
+                  compare(_scores(at, arms, randoms, tasks), variant).rstrip(), "",
                   *losses, ""]
+    everything = [u for at in by_budget.values() for u in at] + randoms
     return "\n".join(["Walker states, zero_shot_small.py's protocol; the variant(s) chosen by "
-                      "the screen against SRCP, HILP and FB, trained in the same runs:", "",
-                      *parts, machines_of(confirm), "", commits_of(confirm), ""])
+                      "the screen against SRCP, HILP and FB, trained in the same runs, and "
+                      "uniform random actions:", "",
+                      *parts, machines_of(everything), "", commits_of(everything), ""])
+
+
+def _train_seconds(unit: dict[str, Any], units: dict[str, dict[str, Any]]) -> float:
+    """A confirmation run's training seconds up to its budget: the screen run it started
+    from, or the smaller budget's unit it continued, plus its own."""
+    import stability
+
+    seconds = unit.get("train_seconds_this_unit", 0.0)
+    if unit.get("started_from_screen_run"):
+        return seconds + units[f"screen_{unit['arm']}_s{unit['seed']}"]["train_seconds"]
+    smaller = [b for b in stability.CONFIRM_BUDGETS if b < unit["steps"]]
+    before = units.get(f"confirm_{unit['arm']}_s{unit['seed']}_{smaller[-1]}") \
+        if smaller else None
+    return seconds + (_train_seconds(before, units) if before else 0.0)
+
+
+def render_zero_shot_small() -> str:
+    """SRCP, HILP and FB with zero_shot_small.py's protocol (the stability confirmation's
+    baseline arms): per task mean ± std over seeds per budget, random actions beside them,
+    each method's average with its CI and P(SRCP > it)."""
+    from srcp_sb3.statistics import compare
+
+    by_budget, randoms = _confirmation()
+    units = load_units("stability")
+    columns = [(b, m) for b, at in by_budget.items() for m in TWIN_METHODS
+               if any(u["arm"] == m for u in at)]
+    if not columns:
+        return ("No run has finished yet: they are the stability confirmation's units "
+                "(`python benchmarks/campaign.py --list`).\n")
+    import srcp_gym
+
+    tasks = [t for t in srcp_gym.DOMAINS["walker"].tasks
+             if t in by_budget[columns[0][0]][0]["returns"]]
+    cells: dict[tuple[Any, str], list[dict[str, Any]]] = {
+        (b, m): [u for u in by_budget[b] if u["arm"] == m] for b, m in columns}
+    if randoms:
+        cells[("", "random actions")] = randoms
+
+    def spread(values: list[float]) -> str:
+        return f"{np.mean(values):.1f}" + (f" ± {np.std(values):.1f}" if len(values) > 1
+                                           else "")
+
+    header = [f"{m.upper()} {b // 1000}k" if b else m for b, m in cells]
+    lines = ["| task | " + " | ".join(header) + " |", "|" + " --- |" * (len(cells) + 1)]
+    for t in tasks:
+        lines.append(f"| {t} | " + " | ".join(spread([u["returns"][t] for u in c])
+                                             for c in cells.values()) + " |")
+    lines.append("| **average** | " + " | ".join(
+        f"**{np.mean([_avg(u['returns']) for u in c]):.1f}**" for c in cells.values()) + " |")
+    lines.append("| seeds | " + " | ".join(str(len(c)) for c in cells.values()) + " |")
+    lines.append("| training s/run | " + " | ".join(
+        f"{np.mean([_train_seconds(u, units) for u in c]):.0f}" if b else "–"
+        for (b, _), c in cells.items()) + " |")
+    compared = []
+    for b in sorted({b for b, _ in columns}):
+        arms = [m for bb, m in columns if bb == b]
+        compared += [f"**{b} steps**:", "",
+                     compare(_scores(by_budget[b], arms, randoms, tasks), "srcp").rstrip(), ""]
+    everything = [u for c in cells.values() for u in c]
+    return "\n".join([
+        "Mean ± std over seeds (walker states, batch 256, one thread per run; training "
+        "seconds on one core beside other work):", "", *lines, "",
+        "Average over tasks with its 95% bootstrap interval over seeds, and P(SRCP > X), "
+        "rliable's probability of improvement over tasks and pairs of seeds:", "",
+        *compared, machines_of(everything), "", commits_of(everything), ""])
 
 
 def render_readme_summary() -> str:
@@ -939,6 +1027,18 @@ def render_readme_summary() -> str:
     rows.append("| Pixel table (SRCP, HILP, FB, 3 seeds, clean and `color_hard`) at the first "
                 f"budget where a method leaves random | {status} | "
                 "[pixels](docs/benchmarks/pixels.md) |")
+    by_budget, randoms = _confirmation()
+    for steps, at in by_budget.items():
+        done = {m: [_avg(u["returns"]) for u in at if u["arm"] == m] for m in TWIN_METHODS}
+        done = {m: v for m, v in done.items() if v}
+        if not done:
+            continue
+        rows.append(f"| SRCP, HILP and FB zero-shot (walker states, {steps} steps, "
+                    "zero_shot_small.py's protocol) | " + ", ".join(
+                        f"{m.upper()} {mean_ci(v)} (n = {len(v)})" for m, v in done.items())
+                    + (f"; random actions {mean_ci([_avg(u['returns']) for u in randoms])} "
+                       f"(n = {len(randoms)})" if randoms else "")
+                    + " | [zero-shot: SRCP, HILP, FB](docs/benchmarks/zero-shot-small.md) |")
     import stability
 
     stab = load_units("stability")
@@ -978,7 +1078,8 @@ RENDERERS: dict[str, Callable[[], str]] = {
     "pixel_table": render_pixel_table,
     "stability_diagnosis": render_stability_diagnosis,
     "stability_screen": render_stability_screen,
-    "stability_confirm": render_stability_confirm}
+    "stability_confirm": render_stability_confirm,
+    "zero_shot_small": render_zero_shot_small}
 
 
 def render_page(text: str) -> str:

@@ -18,6 +18,8 @@ Campaign units (``benchmarks/campaign.py``), one result file each under
    of those that hold φ and ψ below SRCP's) against SRCP, HILP and FB, 5 seeds, the same
    protocol at 3000 and 8000 steps (one run folder per arm and seed, continued from 3000 to
    8000).
+4. **Random actions** (``random_s<seed>``): uniform random actions with the same protocol and
+   seed, the level no learning gets (the confirmation's and the zero-shot page's reference).
 
     python benchmarks/campaign.py --only 'stability/*'
     python benchmarks/results.py          # the page's tables and figures from the files
@@ -351,6 +353,24 @@ def confirm(arm: str, seed: int, budget: int):
     return run
 
 
+def random_actions(seed: int):
+    """Uniform random actions evaluated with zero_shot_small.py's protocol for one seed."""
+    def run(work: Path) -> dict[str, Any]:
+        from zero_shot_small import random_reference
+
+        from srcp_sb3.runs import RunConfig
+
+        args = protocol_args("srcp", SCREEN_STEPS)
+        cfg = RunConfig(domain=args.domain, dataset=str(states_data(work)), obs_type="states")
+        [result] = random_reference(cfg, [seed], args.eval_episodes, args.max_episode_steps,
+                                    work / "stability" / "random")
+        return {"arm": "random", "method": "random actions", "seed": seed,
+                "returns": {t: result.mean(t) for t in result.returns},
+                "episodes": result.returns, "eval_episodes": args.eval_episodes}
+
+    return run
+
+
 # --- the page's figures and tables (benchmarks/results.py renders them) ---------------------
 
 PANELS = (("phi_loss", "φ loss (HILP value TD)"), ("sf_loss", "ψ loss (SF TD)"),
@@ -526,7 +546,7 @@ def plot_diagnosis(obs: str, runs: dict[str, dict[str, Any]], path: Path) -> Pat
 
 def units(unit_class: Any) -> list[Any]:
     """The stability units, in the campaign's order: the states diagnosis, the screen (seed
-    by seed), the pixel diagnosis, the confirmation."""
+    by seed), the pixel diagnosis, random actions, the confirmation."""
     def diag(obs: str) -> list[Any]:
         arms = ("srcp", "srcp_no_se", *(PIXEL_DIAGNOSED_VARIANTS if obs == "pixels" else ()))
         return [unit_class("stability", f"diagnose_{obs}_{m}_s0", f"stability/diagnose_{obs}",
@@ -548,7 +568,9 @@ def units(unit_class: Any) -> list[Any]:
     arms = confirm_arms() or []  # listed once the screen is complete
     confirms = [confirmation(a, s, b) for b in CONFIRM_BUDGETS for s in CONFIRM_SEEDS
                 for a in arms]
-    return [*diag("states"), *screens(SCREEN_SEEDS), *diag("pixels"), *confirms]
+    randoms = [unit_class("stability", f"random_s{s}", "stability/random", 60,
+                          random_actions(s)) for s in CONFIRM_SEEDS]
+    return [*diag("states"), *screens(SCREEN_SEEDS), *diag("pixels"), *randoms, *confirms]
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -470,7 +470,8 @@ def test_confirmation_takes_the_variants_that_beat_srcp_or_hold_its_losses_down(
                 "variant": variant, "settings": stability.VARIANTS[variant], "seed": seed,
                 "steps": 3000, "returns": {t: m for t in tasks}})
     assert stability.confirm_arms() is None
-    results.write_unit("stability", "confirm_srcp_s0_3000", {"arm": "srcp", "seed": 0})
+    results.write_unit("stability", "confirm_srcp_s0_3000", {
+        "arm": "srcp", "seed": 0, "steps": 3000, "returns": {t: 50.0 for t in tasks}})
     assert "1 confirmation runs (their number waits for the screen)" in \
         results.render_readme_summary()  # a screen unit re-queued after confirmations ran
     results.unit_path("stability", "confirm_srcp_s0_3000").unlink()
@@ -525,6 +526,55 @@ def test_confirmation_takes_the_variants_that_beat_srcp_or_hold_its_losses_down(
     text = results.render_stability_confirm()
     assert "**3000 steps**" in text and "P(std_floor > method)" in text
     assert "| srcp | 51.0 (50.0–52.0) | 3 | 1.00 (1.00–1.00) |" in text
+
+
+def test_zero_shot_page_is_the_confirmations_baselines_beside_random_actions(results_dir):
+    """The zero-shot page's table is rendered from the confirmation's SRCP, HILP and FB
+    units and the random-action units: tasks in the domain's order, a column per method and
+    budget, training seconds summed over the runs each one continued."""
+    import stability
+
+    tasks = ("flip", "run", "stand", "walk")
+    results.write_unit("stability", "screen_srcp_s0", {
+        "variant": "srcp", "seed": 0, "steps": 3000, "returns": {t: 1.0 for t in tasks},
+        "train_seconds": 100.0})
+    for seed in (0, 1, 2):
+        for arm, value in (("srcp", 50.0), ("hilp", 40.0), ("phi_lr", 45.0)):
+            results.write_unit("stability", f"confirm_{arm}_s{seed}_3000", {
+                "arm": arm, "seed": seed, "steps": 3000,
+                "returns": {t: value + seed for t in tasks},
+                "train_seconds_this_unit": 5.0 if arm == "srcp" and seed == 0 else 200.0,
+                "started_from_screen_run": arm == "srcp" and seed == 0})
+        results.write_unit("stability", f"random_s{seed}", {
+            "arm": "random", "seed": seed, "returns": {t: 10.0 for t in tasks}})
+    results.write_unit("stability", "confirm_srcp_s0_8000", {
+        "arm": "srcp", "seed": 0, "steps": 8000, "returns": {t: 70.0 for t in tasks},
+        "train_seconds_this_unit": 300.0, "started_from_screen_run": False})
+    units = results.load_units("stability")
+    assert results._train_seconds(units["confirm_srcp_s0_8000"], units) == 405.0
+    text = results.render_zero_shot_small()
+    header = "| task | SRCP 3k | HILP 3k | SRCP 8k | random actions |"
+    assert header in text and "PHI_LR" not in text  # the variants are the stability page's
+    rows = text.split(header)[1].splitlines()[2:]
+    assert [r.split(" | ")[0] for r in rows[:4]] == [f"| {t}" for t in stability_tasks()]
+    assert "| seeds | 3 | 3 | 1 | 3 |" in text
+    assert "| training s/run | 168 | 200 | 405 | – |" in text  # (105 + 200 + 200) / 3
+    assert "| random actions | 10.0 (10.0–10.0) | 3 | 1.00 (1.00–1.00) |" in text
+    summary = results.render_readme_summary()
+    assert ("| SRCP, HILP and FB zero-shot (walker states, 8000 steps, zero_shot_small.py's "
+            "protocol) | SRCP 70.0 (n = 1); random actions 10.0 [10.0, 10.0] (n = 3) |") \
+        in summary
+    assert "P(phi_lr > method)" in results.render_stability_confirm()
+    assert "| random actions | 10.0 (10.0–10.0) | 3 | 1.00" in results.render_stability_confirm()
+    names = [u.name for u in stability.units(campaign.Unit)]
+    assert [n for n in names if n.startswith("random_")] == [
+        f"random_s{s}" for s in stability.CONFIRM_SEEDS]
+
+
+def stability_tasks() -> tuple[str, ...]:
+    import srcp_gym
+
+    return srcp_gym.DOMAINS["walker"].tasks
 
 
 def test_pixel_curves_stop_where_about_two_hours_of_one_core_end(results_dir):

@@ -46,6 +46,12 @@ def test_a_confirmation_continues_the_screens_run_at_tiny_sizes(tmp_path, monkey
     assert not fresh["started_from_screen_run"] and fresh["method"] == "hilp"
     assert set(fresh["returns"]) == {"stand", "walk", "run", "flip"}
 
+    random = stability.random_actions(0)(work)  # the same protocol's random-action level
+    assert random["arm"] == "random" and random["eval_episodes"] == 1
+    assert {t: len(e) for t, e in random["episodes"].items()} == {
+        "stand": 1, "walk": 1, "run": 1, "flip": 1}
+    assert random == stability.random_actions(0)(work)  # seeded: the same returns again
+
 
 def test_the_pixel_diagnosis_also_diagnoses_the_variants_that_act_on_the_collapse():
     """On pixels the encoding's spread collapses ~100×: the variants that standardise φ's
