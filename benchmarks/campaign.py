@@ -220,6 +220,28 @@ def equivalence_unit() -> Unit:
     return Unit("equivalence", f"float64_{capability}", "equivalence", 300, run)
 
 
+#: The throughput unit's sizes: the script's default steps, rounds alternating both sides.
+THROUGHPUT_STEPS, THROUGHPUT_ROUNDS = 300, 3
+
+
+def env_throughput_unit() -> Unit:
+    """``env_throughput.py`` on this machine's CPU family (named for its torch capability):
+    our pixel envs' frames per second against raw dm_control, every domain and look."""
+    import torch
+
+    capability = torch.backends.cpu.get_cpu_capability()
+
+    def run(work: Path) -> dict[str, Any]:
+        import env_throughput
+
+        return {"capability": capability, "gl": os.environ.get("MUJOCO_GL"),
+                "rows": env_throughput.measure(["walker", "cheetah", "quadruped"],
+                                               ["default", "fast"], THROUGHPUT_STEPS,
+                                               THROUGHPUT_ROUNDS)}
+
+    return Unit("env_throughput", capability, "env_throughput", 240, run)
+
+
 #: Kernels every x86-64 CPU runs (torch's scalar ATen kernels, MKL and oneDNN at SSE4), set
 #: before torch loads, on both sides: another summation order than the host family's own.
 PORTABLE_KERNELS = {"ATEN_CPU_CAPABILITY": "default", "MKL_ENABLE_INSTRUCTIONS": "SSE4_2",
@@ -642,7 +664,8 @@ def _extra_seed_units(method: str) -> list[Unit]:
 
 def all_units() -> list[Unit]:
     """The queue, in order: this CPU family's equivalence checks (3 updates of every case,
-    with its own kernels and with portable ones; 1000 on states at the twins' sizes); the
+    with its own kernels and with portable ones; 1000 on states at the twins' sizes) and its
+    env throughput; the
     state twins seed by seed (so a partial campaign has every method), their
     cross-evaluations, FB's extra seeds, the control cells (another stream; the authors'
     target timing); the pixel twins; the stability screen and diagnosis (states, then
@@ -656,7 +679,7 @@ def all_units() -> list[Unit]:
     stable = stability.units(Unit)
     confirms = [u for u in stable if u.name.startswith("confirm_")]
     return [equivalence_unit(), portable_equivalence_unit(), equivalence_long_unit(),
-            self_divergence_unit(),
+            self_divergence_unit(), env_throughput_unit(),
             *(twin_states(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *(twin_cross(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *_extra_seed_units("fb"),  # the gap the controls left unexplained first

@@ -44,20 +44,37 @@ def raw(domain: str, quality: str, steps: int) -> float:
     return steps / (time.perf_counter() - start)
 
 
+def measure(domains: list[str], looks: list[str], steps: int, rounds: int = 1
+            ) -> list[dict]:
+    """One row per domain and look: raw and our frames per second of each round (raw first,
+    then ours, alternating, so that a slow spell of the machine hits both sides)."""
+    rows = []
+    for domain in domains:
+        for look in looks:
+            fps = [(raw(domain, look, steps), ours(domain, look, steps)) for _ in range(rounds)]
+            rows.append({"domain": domain, "look": look, "steps": steps,
+                         "raw_fps": [r for r, _ in fps], "ours_fps": [o for _, o in fps]})
+    return rows
+
+
+def ratio(row: dict) -> float:
+    """Ours/raw of a row: the median over its rounds of each round's ratio."""
+    return float(np.median(np.divide(row["ours_fps"], row["raw_fps"])))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--rounds", type=int, default=1)
     parser.add_argument("--domains", nargs="+", default=["walker", "cheetah", "quadruped"])
     parser.add_argument("--looks", nargs="+", default=["default", "fast"])
     args = parser.parse_args()
     print(f"{'domain':<10} {'look':<8} {'raw fps':>9} {'ours fps':>9} {'ours/raw':>9}")
-    worst = np.inf
-    for domain in args.domains:
-        for look in args.looks:
-            r, o = raw(domain, look, args.steps), ours(domain, look, args.steps)
-            worst = min(worst, o / r)
-            print(f"{domain:<10} {look:<8} {r:9.1f} {o:9.1f} {o / r:9.3f}")
-    print(f"worst ratio ours/raw: {worst:.3f} (target >= 0.95)")
+    rows = measure(args.domains, args.looks, args.steps, args.rounds)
+    for row in rows:
+        print(f"{row['domain']:<10} {row['look']:<8} {np.median(row['raw_fps']):9.1f} "
+              f"{np.median(row['ours_fps']):9.1f} {ratio(row):9.3f}")
+    print(f"worst ratio ours/raw: {min(map(ratio, rows)):.3f} (target >= 0.95)")
     print(f"machine: {machine_line()}")
 
 

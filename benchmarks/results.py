@@ -33,7 +33,8 @@ RESULTS = HERE / "results"
 #: The files whose marked blocks are rendered.
 PAGES = [REPO / "README.md", REPO / "benchmarks" / "twin" / "README.md",
          REPO / "docs" / "benchmarks" / "pixels.md", REPO / "docs" / "benchmarks" / "stability.md",
-         REPO / "docs" / "benchmarks" / "zero-shot-small.md"]
+         REPO / "docs" / "benchmarks" / "zero-shot-small.md",
+         REPO / "docs" / "benchmarks" / "env-throughput.md"]
 BLOCK = re.compile(r"(<!-- results: (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /results -->)",
                    re.S)
 
@@ -514,6 +515,27 @@ def _plot_equivalence_long(twins: list[dict[str, Any]], selves: dict[str, dict[s
     save_figure(fig, path, dpi=80)  # closes it
 
 
+def render_env_throughput() -> str:
+    """Per CPU family: each domain and look's raw and our frames per second (medians over
+    the rounds) and ours/raw (the median of each round's ratio)."""
+    from env_throughput import ratio
+
+    units = load_units("env_throughput")
+    if not units:
+        return "No unit has finished yet: `python benchmarks/campaign.py` runs them.\n"
+    parts = []
+    for capability, unit in sorted(units.items()):
+        rows = unit["rows"]
+        parts += [f"**{capability}** ({rows[0]['steps']} steps, {len(rows[0]['raw_fps'])} "
+                  f"rounds alternating raw and ours, MUJOCO_GL={unit.get('gl')}):", "",
+                  "| domain | look | raw fps | ours fps | ours/raw |",
+                  "| --- | --- | --- | --- | --- |",
+                  *(f"| {r['domain']} | {r['look']} | {np.median(r['raw_fps']):.1f} | "
+                    f"{np.median(r['ours_fps']):.1f} | {ratio(r):.2f} |" for r in rows), ""]
+    return "\n".join([*parts, machines_of(list(units.values())), "",
+                      commits_of(list(units.values())), ""])
+
+
 def _pixel_twins(units: dict[str, dict[str, Any]]) -> tuple[list[dict[str, Any]],
                                                             dict[int, tuple[float, float, float]]]:
     """The fp32 pixel twins by seed, and by seed with a timing control its (ours with the
@@ -979,6 +1001,15 @@ def render_readme_summary() -> str:
                                 for v, a in by_verdict.items())
                     + f" (n = {len(long)} CPU famil{'y' if len(long) == 1 else 'ies'}) | "
                     "[twins](docs/benchmarks/twin.md) |")
+    throughput = load_units("env_throughput")
+    if throughput:
+        from env_throughput import ratio
+
+        ratios = [ratio(r) for u in throughput.values() for r in u["rows"]]
+        rows.append(f"| our pixel envs' frames per second against raw dm_control (walker, "
+                    f"cheetah, quadruped; both looks) | {min(ratios):.2f}–{max(ratios):.2f}× "
+                    f"(n = {len(throughput)} CPU famil{'y' if len(throughput) == 1 else 'ies'}) "
+                    "| [environment throughput](docs/benchmarks/env-throughput.md) |")
     twins, timed = load_units("twin_states"), load_units("twin_timing")
     for method in TWIN_METHODS:
         done = [u for u in twins.values() if u["method"] == method]
@@ -1073,7 +1104,8 @@ def render_readme_summary() -> str:
 RENDERERS: dict[str, Callable[[], str]] = {
     "readme_summary": render_readme_summary,
     "twin_states": render_twin_states, "twin_why": render_twin_why,
-    "equivalence": render_equivalence, "equivalence_long": render_equivalence_long,
+    "equivalence": render_equivalence, "env_throughput": render_env_throughput,
+    "equivalence_long": render_equivalence_long,
     "twin_pixels": render_twin_pixels, "pixel_curves": render_pixel_curves,
     "pixel_table": render_pixel_table,
     "stability_diagnosis": render_stability_diagnosis,

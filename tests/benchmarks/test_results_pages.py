@@ -751,3 +751,28 @@ def test_the_portable_kernels_reach_torch():
                          env={**os.environ, **campaign.PORTABLE_KERNELS}, capture_output=True,
                          text=True, check=True).stdout.strip()
     assert out == "DEFAULT"
+
+
+def test_env_throughput_unit_measures_both_sides_and_the_page_renders_the_ratios(results_dir):
+    """The throughput unit alternates raw dm_control and our env per round; the page shows
+    medians and ours/raw as the median of each round's ratio, and the README its range."""
+    import env_throughput
+
+    rows = env_throughput.measure(["walker"], ["fast"], steps=3, rounds=2)
+    assert [(r["domain"], r["look"], len(r["raw_fps"]), len(r["ours_fps"])) for r in rows] \
+        == [("walker", "fast", 2, 2)]
+    assert all(f > 0 for r in rows for f in r["raw_fps"] + r["ours_fps"])
+    assert env_throughput.ratio({"raw_fps": [100.0, 50.0, 80.0],
+                                 "ours_fps": [110.0, 100.0, 80.0]}) == 1.1
+    results.write_unit("env_throughput", "AVX2", {"capability": "AVX2", "gl": "egl", "rows": [
+        {"domain": "walker", "look": "default", "steps": 300, "raw_fps": [40.0, 50.0],
+         "ours_fps": [44.0, 50.0]},
+        {"domain": "walker", "look": "fast", "steps": 300, "raw_fps": [300.0, 300.0],
+         "ours_fps": [450.0, 480.0]}]})
+    text = results.render_env_throughput()
+    assert "**AVX2** (300 steps, 2 rounds alternating raw and ours, MUJOCO_GL=egl)" in text
+    assert "| walker | default | 45.0 | 47.0 | 1.05 |" in text
+    assert "| walker | fast | 300.0 | 465.0 | 1.55 |" in text
+    assert "| 1.05–1.55× (n = 1 CPU family) |" in results.render_readme_summary()
+    assert campaign.env_throughput_unit().name == \
+        __import__("torch").backends.cpu.get_cpu_capability()
