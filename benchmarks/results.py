@@ -515,11 +515,18 @@ def _plot_equivalence_long(twins: list[dict[str, Any]], selves: dict[str, dict[s
     save_figure(fig, path, dpi=80)  # closes it
 
 
-def render_env_throughput() -> str:
-    """Per CPU family: each domain and look's raw and our frames per second (medians over
-    the rounds) and ours/raw (the median of each round's ratio)."""
+def _throughput_row(row: dict[str, Any]) -> str:
     from env_throughput import ratio
 
+    rounds = np.divide(row["ours_fps"], row["raw_fps"])
+    return (f"| {row['domain']} | {row['look']} | {np.median(row['raw_fps']):.1f} | "
+            f"{np.median(row['ours_fps']):.1f} | {ratio(row):.2f} ({rounds.min():.2f}–"
+            f"{rounds.max():.2f}) |")
+
+
+def render_env_throughput() -> str:
+    """Per CPU family: each domain and look's raw and our frames per second (medians over
+    the rounds) and ours/raw (the median of each round's ratio, and their range)."""
     units = load_units("env_throughput")
     if not units:
         return "No unit has finished yet: `python benchmarks/campaign.py` runs them.\n"
@@ -528,10 +535,9 @@ def render_env_throughput() -> str:
         rows = unit["rows"]
         parts += [f"**{capability}** ({rows[0]['steps']} steps, {len(rows[0]['raw_fps'])} "
                   f"rounds alternating raw and ours, MUJOCO_GL={unit.get('gl')}):", "",
-                  "| domain | look | raw fps | ours fps | ours/raw |",
-                  "| --- | --- | --- | --- | --- |",
-                  *(f"| {r['domain']} | {r['look']} | {np.median(r['raw_fps']):.1f} | "
-                    f"{np.median(r['ours_fps']):.1f} | {ratio(r):.2f} |" for r in rows), ""]
+                  "| domain | look | raw fps (median) | ours fps (median) | ours/raw: median of "
+                  "the rounds' ratios (range) |", "| --- | --- | --- | --- | --- |",
+                  *map(_throughput_row, rows), ""]
     return "\n".join([*parts, machines_of(list(units.values())), "",
                       commits_of(list(units.values())), ""])
 

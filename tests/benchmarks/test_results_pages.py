@@ -771,8 +771,8 @@ def test_env_throughput_unit_measures_both_sides_and_the_page_renders_the_ratios
          "ours_fps": [450.0, 480.0]}]})
     text = results.render_env_throughput()
     assert "**AVX2** (300 steps, 2 rounds alternating raw and ours, MUJOCO_GL=egl)" in text
-    assert "| walker | default | 45.0 | 47.0 | 1.05 |" in text
-    assert "| walker | fast | 300.0 | 465.0 | 1.55 |" in text
+    assert "| walker | default | 45.0 | 47.0 | 1.05 (1.00–1.10) |" in text
+    assert "| walker | fast | 300.0 | 465.0 | 1.55 (1.50–1.60) |" in text
     assert "| 1.05–1.55× (n = 1 CPU family) |" in results.render_readme_summary()
     assert campaign.env_throughput_unit().name == \
         __import__("torch").backends.cpu.get_cpu_capability()
