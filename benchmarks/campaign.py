@@ -242,6 +242,40 @@ def env_throughput_unit() -> Unit:
     return Unit("env_throughput", capability, "env_throughput", 240, run)
 
 
+#: The speed unit's sizes (``train_step.py``): the authors' full-size pixel networks.
+SPEED_METHODS, SPEED_BATCHES, SPEED_STEPS, SPEED_ROUNDS = ("srcp", "hilp", "fb"), (64, 256), 3, 2
+
+
+def speed_unit(precision: str = "fp32") -> Unit:
+    """``train_step.py`` beside the authors' agents on this CPU family, one thread: our
+    update time in ``precision`` against theirs in fp32, rounds alternating the sides."""
+    import torch
+
+    capability = torch.backends.cpu.get_cpu_capability()
+
+    def run(work: Path) -> dict[str, Any]:
+        import train_step
+
+        authors = {k: os.environ.get(k) for k in ("SRCP_AUTHORS_PYTHON", "SRCP_AUTHORS_SRC")}
+        if not all(authors.values()):
+            raise SystemExit("the speed unit times the authors' agents beside ours: set "
+                             "SRCP_AUTHORS_PYTHON and SRCP_AUTHORS_SRC "
+                             "(benchmarks/twin/setup_authors.sh)")
+        out = work / f"speed_{capability}_{precision}.json"
+        train_step.main(["--methods", *SPEED_METHODS, "--batch-sizes", *map(str, SPEED_BATCHES),
+                         "--steps", str(SPEED_STEPS), "--warmup", "1", "--rounds",
+                         str(SPEED_ROUNDS), "--threads", "1", "--precision", precision,
+                         "--json", str(out)])
+        record = json.loads(out.read_text())
+        return {"capability": capability, "precision": precision, "threads": 1,
+                "steps": SPEED_STEPS, "warmup": 1, "rounds": SPEED_ROUNDS,
+                "ours": record["ours"], "authors": record["authors"]}
+
+    name = capability + ("" if precision == "fp32" else f"_{precision}")
+    return Unit("speed", name, f"speed/{precision}", 900, run,
+                needs="native_bf16" if precision == "bf16" else None)
+
+
 #: Kernels every x86-64 CPU runs (torch's scalar ATen kernels, MKL and oneDNN at SSE4), set
 #: before torch loads, on both sides: another summation order than the host family's own.
 PORTABLE_KERNELS = {"ATEN_CPU_CAPABILITY": "default", "MKL_ENABLE_INSTRUCTIONS": "SSE4_2",
@@ -664,8 +698,8 @@ def _extra_seed_units(method: str) -> list[Unit]:
 
 def all_units() -> list[Unit]:
     """The queue, in order: this CPU family's equivalence checks (3 updates of every case,
-    with its own kernels and with portable ones; 1000 on states at the twins' sizes) and its
-    env throughput; the
+    with its own kernels and with portable ones; 1000 on states at the twins' sizes), its
+    env throughput and its update time beside the authors' (fp32; bf16 where native); the
     state twins seed by seed (so a partial campaign has every method), their
     cross-evaluations, FB's extra seeds, the control cells (another stream; the authors'
     target timing); the pixel twins; the stability screen and diagnosis (states, then
@@ -679,7 +713,7 @@ def all_units() -> list[Unit]:
     stable = stability.units(Unit)
     confirms = [u for u in stable if u.name.startswith("confirm_")]
     return [equivalence_unit(), portable_equivalence_unit(), equivalence_long_unit(),
-            self_divergence_unit(), env_throughput_unit(),
+            self_divergence_unit(), env_throughput_unit(), speed_unit(), speed_unit("bf16"),
             *(twin_states(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *(twin_cross(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *_extra_seed_units("fb"),  # the gap the controls left unexplained first

@@ -34,7 +34,8 @@ RESULTS = HERE / "results"
 PAGES = [REPO / "README.md", REPO / "benchmarks" / "twin" / "README.md",
          REPO / "docs" / "benchmarks" / "pixels.md", REPO / "docs" / "benchmarks" / "stability.md",
          REPO / "docs" / "benchmarks" / "zero-shot-small.md",
-         REPO / "docs" / "benchmarks" / "env-throughput.md"]
+         REPO / "docs" / "benchmarks" / "env-throughput.md",
+         REPO / "docs" / "benchmarks" / "speed.md"]
 BLOCK = re.compile(r"(<!-- results: (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /results -->)",
                    re.S)
 
@@ -513,6 +514,52 @@ def _plot_equivalence_long(twins: list[dict[str, Any]], selves: dict[str, dict[s
                  "beside how far ours parts from itself", fontsize=10)
     fig.tight_layout()
     save_figure(fig, path, dpi=80)  # closes it
+
+
+#: What the speed table compares against: the issue's target for our update rate.
+SPEED_TARGET = 2.0
+
+
+def speed_ratios(unit: dict[str, Any]) -> dict[tuple[str, int], list[float]]:
+    """{(method, batch): [authors' ms / our ms, per round]}: each round's sides ran one after
+    the other, so a slow spell of the machine hits both."""
+    ratios: dict[tuple[str, int], list[float]] = {}
+    for mine in unit["ours"]:
+        theirs = [a for a in unit["authors"] if (a["method"], a["batch"], a["round"])
+                  == (mine["method"], mine["batch"], mine["round"])]
+        if theirs:
+            ratios.setdefault((mine["method"], mine["batch"]), []).append(
+                theirs[0]["median_ms"] / mine["ms_median"])
+    return ratios
+
+
+def render_speed() -> str:
+    """Per CPU family and precision: our and the authors' ms per update (medians over the
+    rounds) and the authors'/ours ratio (the median of the rounds' ratios, and their
+    range), against the 2× target."""
+    units = load_units("speed")
+    if not units:
+        return "No unit has finished yet: `python benchmarks/campaign.py` runs them.\n"
+    parts = []
+    for _, unit in sorted(units.items()):
+        parts += [f"**{unit['capability']}, ours in {unit['precision']}** (the authors' in "
+                  f"fp32; {unit['threads']} thread, {unit['steps']} timed steps after "
+                  f"{unit['warmup']} warm-up, {unit['rounds']} rounds):", "",
+                  "| method | batch | ours, ms/update | authors', ms/update | authors' / ours "
+                  f"(range over rounds) | target ≥ {SPEED_TARGET:g}× |",
+                  "| --- | --- | --- | --- | --- | --- |"]
+        for (method, batch), ratios in speed_ratios(unit).items():
+            ours = np.median([r["ms_median"] for r in unit["ours"]
+                              if (r["method"], r["batch"]) == (method, batch)])
+            theirs = np.median([r["median_ms"] for r in unit["authors"]
+                                if (r["method"], r["batch"]) == (method, batch)])
+            ratio = float(np.median(ratios))
+            parts.append(f"| {method.upper()} | {batch} | {ours:.0f} | {theirs:.0f} | "
+                         f"{ratio:.2f}× ({min(ratios):.2f}–{max(ratios):.2f}) | "
+                         f"{'met' if ratio >= SPEED_TARGET else 'not met'} |")
+        parts.append("")
+    return "\n".join([*parts, machines_of(list(units.values())), "",
+                      commits_of(list(units.values())), ""])
 
 
 def _throughput_row(row: dict[str, Any]) -> str:
@@ -1016,6 +1063,14 @@ def render_readme_summary() -> str:
                     f"cheetah, quadruped; both looks) | {min(ratios):.2f}–{max(ratios):.2f}× "
                     f"(n = {len(throughput)} CPU famil{'y' if len(throughput) == 1 else 'ies'}) "
                     "| [environment throughput](docs/benchmarks/env-throughput.md) |")
+    for _, unit in sorted(load_units("speed").items()):
+        cells = [f"{m.upper()} {b}: {np.median(r):.2f}×"
+                 for (m, b), r in speed_ratios(unit).items()]
+        rows.append(f"| our update rate against the authors' on pixels ({unit['capability']}, "
+                    f"ours in {unit['precision']}, theirs in fp32, one thread; target "
+                    f"≥ {SPEED_TARGET:g}×) | " + ", ".join(cells)
+                    + f" (n = {unit['rounds']} rounds) | [training speed]"
+                    "(docs/benchmarks/speed.md) |")
     twins, timed = load_units("twin_states"), load_units("twin_timing")
     for method in TWIN_METHODS:
         done = [u for u in twins.values() if u["method"] == method]
@@ -1111,6 +1166,7 @@ RENDERERS: dict[str, Callable[[], str]] = {
     "readme_summary": render_readme_summary,
     "twin_states": render_twin_states, "twin_why": render_twin_why,
     "equivalence": render_equivalence, "env_throughput": render_env_throughput,
+    "speed": render_speed,
     "equivalence_long": render_equivalence_long,
     "twin_pixels": render_twin_pixels, "pixel_curves": render_pixel_curves,
     "pixel_table": render_pixel_table,

@@ -776,3 +776,32 @@ def test_env_throughput_unit_measures_both_sides_and_the_page_renders_the_ratios
     assert "| 1.05–1.55× (n = 1 CPU family) |" in results.render_readme_summary()
     assert campaign.env_throughput_unit().name == \
         __import__("torch").backends.cpu.get_cpu_capability()
+
+
+def test_speed_page_pairs_each_round_of_ours_with_the_authors_same_round(results_dir,
+                                                                       monkeypatch):
+    """The speed unit's ratio is the authors' ms over ours, round by round (the sides ran
+    one after the other), its median against the 2× target; without the authors' code the
+    unit stops with what to set instead of timing ours alone."""
+    def ours(method, batch, rnd, ms):
+        return {"method": method, "batch": batch, "round": rnd, "ms_median": ms}
+
+    def theirs(method, batch, rnd, ms):
+        return {"method": method, "batch": batch, "round": rnd, "median_ms": ms}
+
+    results.write_unit("speed", "AVX2", {
+        "capability": "AVX2", "precision": "fp32", "threads": 1, "steps": 3, "warmup": 1,
+        "rounds": 2,
+        "ours": [ours("srcp", 64, 0, 100.0), ours("srcp", 64, 1, 200.0),
+                 ours("fb", 64, 0, 50.0), ours("fb", 64, 1, 50.0)],
+        "authors": [theirs("srcp", 64, 1, 300.0), theirs("srcp", 64, 0, 120.0),
+                    theirs("fb", 64, 0, 110.0), theirs("fb", 64, 1, 100.0)]})
+    assert results.speed_ratios(results.load_units("speed")["AVX2"]) == {
+        ("srcp", 64): [1.2, 1.5], ("fb", 64): [2.2, 2.0]}
+    text = results.render_speed()
+    assert "| SRCP | 64 | 150 | 210 | 1.35× (1.20–1.50) | not met |" in text
+    assert "| FB | 64 | 50 | 105 | 2.10× (2.00–2.20) | met |" in text
+    assert "| SRCP 64: 1.35×, FB 64: 2.10× (n = 2 rounds) |" in results.render_readme_summary()
+    monkeypatch.delenv("SRCP_AUTHORS_PYTHON", raising=False)
+    with pytest.raises(SystemExit, match="set SRCP_AUTHORS_PYTHON and SRCP_AUTHORS_SRC"):
+        campaign.speed_unit().run(results_dir)
