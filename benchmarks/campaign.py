@@ -691,6 +691,33 @@ def _curve_settings(folder: Path) -> dict[str, Any]:
             "batch_size": cfg.batch_size, "width": 256, "precision": cfg.precision}
 
 
+#: Every preset of the paper's tables beside SRCP, HILP and FB (those are the stability
+#: confirmation's runs): zero_shot_small.py's protocol, 3 seeds, 3000 steps.
+TABLE_PRESETS = ("sf_lap", "sf_cl", "sf_ae", "sf_lra_sr", "sf_fdm", "hilp_taco", "hilp_ptaco",
+                 "srcp_diffusion1")
+PRESET_SEEDS, PRESET_STEPS = (0, 1, 2), 3000
+
+
+def preset_unit(method: str, seed: int) -> Unit:
+    """One preset and seed with zero_shot_small.py's protocol (the stability study's data)."""
+    def run(work: Path) -> dict[str, Any]:
+        import stability
+        from zero_shot_small import train_and_evaluate
+
+        from srcp_sb3.evaluation import ZeroShotResult
+
+        args = stability.protocol_args(method, PRESET_STEPS)
+        seconds, path = train_and_evaluate(args, str(stability.states_data(work)), method,
+                                           seed, str(work / "methods"))
+        result = ZeroShotResult.load(path)
+        return {"method": method, "seed": seed, "steps": PRESET_STEPS,
+                "returns": {t: result.mean(t) for t in result.returns},
+                "episodes": result.returns, "train_seconds": seconds}
+
+    return Unit("methods", f"{method}_s{seed}", f"methods/{method}",
+                1500 if method.startswith("srcp") else 400, run)
+
+
 def _extra_seed_units(method: str) -> list[Unit]:
     return [u for s in EXTRA_SEEDS[method] for u in (twin_states(method, s),
                                                      twin_control(method, s))]
@@ -706,7 +733,8 @@ def all_units() -> list[Unit]:
     pixels); the pixel twins with the authors' target timing; HILP's extra seeds (its
     five-seed gap, chance at ten); the stability confirmation; the pixel learning curves
     (budget by budget); the table at the budget where a method leaves random, once the curves
-    have found one; SRCP's extra seeds (the target timing explains its gap) last."""
+    have found one; SRCP's extra seeds (the target timing explains its gap); every other
+    preset of the paper's tables on states last."""
     import stability
 
     plan = curve_plan()
@@ -733,7 +761,8 @@ def all_units() -> list[Unit]:
             *(pixel_curve(m, 0, b) for b in CURVE_BUDGETS for m in CURVE_METHODS
               if b in plan[m]),
             *table_units(),
-            *_extra_seed_units("srcp")]
+            *_extra_seed_units("srcp"),
+            *(preset_unit(m, s) for s in PRESET_SEEDS for m in TABLE_PRESETS)]
 
 
 # --- the queue ----------------------------------------------------------------------------

@@ -35,7 +35,8 @@ PAGES = [REPO / "README.md", REPO / "benchmarks" / "twin" / "README.md",
          REPO / "docs" / "benchmarks" / "pixels.md", REPO / "docs" / "benchmarks" / "stability.md",
          REPO / "docs" / "benchmarks" / "zero-shot-small.md",
          REPO / "docs" / "benchmarks" / "env-throughput.md",
-         REPO / "docs" / "benchmarks" / "speed.md"]
+         REPO / "docs" / "benchmarks" / "speed.md",
+         REPO / "docs" / "benchmarks" / "methods.md"]
 BLOCK = re.compile(r"(<!-- results: (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /results -->)",
                    re.S)
 
@@ -1028,6 +1029,57 @@ def render_zero_shot_small() -> str:
         *compared, machines_of(everything), "", commits_of(everything), ""])
 
 
+def render_methods() -> str:
+    """Every preset of the paper's tables at one budget, best average first: per task mean ±
+    std over seeds, the average with its CI, P(SRCP > it) and the training seconds. SRCP,
+    HILP and FB are the stability confirmation's runs of the same seeds, random actions its
+    random-action units."""
+    import campaign
+
+    import srcp_gym
+    from srcp_sb3.srcp.presets import PAPER_NAMES
+    from srcp_sb3.statistics import bootstrap_ci, probability_of_improvement
+
+    seeds, steps = campaign.PRESET_SEEDS, campaign.PRESET_STEPS
+    stab = load_units("stability")
+    runs: dict[str, list[dict[str, Any]]] = {
+        m: [stab[k] for s in seeds if (k := f"confirm_{m}_s{s}_{steps}") in stab]
+        for m in TWIN_METHODS}
+    presets = load_units("methods")
+    for m in campaign.TABLE_PRESETS:
+        runs[m] = [presets[k] for s in seeds if (k := f"{m}_s{s}") in presets]
+    runs["random actions"] = [stab[k] for s in seeds if (k := f"random_s{s}") in stab]
+    pending = [m for m, done in runs.items() if not done]
+    runs = {m: done for m, done in runs.items() if done}
+    if "srcp" not in runs or len(runs) == 1:
+        return "Nothing to compare yet: `python benchmarks/campaign.py --list` shows the units.\n"
+    tasks = [t for t in srcp_gym.DOMAINS["walker"].tasks if t in runs["srcp"][0]["returns"]]
+    scores = {m: np.array([[u["returns"][t] for t in tasks] for u in done])
+              for m, done in runs.items()}
+    lines = ["| method | paper | " + " | ".join(tasks) + " | average (95% CI over seeds) | "
+             "P(SRCP > it) | seeds | s/run |", "|" + " --- |" * (len(tasks) + 6)]
+    for m in sorted(runs, key=lambda m: -scores[m].mean()):
+        avg = scores[m].mean(axis=1)
+        lo, hi = bootstrap_ci(avg) if len(avg) >= MIN_CI else (np.nan, np.nan)
+        ci = f" ({lo:.1f}–{hi:.1f})" if np.isfinite(lo) else ""
+        p = "–" if m == "srcp" else f"{probability_of_improvement(scores['srcp'], scores[m]):.2f}"
+        seconds = [_train_seconds(u, stab) if m in TWIN_METHODS else u.get("train_seconds")
+                   for u in runs[m]]
+        cells = [f"{scores[m][:, i].mean():.1f} ± {scores[m][:, i].std():.1f}"
+                 for i in range(len(tasks))]
+        lines.append(f"| {'`' + m + '`' if m in PAPER_NAMES else m} | "
+                     f"{PAPER_NAMES.get(m, '–')} | " + " | ".join(cells)
+                     + f" | {avg.mean():.1f}{ci} | {p} | {len(avg)} | "
+                     + (f"{np.mean(seconds):.0f}" if None not in seconds else "–") + " |")
+    everything = [u for done in runs.values() for u in done]
+    return "\n".join([
+        f"Walker states, {steps} steps, seeds {', '.join(map(str, seeds))}; mean ± std over "
+        "seeds; training seconds on one core beside other work:", "", *lines, "",
+        *([f"Queued, no seed landed yet: {', '.join(f'`{m}`' for m in pending)}.", ""]
+          if pending else []),
+        machines_of(everything), "", commits_of(everything), ""])
+
+
 def render_readme_summary() -> str:
     """The README's rows for the campaign's results so far, each with its n and page."""
     rows = ["| campaign result | so far | page |", "| --- | --- | --- |"]
@@ -1166,7 +1218,7 @@ RENDERERS: dict[str, Callable[[], str]] = {
     "readme_summary": render_readme_summary,
     "twin_states": render_twin_states, "twin_why": render_twin_why,
     "equivalence": render_equivalence, "env_throughput": render_env_throughput,
-    "speed": render_speed,
+    "speed": render_speed, "methods": render_methods,
     "equivalence_long": render_equivalence_long,
     "twin_pixels": render_twin_pixels, "pixel_curves": render_pixel_curves,
     "pixel_table": render_pixel_table,

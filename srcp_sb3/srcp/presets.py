@@ -32,6 +32,17 @@ PRESETS: dict[str, dict[str, Any]] = {
 }
 METHODS = PRESETS
 
+#: Each preset's name in the paper's tables (the ablations by what they change).
+PAPER_NAMES: dict[str, str] = {
+    "srcp": "SRCP", "srcp_fb": "SRCP with FB features", "srcp_no_se": "SRCP w/o SE",
+    "srcp_no_cp": "SRCP w/o CP", "hilp": "HILP", "fb": "FB", "sf_lap": "SF-LAP",
+    "sf_cl": "SF-CL", "sf_ae": "SF-AE", "sf_lra_sr": "SF-LRA-SR", "sf_fdm": "SF-FDM",
+    "hilp_taco": "HILP-TACO", "hilp_ptaco": "HILP-PTACO",
+    "srcp_diffusion1": "SRCP, diffusion actor (1 step)",
+    "srcp_diffusion40": "SRCP, diffusion actor (40 steps)",
+    "srcp_cheetah": "SRCP, the authors' cheetah variant",
+}
+
 
 #: Per-domain settings, by preset name. ``hilp_authors``: the HILP authors' README runs pixel
 #: HILP with γ_h = 0.98 on cheetah, quadruped and jaco and Q-only ψ regression on quadruped

@@ -805,3 +805,30 @@ def test_speed_page_pairs_each_round_of_ours_with_the_authors_same_round(results
     monkeypatch.delenv("SRCP_AUTHORS_PYTHON", raising=False)
     with pytest.raises(SystemExit, match="set SRCP_AUTHORS_PYTHON and SRCP_AUTHORS_SRC"):
         campaign.speed_unit().run(results_dir)
+
+
+def test_methods_page_ranks_every_preset_beside_the_confirmations_runs(results_dir):
+    """The every-method table joins the presets' units with the confirmation's SRCP, HILP
+    and FB and the random-action units of the same seeds, best average first, and says
+    which presets have not landed."""
+    tasks = ("stand", "walk", "run", "flip")
+    for seed in campaign.PRESET_SEEDS:
+        for arm, value in (("srcp", 50.0), ("fb", 90.0)):
+            results.write_unit("stability", f"confirm_{arm}_s{seed}_3000", {
+                "arm": arm, "seed": seed, "steps": 3000, "returns": {t: value for t in tasks},
+                "train_seconds_this_unit": 100.0})
+        results.write_unit("stability", f"confirm_srcp_s{seed}_8000", {  # another budget
+            "arm": "srcp", "seed": seed, "steps": 8000, "returns": {t: 0.0 for t in tasks}})
+        results.write_unit("stability", f"random_s{seed}", {
+            "arm": "random", "seed": seed, "returns": {t: 60.0 for t in tasks}})
+        results.write_unit("methods", f"sf_fdm_s{seed}", {
+            "method": "sf_fdm", "seed": seed, "steps": 3000,
+            "returns": {t: 70.0 + seed for t in tasks}, "train_seconds": 30.0})
+    text = results.render_methods()
+    rows = [r for r in text.splitlines() if r.startswith("| `") or r.startswith("| random")]
+    assert [r.split(" | ")[0] for r in rows] == ["| `fb`", "| `sf_fdm`", "| random actions",
+                                                  "| `srcp`"]
+    assert ("| `sf_fdm` | SF-FDM | 71.0 ± 0.8 | 71.0 ± 0.8 | 71.0 ± 0.8 | 71.0 ± 0.8 | "
+            "71.0 (70.0–72.0) | 0.00 | 3 | 30 |") in text
+    assert "| `srcp` | SRCP | 50.0 ± 0.0" in text and "| 3 | 100 |" in text
+    assert "Queued, no seed landed yet: `hilp`, `sf_lap`" in text

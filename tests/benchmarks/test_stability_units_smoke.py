@@ -52,6 +52,13 @@ def test_a_confirmation_continues_the_screens_run_at_tiny_sizes(tmp_path, monkey
         "stand": 1, "walk": 1, "run": 1, "flip": 1}
     assert random == stability.random_actions(0)(work)  # seeded: the same returns again
 
+    import campaign  # every other preset of the paper's tables: the same protocol and data
+
+    preset = campaign.preset_unit("sf_lap", 1).run(work)
+    assert (preset["method"], preset["seed"]) == ("sf_lap", 1)
+    assert RunConfig.load(work / "methods" / "runs" / "sf_lap_s1").method == "sf_lap"
+    assert set(preset["returns"]) == {"stand", "walk", "run", "flip"}
+
 
 def test_the_pixel_diagnosis_also_diagnoses_the_variants_that_act_on_the_collapse():
     """On pixels the encoding's spread collapses ~100×: the variants that standardise φ's

@@ -179,6 +179,13 @@ def test_the_diffusion_bc_loss_is_zero_for_a_perfect_denoiser(monkeypatch):
     assert loss.shape == (5,) and torch.all(loss == 0)
 
 
+def test_every_preset_has_its_name_in_the_paper():
+    from srcp_sb3.srcp.presets import PAPER_NAMES
+
+    assert set(PAPER_NAMES) == set(PRESETS)
+    assert len(set(PAPER_NAMES.values())) == len(PAPER_NAMES)  # tables tell them apart
+
+
 @pytest.mark.parametrize("preset", sorted(PRESETS))
 def test_every_preset_trains_infers_acts_and_round_trips(tmp_path, preset):
     """The one test that trains every preset (states; the float64 regression pins the
