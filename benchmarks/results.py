@@ -1183,6 +1183,14 @@ def render_readme_summary() -> str:
                     + (f"; random actions {mean_ci([_avg(u['returns']) for u in randoms])} "
                        f"(n = {len(randoms)})" if randoms else "")
                     + " | [zero-shot: SRCP, HILP, FB](docs/benchmarks/zero-shot-small.md) |")
+    presets = load_units("methods")
+    if presets:
+        done = {u["method"] for u in presets.values()}
+        rows.append(f"| every other preset of the paper's tables (walker states, "
+                    f"{campaign.PRESET_STEPS} steps, {len(campaign.PRESET_SEEDS)} seeds) | "
+                    f"{len(presets)} of {len(campaign.TABLE_PRESETS) * len(campaign.PRESET_SEEDS)}"
+                    f" runs ({len(done)} presets); the ranking with SRCP, HILP and FB on the "
+                    "page | [every method](docs/benchmarks/methods.md) |")
     import stability
 
     stab = load_units("stability")

@@ -832,3 +832,4 @@ def test_methods_page_ranks_every_preset_beside_the_confirmations_runs(results_d
             "71.0 (70.0–72.0) | 0.00 | 3 | 30 |") in text
     assert "| `srcp` | SRCP | 50.0 ± 0.0" in text and "| 3 | 100 |" in text
     assert "Queued, no seed landed yet: `hilp`, `sf_lap`" in text
+    assert "| 3 of 24 runs (1 presets); the ranking" in results.render_readme_summary()
