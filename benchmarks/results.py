@@ -978,6 +978,38 @@ def _train_seconds(unit: dict[str, Any], units: dict[str, dict[str, Any]]) -> fl
     return seconds + (_train_seconds(before, units) if before else 0.0)
 
 
+def _plot_zero_shot_small(cells: dict[tuple[Any, str], list[dict[str, Any]]],
+                          path: Path) -> None:
+    """Each seed's 4-task average (dots) and their mean (bar) per method and budget; random
+    actions as a band (its seeds' range) across the plot."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from srcp_gym.atomic import save_figure
+
+    fig, ax = plt.subplots(figsize=(6.4, 3.4))
+    colors = {"srcp": "tab:blue", "hilp": "tab:orange", "fb": "tab:green"}
+    trained = [(b, m) for b, m in cells if b]
+    for i, (b, m) in enumerate(trained):
+        avgs = [_avg(u["returns"]) for u in cells[(b, m)]]
+        ax.bar(i, np.mean(avgs), color=colors.get(m, "grey"), alpha=0.45)
+        ax.scatter(i + np.linspace(-0.15, 0.15, len(avgs)), avgs,  # seeds side by side
+                   color=colors.get(m, "grey"), s=14, zorder=3)
+    rand = [_avg(u["returns"]) for u in cells.get(("", "random actions"), [])]
+    if rand:
+        ax.axhspan(min(rand), max(rand), color="grey", alpha=0.25,
+                   label=f"random actions ({len(rand)} seeds' range)")
+        ax.legend(fontsize=8, loc="upper left")
+    ax.set_xticks(range(len(trained)), [f"{m.upper()}\n{b // 1000}k" for b, m in trained])
+    ax.set_ylabel("average return, 4 walker tasks")
+    ax.set_title("Walker states, zero-shot: each seed (dots) and the mean (bars)", fontsize=10)
+    ax.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
+    save_figure(fig, path)  # closes it
+
+
 def render_zero_shot_small() -> str:
     """SRCP, HILP and FB with zero_shot_small.py's protocol (the stability confirmation's
     baseline arms): per task mean ± std over seeds per budget, random actions beside them,
@@ -1021,9 +1053,14 @@ def render_zero_shot_small() -> str:
         compared += [f"**{b} steps**:", "",
                      compare(_scores(by_budget[b], arms, randoms, tasks), "srcp").rstrip(), ""]
     everything = [u for c in cells.values() for u in c]
+    path = figure_path("zero_shot_small_campaign.png")
+    if path is not None:
+        _plot_zero_shot_small(cells, path)
     return "\n".join([
         "Mean ± std over seeds (walker states, batch 256, one thread per run; training "
         "seconds on one core beside other work):", "", *lines, "",
+        "![each seed's 4-task average by method and budget, against random actions]"
+        "(zero_shot_small_campaign.png)", "",
         "Average over tasks with its 95% bootstrap interval over seeds, and P(SRCP > X), "
         "rliable's probability of improvement over tasks and pairs of seeds:", "",
         *compared, machines_of(everything), "", commits_of(everything), ""])

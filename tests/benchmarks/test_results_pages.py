@@ -528,7 +528,8 @@ def test_confirmation_takes_the_variants_that_beat_srcp_or_hold_its_losses_down(
     assert "| srcp | 51.0 (50.0–52.0) | 3 | 1.00 (1.00–1.00) |" in text
 
 
-def test_zero_shot_page_is_the_confirmations_baselines_beside_random_actions(results_dir):
+def test_zero_shot_page_is_the_confirmations_baselines_beside_random_actions(results_dir,
+                                                                            monkeypatch):
     """The zero-shot page's table is rendered from the confirmation's SRCP, HILP and FB
     units and the random-action units: tasks in the domain's order, a column per method and
     budget, training seconds summed over the runs each one continued."""
@@ -552,7 +553,10 @@ def test_zero_shot_page_is_the_confirmations_baselines_beside_random_actions(res
         "train_seconds_this_unit": 300.0, "started_from_screen_run": False})
     units = results.load_units("stability")
     assert results._train_seconds(units["confirm_srcp_s0_8000"], units) == 405.0
+    draw_into(results_dir.parent, monkeypatch)
     text = results.render_zero_shot_small()
+    assert (results_dir.parent / "docs/benchmarks/zero_shot_small_campaign.png").stat().st_size
+    assert "(zero_shot_small_campaign.png)" in text
     header = "| task | SRCP 3k | HILP 3k | SRCP 8k | random actions |"
     assert header in text and "PHI_LR" not in text  # the variants are the stability page's
     rows = text.split(header)[1].splitlines()[2:]
