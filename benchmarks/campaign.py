@@ -453,16 +453,29 @@ def _rnd_pixels(work: Path) -> Any:
     return root / "data" / "walker" / "rnd"
 
 
+def curve_methods() -> tuple[str, ...]:
+    """The curves' arms: SRCP, HILP and FB, and a fourth, the stability variant that the
+    confirmation supports (:func:`stability.confirmation_verdict`), once it does."""
+    import stability
+
+    verdict = stability.confirmation_verdict()
+    return CURVE_METHODS + ((verdict["supported"],) if verdict and verdict["supported"] else ())
+
+
 def _curve_config(data: Path, method: str, seed: int, steps: int) -> Any:
+    """``method``: a preset, or a stability variant (SRCP with its one setting)."""
+    import stability
     import zero_shot_pixels
 
     from srcp_sb3.runs import RunConfig
 
+    variant = method if method in stability.VARIANTS else None
     # zero_shot_pixels.py's sizes; checkpoints every 500 steps (< 10 min on one core).
-    return RunConfig(domain="walker", dataset=str(data), method=method, steps=steps,
-                     seed=seed, obs_type="pixels", batch_size=64, checkpoint_every=500,
-                     render_quality="fast", precision="auto", device="cpu",
-                     policy_kwargs=zero_shot_pixels.head_sizes(256))
+    return RunConfig(domain="walker", dataset=str(data), method="srcp" if variant else method,
+                     steps=steps, seed=seed, obs_type="pixels", batch_size=64,
+                     checkpoint_every=500, render_quality="fast", precision="auto",
+                     device="cpu", policy_kwargs=zero_shot_pixels.head_sizes(256),
+                     hyperparameters=dict(stability.VARIANTS.get(variant, {})))
 
 
 def pixel_random(work: Path) -> dict[str, Any]:
@@ -538,7 +551,7 @@ def pixel_curve(method: str, seed: int, budget: int) -> Unit:
                 "settings": _curve_settings(folder)}
 
     return Unit("pixel_curves", f"{method}_s{seed}_{budget}", f"pixel_curves/{method}",
-                {"srcp": 2400, "hilp": 3000, "fb": 2400}[method], run)
+                {"hilp": 3000}.get(method, 2400), run)
 
 
 def budget_model(folder: Path, budget: int) -> Path:
@@ -569,10 +582,14 @@ def planned_budgets(ms_per_step: float | None) -> tuple[int, ...]:
     return tuple(b for i, b in enumerate(CURVE_BUDGETS) if i == 0 or b <= reach)
 
 
-def curve_plan() -> dict[str, tuple[int, ...]]:
-    """Per method, its planned budgets (from the ``pixel_curves/step_time`` unit, if any)."""
+def curve_plan(methods: tuple[str, ...] = CURVE_METHODS) -> dict[str, tuple[int, ...]]:
+    """Per method, its planned budgets (from the ``pixel_curves/step_time`` unit, if any; a
+    stability variant's step is SRCP's)."""
+    import stability
+
     ms = results.load_units("pixel_curves").get("step_time", {}).get("ms_per_step", {})
-    return {m: planned_budgets(ms.get(m)) for m in CURVE_METHODS}
+    return {m: planned_budgets(ms.get("srcp" if m in stability.VARIANTS else m))
+            for m in methods}
 
 
 # --- (d) the table at the budget where a method leaves the random level -------------------
@@ -737,7 +754,7 @@ def all_units() -> list[Unit]:
     preset of the paper's tables on states last."""
     import stability
 
-    plan = curve_plan()
+    plan = curve_plan(curve_methods())
     stable = stability.units(Unit)
     confirms = [u for u in stable if u.name.startswith("confirm_")]
     return [equivalence_unit(), portable_equivalence_unit(), equivalence_long_unit(),
@@ -758,8 +775,7 @@ def all_units() -> list[Unit]:
             *confirms,
             Unit("pixel_curves", "step_time", "pixel_curves/step_time", 900, pixel_step_time),
             Unit("pixel_curves", "random", "pixel_curves/random", 900, pixel_random),
-            *(pixel_curve(m, 0, b) for b in CURVE_BUDGETS for m in CURVE_METHODS
-              if b in plan[m]),
+            *(pixel_curve(m, 0, b) for b in CURVE_BUDGETS for m in plan if b in plan[m]),
             *table_units(),
             *_extra_seed_units("srcp"),
             *(preset_unit(m, s) for s in PRESET_SEEDS for m in TABLE_PRESETS)]

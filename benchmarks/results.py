@@ -692,8 +692,9 @@ def render_pixel_curves() -> str:
     if not runs:
         return "\n".join(lines + ["No training unit has finished yet.", ""])
     budgets = sorted({u["steps"] for u in runs})
-    methods = [m for m in ("srcp", "hilp", "fb", "srcp_stable")
-               if any(u["method"] == m for u in runs)]
+    import campaign
+
+    methods = [m for m in campaign.curve_methods() if any(u["method"] == m for u in runs)]
     table = ["| method | " + " | ".join(f"{b} steps" for b in budgets) + " |",
              "|" + " --- |" * (len(budgets) + 1)]
     for m in methods:
@@ -734,7 +735,7 @@ def render_pixel_table() -> str:
              f"{campaign.CLEAR_GAIN:.0%} of the random level):", "",
              "| method | " + " | ".join(f"{b} steps" for b in budgets) + " |",
              "|" + " --- |" * (len(budgets) + 1)]
-    for m in campaign.CURVE_METHODS:
+    for m in campaign.curve_methods():
         cells = []
         for b in budgets:
             u = runs.get(f"{m}_s0_{b}")
@@ -957,6 +958,23 @@ def render_stability_confirm() -> str:
         parts += [f"**{steps} steps**:", "",
                   compare(_scores(at, arms, randoms, tasks), variant).rstrip(), "",
                   *losses, ""]
+    import stability
+
+    verdict = stability.confirmation_verdict()
+    if verdict is None:
+        parts += [f"The verdict waits for every seed at {stability.CONFIRM_BUDGETS[-1]} steps.",
+                  ""]
+    else:
+        for v, r in verdict["variants"].items():
+            parts.append(f"At {verdict['budget']} steps, {v} − SRCP paired by seed: "
+                         f"{r['diff']:+.1f} [{r['lo']:+.1f}, {r['hi']:+.1f}]; final φ and ψ "
+                         f"losses {'both' if r['bounded'] else 'not both'} below SRCP's.")
+        supported = verdict["supported"]
+        parts += ["", f"**Verdict: `{supported}` keeps φ and ψ below SRCP's and raises its "
+                  "returns with an interval above 0; it joins the pixel curves as a fourth "
+                  "arm.**" if supported else "**Verdict: no variant helped** (none raises "
+                  "SRCP's returns with an interval above 0 while keeping φ and ψ below "
+                  "SRCP's).", ""]
     everything = [u for at in by_budget.values() for u in at] + randoms
     return "\n".join(["Walker states, zero_shot_small.py's protocol; the variant(s) chosen by "
                       "the screen against SRCP, HILP and FB, trained in the same runs, and "
@@ -1195,7 +1213,7 @@ def render_readme_summary() -> str:
     import campaign
 
     curves = [k for k in load_units("pixel_curves") if k not in ("random", "step_time")]
-    planned = sum(len(b) for b in campaign.curve_plan().values())
+    planned = sum(len(b) for b in campaign.curve_plan(campaign.curve_methods()).values())
     rows.append(f"| Pixel learning curves (SRCP, HILP, FB, every {campaign.CURVE_BUDGETS[0]} "
                 f"steps up to {campaign.CURVE_BUDGETS[-1]} or about "
                 f"{campaign.CURVE_HOURS:.0f} h of one core) | "

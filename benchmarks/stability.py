@@ -300,6 +300,44 @@ def confirm_arms() -> list[str] | None:
     return [*arms, *CONFIRM_BASELINES] if arms else []
 
 
+def confirmation_verdict() -> dict[str, Any] | None:
+    """The confirmation's answer at its longest budget, once every seed of the variant(s)
+    and of SRCP has landed there: per variant, the paired difference variant − SRCP of the
+    4-task average (mean, 95% bootstrap CI over seeds) and whether its final φ and ψ losses
+    (means over seeds) end below SRCP's. ``supported`` is the first variant whose CI is above
+    0 with both losses below SRCP's (None: no variant helped). None until complete."""
+    import results
+
+    from srcp_sb3.statistics import bootstrap_ci
+
+    arms = confirm_arms()
+    variants = [a for a in arms or [] if a in VARIANTS]
+    if not variants:
+        return None
+    budget, units = CONFIRM_BUDGETS[-1], results.load_units("stability")
+    runs = {a: [units.get(f"confirm_{a}_s{s}_{budget}") for s in CONFIRM_SEEDS]
+            for a in ("srcp", *variants)}
+    if any(u is None for us in runs.values() for u in us):
+        return None
+
+    def final(arm: str, loss: str) -> float:
+        return float(np.mean([u.get("final_losses", {}).get(loss, np.nan) for u in runs[arm]]))
+
+    def average(u: dict[str, Any]) -> float:
+        return float(np.mean(list(u["returns"].values())))
+
+    verdict: dict[str, Any] = {"budget": budget, "variants": {}, "supported": None}
+    for v in variants:
+        diff = [average(a) - average(b) for a, b in zip(runs[v], runs["srcp"], strict=True)]
+        lo, hi = bootstrap_ci(diff)
+        bounded = all(final(v, loss) < final("srcp", loss) for loss in ("phi_loss", "sf_loss"))
+        verdict["variants"][v] = {"diff": float(np.mean(diff)), "lo": lo, "hi": hi,
+                                  "bounded": bounded}
+        if verdict["supported"] is None and lo > 0 and bounded:
+            verdict["supported"] = v
+    return verdict
+
+
 def screen_run(work: Path, variant: str, seed: int) -> Path:
     """The run folder of one screen unit."""
     return work / "stability" / "screen" / variant / "runs" / f"srcp_s{seed}"

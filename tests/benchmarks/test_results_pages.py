@@ -837,3 +837,55 @@ def test_methods_page_ranks_every_preset_beside_the_confirmations_runs(results_d
     assert "| `srcp` | SRCP | 50.0 ± 0.0" in text and "| 3 | 100 |" in text
     assert "Queued, no seed landed yet: `hilp`, `sf_lap`" in text
     assert "| 3 of 24 runs (1 presets); the ranking" in results.render_readme_summary()
+
+
+def _screen_choosing_phi_lr() -> None:
+    """Screen units after which the confirmation takes phi_lr alone (SRCP returns most;
+    phi_lr is the best-returning variant that ends with lower φ and ψ losses)."""
+    import stability
+
+    tasks = ("flip", "run", "stand", "walk")
+    returns = {"srcp": 90.0, "std_floor": 20.0, "phi_tau": 60.0, "phi_lr": 30.0,
+               "phi_input_norm": 10.0}
+    final = {"srcp": (3.5, 12.0), "std_floor": (9.0, 99.0), "phi_tau": (10.0, 160.0),
+             "phi_lr": (1.4, 7.0), "phi_input_norm": (9.0, 99.0)}
+    for variant in stability.VARIANTS:
+        for seed in stability.SCREEN_SEEDS:
+            results.write_unit("stability", f"screen_{variant}_s{seed}", {
+                "variant": variant, "settings": {}, "seed": seed, "steps": 3000,
+                "returns": {t: returns[variant] for t in tasks},
+                "final_losses": {"phi_loss": final[variant][0], "sf_loss": final[variant][1]}})
+    assert stability.confirm_arms() == ["phi_lr", "srcp", "hilp", "fb"]
+
+
+@pytest.mark.parametrize("gains", [(5.0, 6.0, 4.0, 7.0, 5.0), (5.0, -6.0, 4.0, -7.0, 5.0)])
+def test_a_variant_the_confirmation_supports_joins_the_pixel_curves(results_dir, gains):
+    """The rule fixed before the 8000-step results: a variant whose paired gain over SRCP
+    has an interval above 0 and whose φ and ψ end below SRCP's is the curves' fourth arm
+    (SRCP with its setting); otherwise the page says no variant helped."""
+    import stability
+
+    _screen_choosing_phi_lr()
+    tasks = ("flip", "run", "stand", "walk")
+    for seed, gain in enumerate(gains):
+        for arm, value, losses in (("srcp", 50.0, (3.0, 12.0)), ("phi_lr", 50.0 + gain,
+                                                                  (1.0, 6.0))):
+            if (arm, seed) == ("phi_lr", 4):
+                assert stability.confirmation_verdict() is None  # a seed is missing
+            results.write_unit("stability", f"confirm_{arm}_s{seed}_8000", {
+                "arm": arm, "seed": seed, "steps": 8000, "returns": {t: value for t in tasks},
+                "final_losses": {"phi_loss": losses[0], "sf_loss": losses[1]}})
+    verdict = stability.confirmation_verdict()
+    supported = all(g > 0 for g in gains)
+    assert verdict["variants"]["phi_lr"]["bounded"]
+    assert verdict["supported"] == ("phi_lr" if supported else None)
+    curves = [u.name for u in campaign.all_units() if u.benchmark == "pixel_curves"]
+    assert ("phi_lr_s0_2000" in curves) is supported
+    assert campaign.curve_plan() == campaign.curve_plan(campaign.CURVE_METHODS)  # (d)'s
+    text = results.render_stability_confirm()
+    assert "At 8000 steps, phi_lr − SRCP paired by seed: " in text
+    assert ("**Verdict: `phi_lr` keeps φ and ψ below SRCP's" in text) is supported
+    assert ("**Verdict: no variant helped**" in text) is not supported
+    cfg = campaign._curve_config(Path("data"), "phi_lr", 0, 2000)
+    assert (cfg.method, cfg.hyperparameters) == ("srcp", {"phi_lr_scale": 1.0})
+    assert campaign._curve_config(Path("data"), "hilp", 0, 2000).hyperparameters == {}
