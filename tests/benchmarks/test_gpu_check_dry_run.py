@@ -10,6 +10,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(960)  # the script's own limit (900 s) must fire first, with its output
 def test_gpu_check_dry_run_on_cpu(tmp_path):
     out = subprocess.run(["bash", str(ROOT / "benchmarks" / "gpu_check.sh"), "--device", "cpu",
                           "--dry-run"], cwd=ROOT, capture_output=True, text=True,
