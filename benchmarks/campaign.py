@@ -243,7 +243,8 @@ def env_throughput_unit() -> Unit:
 
 
 #: The speed unit's sizes (``train_step.py``): the authors' full-size pixel networks.
-SPEED_METHODS, SPEED_BATCHES, SPEED_STEPS, SPEED_ROUNDS = ("srcp", "hilp", "fb"), (64, 256), 3, 2
+SPEED_METHODS, SPEED_BATCHES = ("srcp", "hilp", "fb"), (64, 256)
+SPEED_STEPS, SPEED_WARMUP, SPEED_ROUNDS = 3, 1, 2
 
 
 def speed_unit(precision: str = "fp32") -> Unit:
@@ -263,12 +264,12 @@ def speed_unit(precision: str = "fp32") -> Unit:
                              "(benchmarks/twin/setup_authors.sh)")
         out = work / f"speed_{capability}_{precision}.json"
         train_step.main(["--methods", *SPEED_METHODS, "--batch-sizes", *map(str, SPEED_BATCHES),
-                         "--steps", str(SPEED_STEPS), "--warmup", "1", "--rounds",
+                         "--steps", str(SPEED_STEPS), "--warmup", str(SPEED_WARMUP), "--rounds",
                          str(SPEED_ROUNDS), "--threads", "1", "--precision", precision,
                          "--json", str(out)])
         record = json.loads(out.read_text())
         return {"capability": capability, "precision": precision, "threads": 1,
-                "steps": SPEED_STEPS, "warmup": 1, "rounds": SPEED_ROUNDS,
+                "steps": SPEED_STEPS, "warmup": SPEED_WARMUP, "rounds": SPEED_ROUNDS,
                 "ours": record["ours"], "authors": record["authors"]}
 
     name = capability + ("" if precision == "fp32" else f"_{precision}")
