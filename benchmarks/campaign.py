@@ -277,6 +277,24 @@ def speed_unit(precision: str = "fp32") -> Unit:
                 needs="native_bf16" if precision == "bf16" else None)
 
 
+def soak_unit() -> Unit:
+    """``soak.py`` (10k tiny SRCP pixel steps) in its own process, so that the resident
+    memory it samples is the training's alone, on this CPU family."""
+    import subprocess
+
+    import torch
+
+    capability = torch.backends.cpu.get_cpu_capability()
+
+    def run(work: Path) -> dict[str, Any]:
+        out = work / "soak"
+        subprocess.run([sys.executable, str(HERE / "soak.py"), "--out", str(out)], check=False)
+        record = json.loads((out / "soak.json").read_text())  # absent only if it crashed
+        return {**record, "capability": capability}
+
+    return Unit("soak", capability, "soak", 420, run)
+
+
 #: Kernels every x86-64 CPU runs (torch's scalar ATen kernels, MKL and oneDNN at SSE4), set
 #: before torch loads, on both sides: another summation order than the host family's own.
 PORTABLE_KERNELS = {"ATEN_CPU_CAPABILITY": "default", "MKL_ENABLE_INSTRUCTIONS": "SSE4_2",
@@ -744,7 +762,8 @@ def _extra_seed_units(method: str) -> list[Unit]:
 def all_units() -> list[Unit]:
     """The queue, in order: this CPU family's equivalence checks (3 updates of every case,
     with its own kernels and with portable ones; 1000 on states at the twins' sizes), its
-    env throughput and its update time beside the authors' (fp32; bf16 where native); the
+    env throughput, its update time beside the authors' (fp32; bf16 where native) and the
+    memory soak; the
     state twins seed by seed (so a partial campaign has every method), their
     cross-evaluations, FB's extra seeds, the control cells (another stream; the authors'
     target timing); the pixel twins; the stability screen and diagnosis (states, then
@@ -760,6 +779,7 @@ def all_units() -> list[Unit]:
     confirms = [u for u in stable if u.name.startswith("confirm_")]
     return [equivalence_unit(), portable_equivalence_unit(), equivalence_long_unit(),
             self_divergence_unit(), env_throughput_unit(), speed_unit(), speed_unit("bf16"),
+            soak_unit(),
             *(twin_states(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *(twin_cross(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *_extra_seed_units("fb"),  # the gap the controls left unexplained first

@@ -36,7 +36,8 @@ PAGES = [REPO / "README.md", REPO / "benchmarks" / "twin" / "README.md",
          REPO / "docs" / "benchmarks" / "zero-shot-small.md",
          REPO / "docs" / "benchmarks" / "env-throughput.md",
          REPO / "docs" / "benchmarks" / "speed.md",
-         REPO / "docs" / "benchmarks" / "methods.md"]
+         REPO / "docs" / "benchmarks" / "methods.md",
+         REPO / "docs" / "benchmarks" / "soak.md"]
 BLOCK = re.compile(r"(<!-- results: (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /results -->)",
                    re.S)
 
@@ -561,6 +562,51 @@ def render_speed() -> str:
         parts.append("")
     return "\n".join([*parts, machines_of(list(units.values())), "",
                       commits_of(list(units.values())), ""])
+
+
+def render_soak() -> str:
+    """Per CPU family: resident memory from the warm-up's end to the last step against the
+    bound, and whether every loss stayed finite; the figure of the memory curve."""
+    units = load_units("soak")
+    if not units:
+        return "No unit has finished yet: `python benchmarks/campaign.py` runs it.\n"
+    lines = []
+    for capability, u in sorted(units.items()):
+        base = next(r for step, r in u["curve"] if step >= u["warmup"])
+        lines.append(f"- **{capability}**: RSS {base:.0f} MiB after the {u['warmup']}-step "
+                     f"warm-up, {u['curve'][-1][1]:.0f} MiB at step {u['steps']}; largest "
+                     f"growth after it **{100 * u['growth_after_warmup']:+.2f}%** (bound "
+                     f"{100 * u['max_growth']:.0f}%); every loss finite: "
+                     f"{'yes' if u['losses_finite'] else '**no**'}; "
+                     f"{'passes' if u['ok'] else '**fails**'}.")
+    path = figure_path("soak.png")
+    if path is not None:
+        _plot_soak(units, path)
+    return "\n".join([*lines, "", "![resident memory over the steps](soak.png)", "",
+                      machines_of(list(units.values())), "", commits_of(list(units.values())),
+                      ""])
+
+
+def _plot_soak(units: dict[str, dict[str, Any]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from srcp_gym.atomic import save_figure
+
+    fig, ax = plt.subplots(figsize=(6, 3.2))
+    for capability, u in sorted(units.items()):
+        ax.plot(*zip(*u["curve"]), marker="o", ms=3, label=capability)
+        base = next(r for step, r in u["curve"] if step >= u["warmup"])
+        ax.axhline(base * (1 + u["max_growth"]), color="tab:red", ls="--", lw=0.8)
+    first = next(iter(units.values()))
+    ax.axvline(first["warmup"], color="grey", ls=":", label="end of warm-up")
+    ax.set(xlabel="gradient step", ylabel="resident memory (MiB)",
+           title=f"SRCP soak, tiny pixels, batch {first['batch_size']}; dashed: the bound")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    save_figure(fig, path)  # closes it
 
 
 def _throughput_row(row: dict[str, Any]) -> str:
@@ -1281,7 +1327,7 @@ RENDERERS: dict[str, Callable[[], str]] = {
     "readme_summary": render_readme_summary,
     "twin_states": render_twin_states, "twin_why": render_twin_why,
     "equivalence": render_equivalence, "env_throughput": render_env_throughput,
-    "speed": render_speed, "methods": render_methods,
+    "speed": render_speed, "methods": render_methods, "soak": render_soak,
     "equivalence_long": render_equivalence_long,
     "twin_pixels": render_twin_pixels, "pixel_curves": render_pixel_curves,
     "pixel_table": render_pixel_table,

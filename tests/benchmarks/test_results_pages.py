@@ -889,3 +889,19 @@ def test_a_variant_the_confirmation_supports_joins_the_pixel_curves(results_dir,
     cfg = campaign._curve_config(Path("data"), "phi_lr", 0, 2000)
     assert (cfg.method, cfg.hyperparameters) == ("srcp", {"phi_lr_scale": 1.0})
     assert campaign._curve_config(Path("data"), "hilp", 0, 2000).hyperparameters == {}
+
+
+def test_soak_page_reports_growth_after_the_warmup_against_its_bound(results_dir,
+                                                                     monkeypatch):
+    results.write_unit("soak", "AVX2", {
+        "steps": 3000, "every": 1000, "warmup": 1000, "batch_size": 16,
+        "curve": [[0, 300.0], [1000, 500.0], [2000, 510.0], [3000, 505.0]],
+        "growth_after_warmup": 0.02, "max_growth": 0.05, "losses_finite": True, "ok": True,
+        "capability": "AVX2"})
+    draw_into(results_dir.parent, monkeypatch)
+    text = results.render_soak()
+    assert ("- **AVX2**: RSS 500 MiB after the 1000-step warm-up, 505 MiB at step 3000; "
+            "largest growth after it **+2.00%** (bound 5%); every loss finite: yes; "
+            "passes.") in text
+    assert (results_dir.parent / "docs/benchmarks/soak.png").stat().st_size
+    assert campaign.soak_unit().name == __import__("torch").backends.cpu.get_cpu_capability()
