@@ -1224,6 +1224,12 @@ def render_readme_summary() -> str:
                     f"≥ {SPEED_TARGET:g}×) | " + ", ".join(cells)
                     + f" (n = {unit['rounds']} rounds) | [training speed]"
                     "(docs/benchmarks/speed.md) |")
+    for capability, u in sorted(load_units("soak").items()):
+        rows.append(f"| resident memory over {u['steps']} tiny SRCP pixel steps ({capability}) "
+                    f"| {100 * u['growth_after_warmup']:+.2f}% after the warm-up (bound "
+                    f"{100 * u['max_growth']:.0f}%), losses "
+                    f"{'finite' if u['losses_finite'] else '**not finite**'} | "
+                    "[soak](docs/benchmarks/soak.md) |")
     twins, timed = load_units("twin_states"), load_units("twin_timing")
     for method in TWIN_METHODS:
         done = [u for u in twins.values() if u["method"] == method]

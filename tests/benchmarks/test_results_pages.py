@@ -904,4 +904,6 @@ def test_soak_page_reports_growth_after_the_warmup_against_its_bound(results_dir
             "largest growth after it **+2.00%** (bound 5%); every loss finite: yes; "
             "passes.") in text
     assert (results_dir.parent / "docs/benchmarks/soak.png").stat().st_size
+    assert ("| resident memory over 3000 tiny SRCP pixel steps (AVX2) | +2.00% after the "
+            "warm-up (bound 5%), losses finite |") in results.render_readme_summary()
     assert campaign.soak_unit().name == __import__("torch").backends.cpu.get_cpu_capability()
