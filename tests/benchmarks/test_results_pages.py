@@ -455,6 +455,23 @@ def test_a_confirmation_run_starts_from_the_screens_run_of_its_variant_and_seed(
         assert not stability.start_from_screen(tmp_path, arm, seed, tmp_path / f"{arm}{seed}")
 
 
+def _write_screen(returns: dict[str, float],
+                  final: dict[str, tuple[float, float]] | None = None) -> None:
+    """Every variant's screen units, each seed with ``returns`` on every task (and the final
+    φ and ψ losses ``final``)."""
+    import stability
+
+    for variant in stability.VARIANTS:
+        for seed in stability.SCREEN_SEEDS:
+            record = {"variant": variant, "settings": {}, "seed": seed, "steps": 3000,
+                      "returns": {t: returns[variant] for t in ("flip", "run", "stand",
+                                                                 "walk")}}
+            if final:
+                record["final_losses"] = {"phi_loss": final[variant][0],
+                                          "sf_loss": final[variant][1]}
+            results.write_unit("stability", f"screen_{variant}_s{seed}", record)
+
+
 def test_confirmation_takes_the_variants_that_beat_srcp_or_hold_its_losses_down(results_dir):
     import stability
 
@@ -490,30 +507,16 @@ def test_confirmation_takes_the_variants_that_beat_srcp_or_hold_its_losses_down(
              "phi_lr": (1.4, 11.0), "phi_input_norm": (1.1, 6.8)}
     returns = {"srcp": 90.0, "std_floor": 20.0, "phi_tau": 60.0, "phi_lr": 30.0,
                "phi_input_norm": 10.0}
-    for variant in means:
-        for seed in stability.SCREEN_SEEDS:
-            results.write_unit("stability", f"screen_{variant}_s{seed}", {
-                "variant": variant, "settings": {}, "seed": seed, "steps": 3000,
-                "returns": {t: returns[variant] for t in tasks},
-                "final_losses": {"phi_loss": final[variant][0], "sf_loss": final[variant][1]}})
+    _write_screen(returns, final)
     assert stability.confirm_arms() == ["phi_lr", "srcp", "hilp", "fb"]
     assert ("No variant's mean beats SRCP's; the confirmation takes `phi_lr`, the "
             "best-returning of those") in results.render_stability_screen()
     final = {v: (9.0, 99.0) if v != "srcp" else f for v, f in final.items()}
-    for variant in means:  # none beats SRCP or holds its losses down: nothing is confirmed
-        for seed in stability.SCREEN_SEEDS:
-            results.write_unit("stability", f"screen_{variant}_s{seed}", {
-                "variant": variant, "settings": {}, "seed": seed, "steps": 3000,
-                "returns": {t: returns[variant] for t in tasks},
-                "final_losses": {"phi_loss": final[variant][0], "sf_loss": final[variant][1]}})
+    _write_screen(returns, final)  # none beats SRCP or holds its losses down: none confirmed
     assert stability.confirm_arms() == []
     assert "nothing is confirmed, and this table is the finding" in \
         results.render_stability_screen()
-    for variant, m in means.items():
-        for seed in stability.SCREEN_SEEDS:
-            results.write_unit("stability", f"screen_{variant}_s{seed}", {
-                "variant": variant, "settings": {}, "seed": seed, "steps": 3000,
-                "returns": {t: m for t in tasks}})
+    _write_screen(means)
     names = [u.name for u in stability.units(campaign.Unit) if u.name.startswith("confirm_")]
     assert names[:5] == [f"confirm_{a}_s0_3000" for a in stability.confirm_arms()]
     assert names[-1] == "confirm_fb_s4_8000" and len(names) == 5 * 5 * 2
@@ -844,17 +847,10 @@ def _screen_choosing_phi_lr() -> None:
     phi_lr is the best-returning variant that ends with lower φ and ψ losses)."""
     import stability
 
-    tasks = ("flip", "run", "stand", "walk")
-    returns = {"srcp": 90.0, "std_floor": 20.0, "phi_tau": 60.0, "phi_lr": 30.0,
-               "phi_input_norm": 10.0}
-    final = {"srcp": (3.5, 12.0), "std_floor": (9.0, 99.0), "phi_tau": (10.0, 160.0),
-             "phi_lr": (1.4, 7.0), "phi_input_norm": (9.0, 99.0)}
-    for variant in stability.VARIANTS:
-        for seed in stability.SCREEN_SEEDS:
-            results.write_unit("stability", f"screen_{variant}_s{seed}", {
-                "variant": variant, "settings": {}, "seed": seed, "steps": 3000,
-                "returns": {t: returns[variant] for t in tasks},
-                "final_losses": {"phi_loss": final[variant][0], "sf_loss": final[variant][1]}})
+    _write_screen({"srcp": 90.0, "std_floor": 20.0, "phi_tau": 60.0, "phi_lr": 30.0,
+                   "phi_input_norm": 10.0},
+                  {"srcp": (3.5, 12.0), "std_floor": (9.0, 99.0), "phi_tau": (10.0, 160.0),
+                   "phi_lr": (1.4, 7.0), "phi_input_norm": (9.0, 99.0)})
     assert stability.confirm_arms() == ["phi_lr", "srcp", "hilp", "fb"]
 
 
