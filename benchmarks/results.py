@@ -222,6 +222,13 @@ def render_twin_states() -> str:
                       ""])
 
 
+def _walker_tasks(returns: dict[str, float]) -> list[str]:
+    """The tasks of ``returns`` in the walker domain's order (stand, walk, run, flip)."""
+    import srcp_gym
+
+    return [t for t in srcp_gym.DOMAINS["walker"].tasks if t in returns]
+
+
 def _avg(returns: dict[str, float]) -> float:
     return float(np.mean(list(returns.values())))
 
@@ -564,6 +571,12 @@ def render_speed() -> str:
                       commits_of(list(units.values())), ""])
 
 
+def _soak_base(unit: dict[str, Any]) -> float:
+    """The resident memory the soak's bound is relative to: its first sample after the
+    warm-up."""
+    return next(r for step, r in unit["curve"] if step >= unit["warmup"])
+
+
 def render_soak() -> str:
     """Per CPU family: resident memory from the warm-up's end to the last step against the
     bound, and whether every loss stayed finite; the figure of the memory curve."""
@@ -572,7 +585,7 @@ def render_soak() -> str:
         return "No unit has finished yet: `python benchmarks/campaign.py` runs it.\n"
     lines = []
     for capability, u in sorted(units.items()):
-        base = next(r for step, r in u["curve"] if step >= u["warmup"])
+        base = _soak_base(u)
         lines.append(f"- **{capability}**: RSS {base:.0f} MiB after the {u['warmup']}-step "
                      f"warm-up, {u['curve'][-1][1]:.0f} MiB at step {u['steps']}; largest "
                      f"growth after it **{100 * u['growth_after_warmup']:+.2f}%** (bound "
@@ -598,7 +611,7 @@ def _plot_soak(units: dict[str, dict[str, Any]], path: Path) -> None:
     fig, ax = plt.subplots(figsize=(6, 3.2))
     for capability, u in sorted(units.items()):
         ax.plot(*zip(*u["curve"]), marker="o", ms=3, label=capability)
-        base = next(r for step, r in u["curve"] if step >= u["warmup"])
+        base = _soak_base(u)
         ax.axhline(base * (1 + u["max_growth"]), color="tab:red", ls="--", lw=0.8)
     first = next(iter(units.values()))
     ax.axvline(first["warmup"], color="grey", ls=":", label="end of warm-up")
@@ -1087,10 +1100,7 @@ def render_zero_shot_small() -> str:
     if not columns:
         return ("No run has finished yet: they are the stability confirmation's units "
                 "(`python benchmarks/campaign.py --list`).\n")
-    import srcp_gym
-
-    tasks = [t for t in srcp_gym.DOMAINS["walker"].tasks
-             if t in by_budget[columns[0][0]][0]["returns"]]
+    tasks = _walker_tasks(by_budget[columns[0][0]][0]["returns"])
     cells: dict[tuple[Any, str], list[dict[str, Any]]] = {
         (b, m): [u for u in by_budget[b] if u["arm"] == m] for b, m in columns}
     if randoms:
@@ -1137,7 +1147,6 @@ def render_methods() -> str:
     random-action units."""
     import campaign
 
-    import srcp_gym
     from srcp_sb3.srcp.presets import PAPER_NAMES
     from srcp_sb3.statistics import bootstrap_ci, probability_of_improvement
 
@@ -1154,7 +1163,7 @@ def render_methods() -> str:
     runs = {m: done for m, done in runs.items() if done}
     if "srcp" not in runs or len(runs) == 1:
         return "Nothing to compare yet: `python benchmarks/campaign.py --list` shows the units.\n"
-    tasks = [t for t in srcp_gym.DOMAINS["walker"].tasks if t in runs["srcp"][0]["returns"]]
+    tasks = _walker_tasks(runs["srcp"][0]["returns"])
     scores = {m: np.array([[u["returns"][t] for t in tasks] for u in done])
               for m, done in runs.items()}
     lines = ["| method | paper | " + " | ".join(tasks) + " | average (95% CI over seeds) | "

@@ -323,12 +323,10 @@ def confirmation_verdict() -> dict[str, Any] | None:
     def final(arm: str, loss: str) -> float:
         return float(np.mean([u.get("final_losses", {}).get(loss, np.nan) for u in runs[arm]]))
 
-    def average(u: dict[str, Any]) -> float:
-        return float(np.mean(list(u["returns"].values())))
-
     verdict: dict[str, Any] = {"budget": budget, "variants": {}, "supported": None}
     for v in variants:
-        diff = [average(a) - average(b) for a, b in zip(runs[v], runs["srcp"], strict=True)]
+        diff = [results._avg(a["returns"]) - results._avg(b["returns"])
+                for a, b in zip(runs[v], runs["srcp"], strict=True)]
         lo, hi = bootstrap_ci(diff)
         bounded = all(final(v, loss) < final("srcp", loss) for loss in ("phi_loss", "sf_loss"))
         verdict["variants"][v] = {"diff": float(np.mean(diff)), "lo": lo, "hi": hi,
