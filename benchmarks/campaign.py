@@ -771,7 +771,9 @@ def all_units() -> list[Unit]:
     five-seed gap, chance at ten); the stability confirmation; the pixel learning curves
     (budget by budget); the table at the budget where a method leaves random, once the curves
     have found one; SRCP's extra seeds (the target timing explains its gap); every other
-    preset of the paper's tables on states last."""
+    preset of the paper's tables on states; the exploration agents' coverage and the
+    downstream runs on their data last."""
+    import exploration
     import stability
 
     plan = curve_plan(curve_methods())
@@ -799,7 +801,8 @@ def all_units() -> list[Unit]:
             *(pixel_curve(m, 0, b) for b in CURVE_BUDGETS for m in plan if b in plan[m]),
             *table_units(),
             *_extra_seed_units("srcp"),
-            *(preset_unit(m, s) for s in PRESET_SEEDS for m in TABLE_PRESETS)]
+            *(preset_unit(m, s) for s in PRESET_SEEDS for m in TABLE_PRESETS),
+            *exploration.units(Unit)]
 
 
 # --- the queue ----------------------------------------------------------------------------

@@ -27,6 +27,7 @@ import os
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -35,6 +36,10 @@ sys.path.insert(0, str(HERE))
 
 ONLINE_SMALL = {"hidden_dim": 256, "batch_size": 256}
 COVERAGE_AGENTS = ["random", "random_skill", "rnd", "apt", "proto", "aps"]
+DOMAINS = ["point_mass_maze", "walker"]
+STEPS, BINS = 30_000, 50  # env steps per dataset; cells per axis of the coverage grid
+DOWNSTREAM_DATA, DOWNSTREAM_METHODS, SEEDS = ["rnd", "random_skill"], ["srcp", "hilp"], [0, 1, 2]
+TRAIN_STEPS, BATCH_SIZE, EVAL_EPISODES, INFERENCE = 3000, 256, 5, 10_000
 
 
 def collect_one(domain: str, agent: str, steps: int, out: str, full: bool, seed: int = 0
@@ -91,14 +96,10 @@ def downstream(args, out: Path, pool) -> list:
     """(domain, data, method, seed, seconds, result path, tasks without reward) per run."""
     cells = [(d, data, m, s) for d in args.domains for data in args.downstream_data
              for m in args.methods for s in args.seeds]
-    from zero_shot_small import build_parser
-
     futures = {}
     for domain, data, method, seed in cells:
-        ns = build_parser().parse_args(
-            ["--domain", domain, "--steps", str(args.train_steps),
-             "--batch-size", str(args.batch_size), "--eval-episodes", str(args.eval_episodes),
-             "--inference-transitions", str(args.inference_transitions)])
+        ns = downstream_args(domain, args.train_steps, args.batch_size, args.eval_episodes,
+                             args.inference_transitions)
         folder = out / "zero_shot" / domain / data
         futures[(domain, data, method, seed)] = pool.submit(
             train_cell, ns, str(out / "data" / domain / data), method, seed, str(folder))
@@ -109,6 +110,16 @@ def downstream(args, out: Path, pool) -> list:
         print(f"{cell}: {seconds:.0f} s training" + (f"; no reward in the data for {missing}"
                                                      if missing else ""), flush=True)
     return rows
+
+
+def downstream_args(domain: str, train_steps: int = TRAIN_STEPS, batch_size: int = BATCH_SIZE,
+                    eval_episodes: int = EVAL_EPISODES, inference: int = INFERENCE):
+    """zero_shot_small.py's protocol on ``domain`` at these sizes."""
+    from zero_shot_small import build_parser
+
+    return build_parser().parse_args(
+        ["--domain", domain, "--steps", str(train_steps), "--batch-size", str(batch_size),
+         "--eval-episodes", str(eval_episodes), "--inference-transitions", str(inference)])
 
 
 def train_cell(ns, data: str, method: str, seed: int, folder: str):
@@ -128,7 +139,8 @@ def train_cell(ns, data: str, method: str, seed: int, folder: str):
         for task in srcp_gym.DOMAINS[ns.domain].tasks:
             try:
                 evaluate_run(run, tasks=[task], n_episodes=ns.eval_episodes,
-                             n_inference=ns.inference_transitions, progress_bar=False)
+                             n_inference=ns.inference_transitions,
+                             max_episode_steps=ns.max_episode_steps, progress_bar=False)
             except ValueError as exc:
                 if "rewards are equal" not in str(exc):
                     raise
@@ -140,21 +152,86 @@ def train_cell(ns, data: str, method: str, seed: int, folder: str):
     return seconds, (str(evals[-1]) if evals else None), missing
 
 
+# --- the evidence campaign's units (benchmarks/campaign.py) --------------------------------
+
+def encode_grid(grid: np.ndarray) -> list[str]:
+    """A visit-count grid as one line of counts per row: a small, readable result file."""
+    return [" ".join(map(str, row)) for row in np.asarray(grid).astype(int)]
+
+
+def decode_grid(rows: list[str]) -> np.ndarray:
+    return np.array([[int(c) for c in row.split()] for row in rows])
+
+
+def coverage_unit(unit: Any, domain: str, agent: str, work_name: str = "exploration") -> Any:
+    """One agent's dataset on ``domain`` (collected resumably) and its coverage."""
+    from srcp_gym.datasets.online import is_online_agent
+
+    online = is_online_agent(agent)
+
+    def run(work: Path) -> dict[str, Any]:
+        from srcp_gym.datasets.coverage import dataset_coverage
+
+        out = work / work_name
+        collected = collect_one(domain, agent, STEPS, str(out), full=False)
+        share, grid = dataset_coverage(out / "data" / domain / agent / "buffer", domain, BINS)
+        return {"domain": domain, "agent": agent, "steps": STEPS, "bins": BINS,
+                "share": share, "visits": encode_grid(grid),
+                "collect_seconds": collected["seconds"],
+                "agent_options": dict(ONLINE_SMALL) if online else {}}
+
+    return unit("exploration", f"coverage_{domain}_{agent}",
+                f"exploration/coverage_{'online' if online else 'scripted'}",
+                600 if online else 120, run)
+
+
+def downstream_unit(unit: Any, domain: str, data: str, method: str, seed: int,
+                    work_name: str = "exploration") -> Any:
+    """``method`` pretrained on ``data``'s dataset of ``domain`` with zero_shot_small's
+    protocol, evaluated task by task (a task without reward in the data is listed)."""
+    def run(work: Path) -> dict[str, Any]:
+        from srcp_sb3.evaluation import ZeroShotResult
+
+        out = work / work_name
+        collect_one(domain, data, STEPS, str(out), full=False)  # the coverage unit's data
+        ns = downstream_args(domain)
+        seconds, path, missing = train_cell(ns, str(out / "data" / domain / data), method,
+                                            seed, str(out / "zero_shot" / domain / data))
+        result = ZeroShotResult.load(path) if path else None
+        episodes = {} if result is None else result.returns
+        return {"domain": domain, "data": data, "method": method, "seed": seed,
+                "steps": ns.steps, "batch_size": ns.batch_size,
+                "eval_episodes": ns.eval_episodes,
+                "inference_transitions": ns.inference_transitions,
+                "returns": {t: float(np.mean(e)) for t, e in episodes.items()},
+                "episodes": episodes, "no_reward_tasks": missing, "train_seconds": seconds}
+
+    return unit("exploration", f"{domain}_{data}_{method}_s{seed}", f"exploration/{method}",
+                450 if method == "srcp" else 200, run)
+
+
+def units(unit: Any) -> list[Any]:
+    """Every agent's coverage on each domain, then the downstream runs seed by seed."""
+    return [*(coverage_unit(unit, d, a) for d in DOMAINS for a in COVERAGE_AGENTS),
+            *(downstream_unit(unit, d, data, m, s) for s in SEEDS for d in DOMAINS
+              for data in DOWNSTREAM_DATA for m in DOWNSTREAM_METHODS)]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--domains", nargs="+", default=["point_mass_maze", "walker"])
+    parser.add_argument("--domains", nargs="+", default=DOMAINS)
     parser.add_argument("--agents", nargs="+", default=COVERAGE_AGENTS)
-    parser.add_argument("--steps", type=int, default=30_000, help="env steps per dataset")
-    parser.add_argument("--bins", type=int, default=50)
+    parser.add_argument("--steps", type=int, default=STEPS, help="env steps per dataset")
+    parser.add_argument("--bins", type=int, default=BINS)
     parser.add_argument("--full-networks", action="store_true",
                         help="URLB's hidden 1024 / batch 1024 for the exploration agents")
-    parser.add_argument("--downstream-data", nargs="+", default=["rnd", "random_skill"])
-    parser.add_argument("--methods", nargs="+", default=["srcp", "hilp"])
-    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    parser.add_argument("--train-steps", type=int, default=3000)
-    parser.add_argument("--batch-size", type=int, default=256)
-    parser.add_argument("--eval-episodes", type=int, default=5)
-    parser.add_argument("--inference-transitions", type=int, default=10_000)
+    parser.add_argument("--downstream-data", nargs="+", default=DOWNSTREAM_DATA)
+    parser.add_argument("--methods", nargs="+", default=DOWNSTREAM_METHODS)
+    parser.add_argument("--seeds", nargs="+", type=int, default=SEEDS)
+    parser.add_argument("--train-steps", type=int, default=TRAIN_STEPS)
+    parser.add_argument("--batch-size", type=int, default=BATCH_SIZE)
+    parser.add_argument("--eval-episodes", type=int, default=EVAL_EPISODES)
+    parser.add_argument("--inference-transitions", type=int, default=INFERENCE)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--skip-downstream", action="store_true")
     parser.add_argument("--out", default="bench_runs/exploration")

@@ -37,7 +37,8 @@ PAGES = [REPO / "README.md", REPO / "benchmarks" / "twin" / "README.md",
          REPO / "docs" / "benchmarks" / "env-throughput.md",
          REPO / "docs" / "benchmarks" / "speed.md",
          REPO / "docs" / "benchmarks" / "methods.md",
-         REPO / "docs" / "benchmarks" / "soak.md"]
+         REPO / "docs" / "benchmarks" / "soak.md",
+         REPO / "docs" / "benchmarks" / "exploration.md"]
 BLOCK = re.compile(r"(<!-- results: (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /results -->)",
                    re.S)
 
@@ -1190,6 +1191,81 @@ def render_methods() -> str:
         machines_of(everything), "", commits_of(everything), ""])
 
 
+def render_exploration() -> str:
+    """Each exploration agent's coverage per domain (with its figure, drawn from the stored
+    visit counts), and SRCP and HILP zero-shot on RND against random-skill data: per task
+    mean ± std over seeds, "–" where the task's reward never appears in the data, and the
+    paired difference RND − random-skill by seed."""
+    import exploration
+
+    import srcp_gym
+    from srcp_gym.datasets.coverage import plot_coverage
+
+    units = load_units("exploration")
+    cover = {(u["domain"], u["agent"]): u for u in units.values() if "share" in u}
+    if not units:
+        return "Nothing landed yet: `python benchmarks/campaign.py --list` shows the units.\n"
+    lines = [f"Coverage: {exploration.STEPS} env steps per dataset (states), the share of a "
+             f"{exploration.BINS}×{exploration.BINS} grid visited; in brackets the collection "
+             "seconds on one core ('…': not landed yet):", "",
+             "| agent | " + " | ".join(exploration.DOMAINS) + " |",
+             "|" + " --- |" * (len(exploration.DOMAINS) + 1)]
+    for agent in exploration.COVERAGE_AGENTS:
+        cells = [f"{u['share']:.1%} ({u['collect_seconds']:.0f} s)"
+                 if (u := cover.get((d, agent))) else "…" for d in exploration.DOMAINS]
+        lines.append(f"| {agent} | " + " | ".join(cells) + " |")
+    lines.append("")
+    for domain in exploration.DOMAINS:
+        grids = {a: exploration.decode_grid(u["visits"]) for a in exploration.COVERAGE_AGENTS
+                 if (u := cover.get((domain, a)))}
+        if grids and (path := figure_path(f"exploration_coverage_{domain}.png")):
+            plot_coverage(grids, domain, path)
+        if grids:
+            lines += [f"![{domain} coverage](exploration_coverage_{domain}.png)", ""]
+    runs = [u for u in units.values() if "returns" in u]
+    if runs:
+        first = runs[0]
+        lines += [f"Downstream: SRCP and HILP with zero_shot_small.py's protocol "
+                  f"({first['steps']} steps at batch {first['batch_size']}, "
+                  f"{first['eval_episodes']} episodes per task, z from "
+                  f"{first['inference_transitions']} labelled transitions); mean ± std over "
+                  "seeds; '–': the task's reward never appears in the data, so no skill can "
+                  "be inferred.", ""]
+    for domain in exploration.DOMAINS:
+        here = [u for u in runs if u["domain"] == domain]
+        if not here:
+            continue
+        tasks = list(srcp_gym.DOMAINS[domain].tasks)
+        lines += [f"**{domain}**", "", "| data | method | " + " | ".join(tasks)
+                  + " | average | seeds | s/run |", "|" + " --- |" * (len(tasks) + 5)]
+        averages: dict[tuple[str, str], dict[int, float]] = {}
+        for data in exploration.DOWNSTREAM_DATA:
+            for method in exploration.DOWNSTREAM_METHODS:
+                cell = [u for u in here if (u["data"], u["method"]) == (data, method)]
+                if not cell:
+                    continue
+                per = {t: [u["returns"][t] for u in cell if t in u["returns"]] for t in tasks}
+                full = [u for u in cell if set(tasks) <= set(u["returns"])]
+                averages[(data, method)] = {u["seed"]: _avg(u["returns"]) for u in full}
+                avg = (f"{np.mean(list(averages[(data, method)].values())):.1f}"
+                       if len(full) == len(cell) else "–")
+                lines.append(f"| {data} | {method.upper()} | " + " | ".join(
+                    f"{np.mean(v):.1f} ± {np.std(v):.1f}" if v else "–" for v in per.values())
+                    + f" | {avg} | {len(cell)} | "
+                    f"{np.mean([u['train_seconds'] for u in cell]):.0f} |")
+        lines.append("")
+        for method in exploration.DOWNSTREAM_METHODS:
+            a, b = (averages.get((d, method), {}) for d in exploration.DOWNSTREAM_DATA)
+            paired = [a[s] - b[s] for s in sorted(set(a) & set(b))]
+            if paired:
+                lines += [f"{method.upper()} on {domain}, "
+                          f"{exploration.DOWNSTREAM_DATA[0]} − "
+                          f"{exploration.DOWNSTREAM_DATA[1]} data, paired by seed: "
+                          f"{mean_ci(paired)} (n = {len(paired)}).", ""]
+    everything = list(units.values())
+    return "\n".join([*lines, machines_of(everything), "", commits_of(everything), ""])
+
+
 def render_readme_summary() -> str:
     """The README's rows for the campaign's results so far, each with its n and page."""
     rows = ["| campaign result | so far | page |", "| --- | --- | --- |"]
@@ -1307,6 +1383,23 @@ def render_readme_summary() -> str:
                     f"{len(presets)} of {len(campaign.TABLE_PRESETS) * len(campaign.PRESET_SEEDS)}"
                     f" runs ({len(done)} presets); the ranking with SRCP, HILP and FB on the "
                     "page | [every method](docs/benchmarks/methods.md) |")
+    expl = load_units("exploration")
+    if expl:
+        import exploration
+
+        cover = [u for u in expl.values() if "share" in u]
+        best = {d: max((u for u in cover if u["domain"] == d), key=lambda u: u["share"])
+                for d in dict.fromkeys(u["domain"] for u in cover)}
+        n_cover = len(exploration.DOMAINS) * len(exploration.COVERAGE_AGENTS)
+        n_runs = (len(exploration.DOMAINS) * len(exploration.DOWNSTREAM_DATA)
+                  * len(exploration.DOWNSTREAM_METHODS) * len(exploration.SEEDS))
+        rows.append(f"| exploration agents' coverage ({exploration.STEPS} env steps per "
+                    "dataset, states) and SRCP, HILP on their data | most coverage: "
+                    + (", ".join(f"{d} {u['agent']} {u['share']:.1%}" for d, u in best.items())
+                       or "none yet")
+                    + f" ({len(cover)} of {n_cover} datasets); "
+                    f"{sum('returns' in u for u in expl.values())} of {n_runs} downstream "
+                    "runs | [exploration data](docs/benchmarks/exploration.md) |")
     import stability
 
     stab = load_units("stability")
@@ -1343,6 +1436,7 @@ RENDERERS: dict[str, Callable[[], str]] = {
     "twin_states": render_twin_states, "twin_why": render_twin_why,
     "equivalence": render_equivalence, "env_throughput": render_env_throughput,
     "speed": render_speed, "methods": render_methods, "soak": render_soak,
+    "exploration": render_exploration,
     "equivalence_long": render_equivalence_long,
     "twin_pixels": render_twin_pixels, "pixel_curves": render_pixel_curves,
     "pixel_table": render_pixel_table,

@@ -109,9 +109,10 @@ def train_run(args, data: str, method: str, seed: int, out: str) -> tuple[float,
         pretrain(cfg, run, resume=(run / "config.json").exists(), progress_bar=False,
                  verbose=0)
         seconds = done_before + time.perf_counter() - t
+        from srcp_gym.atomic import write_json_atomic
         from srcp_sb3.common.hardware import machine
 
-        timing.write_text(json.dumps({"seconds": seconds, "machine": machine()}))
+        write_json_atomic(timing, {"seconds": seconds, "machine": machine()})
     return json.loads(timing.read_text())["seconds"], run
 
 
