@@ -247,6 +247,21 @@ SPEED_METHODS, SPEED_BATCHES = ("srcp", "hilp", "fb"), (64, 256)
 SPEED_STEPS, SPEED_WARMUP, SPEED_ROUNDS = 3, 1, 2
 
 
+def _train_step(work: Path, tag: str, argv: list[str], authors: bool) -> dict[str, Any]:
+    """``train_step.py`` with ``argv`` (one thread), beside the authors' agents where
+    ``authors`` (it times them on pixels only); its JSON record."""
+    import train_step
+
+    if authors and not all(os.environ.get(k) for k in ("SRCP_AUTHORS_PYTHON",
+                                                        "SRCP_AUTHORS_SRC")):
+        raise SystemExit("this unit times the authors' agents beside ours: set "
+                         "SRCP_AUTHORS_PYTHON and SRCP_AUTHORS_SRC "
+                         "(benchmarks/twin/setup_authors.sh)")
+    out = work / f"{tag}.json"
+    train_step.main([*argv, "--threads", "1", "--json", str(out)])
+    return json.loads(out.read_text())
+
+
 def speed_unit(precision: str = "fp32") -> Unit:
     """``train_step.py`` beside the authors' agents on this CPU family, one thread: our
     update time in ``precision`` against theirs in fp32, rounds alternating the sides."""
@@ -255,19 +270,11 @@ def speed_unit(precision: str = "fp32") -> Unit:
     capability = torch.backends.cpu.get_cpu_capability()
 
     def run(work: Path) -> dict[str, Any]:
-        import train_step
-
-        authors = {k: os.environ.get(k) for k in ("SRCP_AUTHORS_PYTHON", "SRCP_AUTHORS_SRC")}
-        if not all(authors.values()):
-            raise SystemExit("the speed unit times the authors' agents beside ours: set "
-                             "SRCP_AUTHORS_PYTHON and SRCP_AUTHORS_SRC "
-                             "(benchmarks/twin/setup_authors.sh)")
-        out = work / f"speed_{capability}_{precision}.json"
-        train_step.main(["--methods", *SPEED_METHODS, "--batch-sizes", *map(str, SPEED_BATCHES),
-                         "--steps", str(SPEED_STEPS), "--warmup", str(SPEED_WARMUP), "--rounds",
-                         str(SPEED_ROUNDS), "--threads", "1", "--precision", precision,
-                         "--json", str(out)])
-        record = json.loads(out.read_text())
+        record = _train_step(
+            work, f"speed_{capability}_{precision}",
+            ["--methods", *SPEED_METHODS, "--batch-sizes", *map(str, SPEED_BATCHES),
+             "--steps", str(SPEED_STEPS), "--warmup", str(SPEED_WARMUP), "--rounds",
+             str(SPEED_ROUNDS), "--precision", precision], authors=True)
         return {"capability": capability, "precision": precision, "threads": 1,
                 "steps": SPEED_STEPS, "warmup": SPEED_WARMUP, "rounds": SPEED_ROUNDS,
                 "ours": record["ours"], "authors": record["authors"]}
@@ -275,6 +282,53 @@ def speed_unit(precision: str = "fp32") -> Unit:
     name = capability + ("" if precision == "fp32" else f"_{precision}")
     return Unit("speed", name, f"speed/{precision}", 900, run,
                 needs="native_bf16" if precision == "bf16" else None)
+
+
+ROOFLINE_BATCH = 64
+
+
+def roofline_unit() -> Unit:
+    """FLOPs of one update on both sides (one counting rule, ``flops.py``), this CPU
+    family's measured fp32 peak, the share of it each side's step reaches, and one SRCP
+    step's top ops (``train_step.py --roofline --profile``, pixels, one thread)."""
+    import torch
+
+    capability = torch.backends.cpu.get_cpu_capability()
+
+    def run(work: Path) -> dict[str, Any]:
+        record = _train_step(
+            work, f"roofline_{capability}",
+            ["--methods", *SPEED_METHODS, "--batch-sizes", str(ROOFLINE_BATCH), "--steps",
+             str(SPEED_STEPS), "--warmup", str(SPEED_WARMUP), "--roofline", "--profile"],
+            authors=True)
+        return {"capability": capability, "batch": ROOFLINE_BATCH, "threads": 1,
+                "steps": SPEED_STEPS, "ours": record["ours"], "authors": record["authors"]}
+
+    return Unit("roofline", capability, "roofline", 600, run)
+
+
+#: The state path at zero_shot_small's sizes: batch 256, its 256-wide networks.
+STATE_PATH_BATCH, STATE_PATH_STEPS, STATE_PATH_ROUNDS = 256, 10, 2
+STATE_PATH_TARGET = 1.5  # SRCP's step within 1.5× HILP's
+
+
+def state_path_unit() -> Unit:
+    """Our SRCP, HILP and FB per step on states (``train_step.py --obs-type states
+    --roofline``, one thread, rounds alternating), with each step's FLOPs."""
+    import torch
+
+    capability = torch.backends.cpu.get_cpu_capability()
+
+    def run(work: Path) -> dict[str, Any]:
+        record = _train_step(
+            work, f"state_path_{capability}",
+            ["--obs-type", "states", "--methods", *SPEED_METHODS, "--batch-sizes",
+             str(STATE_PATH_BATCH), "--steps", str(STATE_PATH_STEPS), "--warmup", "2",
+             "--rounds", str(STATE_PATH_ROUNDS), "--roofline"], authors=False)
+        return {"capability": capability, "batch": STATE_PATH_BATCH, "threads": 1,
+                "steps": STATE_PATH_STEPS, "rounds": STATE_PATH_ROUNDS, "ours": record["ours"]}
+
+    return Unit("state_path", capability, "state_path", 240, run)
 
 
 def soak_unit() -> Unit:
@@ -781,7 +835,7 @@ def all_units() -> list[Unit]:
     confirms = [u for u in stable if u.name.startswith("confirm_")]
     return [equivalence_unit(), portable_equivalence_unit(), equivalence_long_unit(),
             self_divergence_unit(), env_throughput_unit(), speed_unit(), speed_unit("bf16"),
-            soak_unit(),
+            soak_unit(), roofline_unit(), state_path_unit(),
             *(twin_states(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *(twin_cross(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *_extra_seed_units("fb"),  # the gap the controls left unexplained first

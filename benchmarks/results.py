@@ -572,6 +572,84 @@ def render_speed() -> str:
                       commits_of(list(units.values())), ""])
 
 
+def _flop_share(unit: dict[str, Any], method: str) -> float | None:
+    """Our FLOPs per step as a share of the authors' for ``method`` (None: not counted)."""
+    ours = [r["gflop_per_step"] for r in unit["ours"] if r["method"] == method]
+    theirs = [a.get("gflop_per_step") for a in unit["authors"] if a["method"] == method]
+    return ours[0] / theirs[0] if ours and ours[0] and theirs and theirs[0] else None
+
+
+def render_roofline() -> str:
+    """Per CPU family: FLOPs per update on both sides, achieved GFLOP/s and its share of the
+    peak measured in the same run, our FLOPs as a share of theirs, and one SRCP step's top
+    ops by self time."""
+    from train_step import ROOFLINE_HEADER, profile_table, roofline_rows
+
+    units = load_units("roofline")
+    if not units:
+        return "No unit has finished yet: `python benchmarks/campaign.py` runs them.\n"
+    parts = []
+    for _, unit in sorted(units.items()):
+        peak = unit["ours"][0]["peak_gflops"]
+        shares = {m: v for m in dict.fromkeys(r["method"] for r in unit["ours"])
+                  if (v := _flop_share(unit, m)) is not None}
+        parts += [f"**{unit['capability']}**, batch {unit['batch']}, fp32, {unit['threads']} "
+                  f"thread, {unit['steps']} timed steps; this run's peak: "
+                  f"{peak['matmul']:.0f} GFLOP/s (2048² matmul), {peak['conv']:.0f} GFLOP/s "
+                  "(the encoder's convolutions, batch 256):", "", ROOFLINE_HEADER,
+                  *roofline_rows(unit["ours"], unit["authors"], peak), "",
+                  "Our FLOPs per update as a share of the authors': "
+                  + ", ".join(f"{m.upper()} {100 * v:.0f}%" for m, v in shares.items()) + ".",
+                  ""]
+        profiled = [r for r in unit["ours"] if r.get("profile")]
+        if profiled:
+            r = profiled[0]
+            parts += [f"One {r['method'].upper()} update, batch {r['batch']}: the top ops by "
+                      "self time:", "", profile_table(r["profile"]), ""]
+    return "\n".join([*parts, machines_of(list(units.values())), "",
+                      commits_of(list(units.values())), ""])
+
+
+def state_path_ratios(unit: dict[str, Any], method: str, base: str = "hilp") -> list[float]:
+    """``method``'s ms per step over ``base``'s, round by round (the rounds alternate)."""
+    def ms(m: str) -> dict[int, float]:
+        return {r["round"]: r["ms_median"] for r in unit["ours"] if r["method"] == m}
+
+    a, b = ms(method), ms(base)
+    return [a[k] / b[k] for k in sorted(set(a) & set(b))]
+
+
+def render_state_path() -> str:
+    """Per CPU family: our ms and FLOPs per step on states at zero_shot_small's sizes, and
+    each method's time against HILP's (SRCP's target: within 1.5×)."""
+    import campaign
+
+    units = load_units("state_path")
+    if not units:
+        return "No unit has finished yet: `python benchmarks/campaign.py` runs them.\n"
+    parts = []
+    for _, unit in sorted(units.items()):
+        methods = list(dict.fromkeys(r["method"] for r in unit["ours"]))
+        parts += [f"**{unit['capability']}**, batch {unit['batch']}, fp32, {unit['threads']} "
+                  f"thread, {unit['steps']} timed steps, {unit['rounds']} rounds (median):", "",
+                  "| method | ms / step | GFLOP / step | time / HILP's (range over rounds) |",
+                  "| --- | --- | --- | --- |"]
+        for m in methods:
+            rows = [r for r in unit["ours"] if r["method"] == m]
+            ms = np.median([r["ms_median"] for r in rows])
+            flops = rows[0].get("gflop_per_step")
+            parts.append(f"| {m.upper()} | {ms:.0f} | "
+                         + (f"{flops:.2f}" if flops is not None else "–")
+                         + f" | {np.median(r := state_path_ratios(unit, m)):.2f} "
+                         f"({min(r):.2f}–{max(r):.2f}) |")
+        ratio = float(np.median(state_path_ratios(unit, "srcp")))
+        parts += ["", f"SRCP's step is {ratio:.2f}× HILP's: the ≤ "
+                  f"{campaign.STATE_PATH_TARGET:g}× target is "
+                  f"{'met' if ratio <= campaign.STATE_PATH_TARGET else 'not met'}.", ""]
+    return "\n".join([*parts, machines_of(list(units.values())), "",
+                      commits_of(list(units.values())), ""])
+
+
 def _soak_base(unit: dict[str, Any]) -> float:
     """The resident memory the soak's bound is relative to: its first sample after the
     warm-up."""
@@ -1268,6 +1346,8 @@ def render_exploration() -> str:
 
 def render_readme_summary() -> str:
     """The README's rows for the campaign's results so far, each with its n and page."""
+    import campaign
+
     rows = ["| campaign result | so far | page |", "| --- | --- | --- |"]
     eq = load_units("equivalence")
     if eq:
@@ -1309,6 +1389,20 @@ def render_readme_summary() -> str:
                     f"≥ {SPEED_TARGET:g}×) | " + ", ".join(cells)
                     + f" (n = {unit['rounds']} rounds) | [training speed]"
                     "(docs/benchmarks/speed.md) |")
+    for capability, u in sorted(load_units("roofline").items()):
+        shares = {m: v for m in dict.fromkeys(r["method"] for r in u["ours"])
+                  if (v := _flop_share(u, m)) is not None}
+        rows.append(f"| FLOPs of our update as a share of the authors' (pixels, batch "
+                    f"{u['batch']}, {capability}) | "
+                    + ", ".join(f"{m.upper()} {100 * v:.0f}%" for m, v in shares.items())
+                    + " | [training speed](docs/benchmarks/speed.md) |")
+    for capability, u in sorted(load_units("state_path").items()):
+        r = state_path_ratios(u, "srcp")
+        ratio = float(np.median(r))
+        rows.append(f"| SRCP's update time against HILP's on states ({capability}, batch "
+                    f"{u['batch']}; target ≤ {campaign.STATE_PATH_TARGET:g}×) | {ratio:.2f}× "
+                    f"({'met' if ratio <= campaign.STATE_PATH_TARGET else 'not met'}; n = "
+                    f"{len(r)} rounds) | [training speed](docs/benchmarks/speed.md) |")
     for capability, u in sorted(load_units("soak").items()):
         rows.append(f"| resident memory over {u['steps']} tiny SRCP pixel steps ({capability}) "
                     f"| {100 * u['growth_after_warmup']:+.2f}% after the warm-up (bound "
@@ -1347,8 +1441,6 @@ def render_readme_summary() -> str:
                     + (f"; ours with the authors' target timing − theirs: "
                        f"{mean_ci([p - t for p, _, t in timed.values()])} (n = {len(timed)})"
                        if timed else "") + " | [twins](docs/benchmarks/twin.md) |")
-    import campaign
-
     curves = [k for k in load_units("pixel_curves") if k not in ("random", "step_time")]
     planned = sum(len(b) for b in campaign.curve_plan(campaign.curve_methods()).values())
     rows.append(f"| Pixel learning curves (SRCP, HILP, FB, every {campaign.CURVE_BUDGETS[0]} "
@@ -1436,7 +1528,8 @@ RENDERERS: dict[str, Callable[[], str]] = {
     "twin_states": render_twin_states, "twin_why": render_twin_why,
     "equivalence": render_equivalence, "env_throughput": render_env_throughput,
     "speed": render_speed, "methods": render_methods, "soak": render_soak,
-    "exploration": render_exploration,
+    "exploration": render_exploration, "roofline": render_roofline,
+    "state_path": render_state_path,
     "equivalence_long": render_equivalence_long,
     "twin_pixels": render_twin_pixels, "pixel_curves": render_pixel_curves,
     "pixel_table": render_pixel_table,

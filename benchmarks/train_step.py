@@ -172,17 +172,33 @@ def peak_gflops(device: str = "cpu", repeats: int = 5) -> dict[str, float]:
             "conv": rate(lambda: (F.conv2d(x1, w1, stride=2), F.conv2d(x2, w2)), conv_flops)}
 
 
-def profile_step(model, batch: int, rows: int = 15) -> str:
-    """The top ``rows`` ops of one gradient step by self time (``torch.profiler``)."""
+def profile_step(model, batch: int, rows: int = 15) -> dict:
+    """The top ``rows`` ops of one gradient step by self time (``torch.profiler``): each op's
+    self milliseconds and calls, and the step's self time in all."""
     from torch.profiler import ProfilerActivity, profile
 
     activities = [ProfilerActivity.CPU]
-    if model.device.type == "cuda":
+    cuda = model.device.type == "cuda"
+    if cuda:
         activities.append(ProfilerActivity.CUDA)
     with profile(activities=activities) as prof:
         model.train(gradient_steps=1, batch_size=batch)
-    key = "self_cuda_time_total" if model.device.type == "cuda" else "self_cpu_time_total"
-    return prof.key_averages().table(sort_by=key, row_limit=rows)
+    attr = "self_device_time_total" if cuda else "self_cpu_time_total"
+    events = sorted(prof.key_averages(), key=lambda e: -getattr(e, attr))
+    return {"device": "cuda" if cuda else "cpu",
+            "total_ms": sum(getattr(e, attr) for e in events) / 1000,
+            "ops": [{"op": e.key, "self_ms": getattr(e, attr) / 1000, "calls": e.count}
+                    for e in events[:rows]]}
+
+
+def profile_table(profile: dict) -> str:
+    """:func:`profile_step`'s record as a markdown table."""
+    total, device = profile["total_ms"], profile["device"].upper()
+    return "\n".join([f"| op | self {device} | share | calls |", "| --- | --- | --- | --- |",
+                      *(f"| `{o['op']}` | {o['self_ms']:.1f} ms | "
+                        f"{100 * o['self_ms'] / total:.1f}% | {o['calls']} |"
+                        for o in profile["ops"]),
+                      "", f"Self {device} time in all: {total / 1000:.3f} s."])
 
 
 def run_single(method: str, batch: int, steps: int, warmup: int, device: str,
@@ -298,27 +314,23 @@ def theirs(args, method: str, batch: int) -> dict:
     return _result(cmd, {**os.environ, "SRCP_AUTHORS_SRC": os.path.expanduser(args.authors_src)})
 
 
-def print_roofline(args, results: list[dict], authors: list[dict]) -> None:
-    """FLOPs per step, achieved GFLOP/s, and their share of this machine's peak (measured
-    here, in this process, at the same thread count)."""
-    import torch
+ROOFLINE_HEADER = ("| method | batch | variant | GFLOP / step (ours / theirs) | ms / step (ours / "
+                   "theirs) | GFLOP/s (ours / theirs) | share of the matmul peak (ours / "
+                   "theirs) |\n| --- | --- | --- | --- | --- | --- | --- |")
 
-    if args.threads:
-        torch.set_num_threads(args.threads)
-    peak = peak_gflops(args.device)
-    print(f"\nRoofline: peak fp32 {peak['matmul']:.0f} GFLOP/s (2048² matmul), "
-          f"{peak['conv']:.0f} GFLOP/s (the encoder's convolutions, batch 256)")
-    print("| method | batch | variant | GFLOP / step (ours / theirs) | ms / step (ours / theirs) "
-          "| GFLOP/s (ours / theirs) | share of the matmul peak (ours / theirs) |")
-    print("| --- | --- | --- | --- | --- | --- | --- |")
 
+def roofline_rows(results: list[dict], authors: list[dict], peak: dict[str, float]
+                  ) -> list[str]:
+    """One markdown row per (method, batch, variant) that counted its FLOPs: FLOPs, the
+    median time over rounds, the rate and its share of ``peak``'s matmul rate, ours / the
+    authors' (their row of the same method and batch, where timed)."""
     def cells(flops: float | None, ms: float) -> tuple[str, str, str, str]:
         if flops is None:
             return "-", f"{ms:.0f}", "-", "-"
         rate = flops / (ms / 1000)
         return f"{flops:.1f}", f"{ms:.0f}", f"{rate:.1f}", f"{100 * rate / peak['matmul']:.0f} %"
 
-    seen = set()
+    rows, seen = [], set()
     for r in results:
         key = (r["method"], r["batch"], r["variant"])
         if key in seen or r.get("gflop_per_step") is None:
@@ -331,8 +343,24 @@ def print_roofline(args, results: list[dict], authors: list[dict]) -> None:
         theirs_cells = (cells(ref[0].get("gflop_per_step"),
                               statistics.median(a["median_ms"] for a in ref))
                         if ref else ("-",) * 4)
-        print(f"| {r['method']} | {r['batch']} | {r['variant']} | "
-              + " | ".join(f"{o} / {t}" for o, t in zip(ours_cells, theirs_cells)) + " |")
+        rows.append(f"| {r['method']} | {r['batch']} | {r['variant']} | "
+                    + " | ".join(f"{o} / {t}" for o, t in zip(ours_cells, theirs_cells))
+                    + " |")
+    return rows
+
+
+def print_roofline(args, results: list[dict], authors: list[dict]) -> None:
+    """FLOPs per step, achieved GFLOP/s, and their share of this machine's peak (measured
+    here, in this process, at the same thread count)."""
+    import torch
+
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    peak = peak_gflops(args.device)
+    print(f"\nRoofline: peak fp32 {peak['matmul']:.0f} GFLOP/s (2048² matmul), "
+          f"{peak['conv']:.0f} GFLOP/s (the encoder's convolutions, batch 256)")
+    print(ROOFLINE_HEADER)
+    print("\n".join(roofline_rows(results, authors, peak)))
     for r in results:
         r["peak_gflops"] = peak
 
@@ -434,7 +462,7 @@ def main(argv: list[str] | None = None) -> int:
     for r in results:
         if r.get("profile") and r["round"] == 0:
             print(f"\nOne {r['method']} step, batch {r['batch']}, {r['variant']}: top ops by "
-                  f"self time\n{r['profile']}")
+                  f"self time\n{profile_table(r['profile'])}")
     from srcp_sb3.common.hardware import machine, machine_line
 
     if results:

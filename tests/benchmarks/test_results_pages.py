@@ -814,6 +814,39 @@ def test_speed_page_pairs_each_round_of_ours_with_the_authors_same_round(results
         campaign.speed_unit().run(results_dir)
 
 
+def test_roofline_page_shares_flops_and_peak_and_the_state_path_pairs_rounds(results_dir):
+    """The roofline unit's rate is FLOPs over the median ms against the run's own peak, our
+    FLOPs a share of theirs; the state path's SRCP/HILP ratio is taken round by round."""
+    peak = {"matmul": 100.0, "conv": 80.0}
+    profile = {"device": "cpu", "total_ms": 200.0,
+               "ops": [{"op": "aten::mm", "self_ms": 50.0, "calls": 97}]}
+    results.write_unit("roofline", "AVX2", {
+        "capability": "AVX2", "batch": 64, "threads": 1, "steps": 3,
+        "ours": [{"method": "srcp", "batch": 64, "variant": "fp32", "round": 0,
+                  "ms_median": 1000.0, "gflop_per_step": 45.0, "peak_gflops": peak,
+                  "profile": profile}],
+        "authors": [{"method": "srcp", "batch": 64, "round": 0, "median_ms": 2000.0,
+                     "gflop_per_step": 50.0}]})
+    text = results.render_roofline()
+    assert "| srcp | 64 | fp32 | 45.0 / 50.0 | 1000 / 2000 | 45.0 / 25.0 | 45 % / 25 % |" \
+        in text
+    assert "as a share of the authors': SRCP 90%." in text and "100 GFLOP/s (2048²" in text
+    assert "| `aten::mm` | 50.0 ms | 25.0% | 97 |" in text  # the profile's share of the step
+    ours = [{"method": m, "round": r, "ms_median": ms, "gflop_per_step": 1.0}
+            for m, r, ms in (("srcp", 0, 30.0), ("srcp", 1, 60.0), ("hilp", 0, 10.0),
+                             ("hilp", 1, 40.0))]
+    results.write_unit("state_path", "AVX2", {"capability": "AVX2", "batch": 256, "threads": 1,
+                                              "steps": 10, "rounds": 2, "ours": ours})
+    assert results.state_path_ratios(results.load_units("state_path")["AVX2"], "srcp") == \
+        [3.0, 1.5]
+    states = results.render_state_path()
+    assert "| SRCP | 45 | 1.00 | 2.25 (1.50–3.00) |" in states
+    assert "SRCP's step is 2.25× HILP's: the ≤ 1.5× target is not met." in states
+    summary = results.render_readme_summary()
+    assert "(pixels, batch 64, AVX2) | SRCP 90% |" in summary
+    assert "target ≤ 1.5×) | 2.25× (not met; n = 2 rounds) |" in summary
+
+
 def test_methods_page_ranks_every_preset_beside_the_confirmations_runs(results_dir):
     """The every-method table joins the presets' units with the confirmation's SRCP, HILP
     and FB and the random-action units of the same seeds, best average first, and says
