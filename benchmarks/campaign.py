@@ -788,24 +788,45 @@ TABLE_PRESETS = ("sf_lap", "sf_cl", "sf_ae", "sf_lra_sr", "sf_fdm", "hilp_taco",
 PRESET_SEEDS, PRESET_STEPS = (0, 1, 2), 3000
 
 
-def preset_unit(method: str, seed: int) -> Unit:
-    """One preset and seed with zero_shot_small.py's protocol (the stability study's data)."""
+def _protocol_run(method: str, seed: int, steps: int, folder: str,
+                  precision: str = "fp32") -> Callable[[Path], dict[str, Any]]:
+    """One method and seed with zero_shot_small.py's protocol on the stability study's data,
+    its run folder under ``work / folder``."""
     def run(work: Path) -> dict[str, Any]:
         import stability
         from zero_shot_small import train_and_evaluate
 
         from srcp_sb3.evaluation import ZeroShotResult
 
-        args = stability.protocol_args(method, PRESET_STEPS)
+        args = stability.protocol_args(method, steps)
+        args.precision = precision
         seconds, path = train_and_evaluate(args, str(stability.states_data(work)), method,
-                                           seed, str(work / "methods"))
+                                           seed, str(work / folder))
         result = ZeroShotResult.load(path)
-        return {"method": method, "seed": seed, "steps": PRESET_STEPS,
+        return {"method": method, "seed": seed, "steps": steps, "precision": precision,
                 "returns": {t: result.mean(t) for t in result.returns},
                 "episodes": result.returns, "train_seconds": seconds}
 
+    return run
+
+
+def preset_unit(method: str, seed: int) -> Unit:
+    """One preset and seed with zero_shot_small.py's protocol (the stability study's data)."""
     return Unit("methods", f"{method}_s{seed}", f"methods/{method}",
-                1500 if method.startswith("srcp") else 400, run)
+                1500 if method.startswith("srcp") else 400,
+                _protocol_run(method, seed, PRESET_STEPS, "methods"))
+
+
+#: The bf16 quality gate: SRCP, HILP and FB in bf16 with the confirmation's protocol, seeds
+#: and budget, against its fp32 runs of the same seeds (where bf16 is native).
+GATE_METHODS, GATE_STEPS = ("srcp", "hilp", "fb"), 3000
+
+
+def bf16_gate_unit(method: str, seed: int) -> Unit:
+    return Unit("bf16_gate", f"{method}_s{seed}", f"bf16_gate/{method}",
+                {"srcp": 400, "hilp": 200, "fb": 150}[method],
+                _protocol_run(method, seed, GATE_STEPS, "bf16_gate", "bf16"),
+                needs="native_bf16")
 
 
 def _extra_seed_units(method: str) -> list[Unit]:
@@ -816,11 +837,11 @@ def _extra_seed_units(method: str) -> list[Unit]:
 def all_units() -> list[Unit]:
     """The queue, in order: this CPU family's equivalence checks (3 updates of every case,
     with its own kernels and with portable ones; 1000 on states at the twins' sizes), its
-    env throughput, its update time beside the authors' (fp32; bf16 where native) and the
-    memory soak; the
-    state twins seed by seed (so a partial campaign has every method), their
-    cross-evaluations, FB's extra seeds, the control cells (another stream; the authors'
-    target timing); the pixel twins; the stability screen and diagnosis (states, then
+    env throughput, its update time beside the authors' (fp32; bf16 where native), the
+    memory soak, the roofline and the state path; the state twins seed by seed (so a partial
+    campaign has every method), their cross-evaluations, FB's extra seeds, the control cells
+    (another stream; the authors' target timing); the pixel twins (in bf16 too where native,
+    and the bf16 quality gate on states); the stability screen and diagnosis (states, then
     pixels); the pixel twins with the authors' target timing; HILP's extra seeds (its
     five-seed gap, chance at ten); the stability confirmation; the pixel learning curves
     (budget by budget); the table at the budget where a method leaves random, once the curves
@@ -843,6 +864,7 @@ def all_units() -> list[Unit]:
             *(twin_timing(m, s) for s in TWIN_SEEDS for m in TIMED_METHODS),
             *(twin_pixels(s) for s in PIXEL_TWIN_SEEDS),
             *(twin_pixels(s, "bf16") for s in PIXEL_TWIN_SEEDS),
+            *(bf16_gate_unit(m, s) for s in stability.CONFIRM_SEEDS for m in GATE_METHODS),
             *(u for u in stable if u.name.startswith("screen_")),
             *(u for u in stable if u not in confirms and not u.name.startswith("screen_")),
             *(twin_pixels(s, authors_timing=True) for s in PIXEL_TWIN_SEEDS),

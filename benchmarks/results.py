@@ -1344,6 +1344,55 @@ def render_exploration() -> str:
     return "\n".join([*lines, machines_of(everything), "", commits_of(everything), ""])
 
 
+def bf16_gate_pairs() -> dict[str, dict[int, tuple[float, float]]]:
+    """Per method, seed → (fp32 average, bf16 average): the gate's bf16 unit beside the
+    stability confirmation's fp32 run of the same protocol, seed and budget."""
+    import campaign
+
+    stab = load_units("stability")
+    pairs: dict[str, dict[int, tuple[float, float]]] = {}
+    for u in load_units("bf16_gate").values():
+        fp32 = stab.get(f"confirm_{u['method']}_s{u['seed']}_{campaign.GATE_STEPS}")
+        if fp32 is not None:
+            pairs.setdefault(u["method"], {})[u["seed"]] = (_avg(fp32["returns"]),
+                                                           _avg(u["returns"]))
+    return pairs
+
+
+def bf16_verdict(diffs: list[float]) -> str:
+    """"bf16 lower" when the paired interval of bf16 − fp32 lies below 0."""
+    from srcp_sb3.statistics import bootstrap_ci
+
+    if len(diffs) < MIN_CI:
+        return f"n < {MIN_CI}: no interval yet"
+    return "bf16 lower" if bootstrap_ci(np.asarray(diffs))[1] < 0 else "no loss found"
+
+
+def render_bf16_gate() -> str:
+    """bf16 against fp32 on walker states with the confirmation's protocol, paired by seed."""
+    import campaign
+
+    units = load_units("bf16_gate")
+    if not units:
+        return ("No unit has finished yet: they run on a CPU with native bf16 (AVX512-BF16 or "
+                "AMX); `python benchmarks/campaign.py --list` shows them.\n")
+    pairs = bf16_gate_pairs()
+    lines = [f"Walker states, {campaign.GATE_STEPS} steps, zero_shot_small.py's protocol; "
+             "fp32 is the stability confirmation's run of the same seed; averages over the "
+             "four tasks, 95% bootstrap CIs over seeds:", "",
+             "| method | fp32 | bf16 | bf16 − fp32, paired | seeds | verdict |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    for method in campaign.GATE_METHODS:
+        if not (got := pairs.get(method)):
+            continue
+        fp32, bf16 = zip(*got.values())
+        diffs = list(np.subtract(bf16, fp32))
+        lines.append(f"| {method.upper()} | {mean_ci(fp32)} | {mean_ci(bf16)} | "
+                     f"{mean_ci(diffs)} | {len(diffs)} | {bf16_verdict(diffs)} |")
+    everything = list(units.values())
+    return "\n".join([*lines, "", machines_of(everything), "", commits_of(everything), ""])
+
+
 def render_readme_summary() -> str:
     """The README's rows for the campaign's results so far, each with its n and page."""
     import campaign
@@ -1403,6 +1452,16 @@ def render_readme_summary() -> str:
                     f"{u['batch']}; target ≤ {campaign.STATE_PATH_TARGET:g}×) | {ratio:.2f}× "
                     f"({'met' if ratio <= campaign.STATE_PATH_TARGET else 'not met'}; n = "
                     f"{len(r)} rounds) | [training speed](docs/benchmarks/speed.md) |")
+    if gate := bf16_gate_pairs():
+        cells = []
+        for method, got in gate.items():
+            diffs = [b - a for a, b in got.values()]
+            cells.append(f"{method.upper()} {mean_ci(diffs)} ({bf16_verdict(diffs)}; "
+                         f"n = {len(diffs)})")
+        rows.append(f"| bf16 − fp32 zero-shot, paired by seed (walker states, "
+                    f"{campaign.GATE_STEPS} steps, a CPU with native bf16) | "
+                    + ", ".join(cells) + " | [training speed](docs/benchmarks/speed.md"
+                    "#bf16-quality-gate) |")
     for capability, u in sorted(load_units("soak").items()):
         rows.append(f"| resident memory over {u['steps']} tiny SRCP pixel steps ({capability}) "
                     f"| {100 * u['growth_after_warmup']:+.2f}% after the warm-up (bound "
@@ -1529,7 +1588,7 @@ RENDERERS: dict[str, Callable[[], str]] = {
     "equivalence": render_equivalence, "env_throughput": render_env_throughput,
     "speed": render_speed, "methods": render_methods, "soak": render_soak,
     "exploration": render_exploration, "roofline": render_roofline,
-    "state_path": render_state_path,
+    "state_path": render_state_path, "bf16_gate": render_bf16_gate,
     "equivalence_long": render_equivalence_long,
     "twin_pixels": render_twin_pixels, "pixel_curves": render_pixel_curves,
     "pixel_table": render_pixel_table,
