@@ -349,6 +349,44 @@ def soak_unit() -> Unit:
     return Unit("soak", capability, "soak", 420, run)
 
 
+MODEL_SIZE_METHODS = ("srcp", "hilp", "fb")
+
+
+def model_size_unit() -> Unit:
+    """The bytes of a full-size walker pixel model file (the authors' networks), with and
+    without the optimisers' states, after one update (Adam's states exist from then on),
+    beside the bytes of the networks' tensors (the target copies included)."""
+    def run(work: Path) -> dict[str, Any]:
+        import torch
+        from stable_baselines3.common.logger import configure
+        from train_step import SyntheticPixels, method_kwargs
+
+        from srcp_sb3 import SRCP
+
+        folder = work / "model_size"
+        folder.mkdir(parents=True, exist_ok=True)
+        rows = []
+        for method in MODEL_SIZE_METHODS:
+            model = SRCP("CnnPolicy", None, dataset=SyntheticPixels(), batch_size=8, seed=0,
+                         device="cpu", **method_kwargs(method))
+            model.set_logger(configure(None, []))
+            model.train(gradient_steps=1, batch_size=8)
+            row: dict[str, Any] = {"method": method, "network_bytes": sum(
+                t.numel() * t.element_size() for t in model.policy.state_dict().values()
+                if isinstance(t, torch.Tensor))}
+            for key, include in (("file_bytes", True), ("inference_file_bytes", False)):
+                path = folder / f"{method}_{key}.zip"
+                t = time.perf_counter()
+                model.save(path, include_optimizer=include)
+                row[key.replace("bytes", "save_s")] = time.perf_counter() - t
+                row[key] = path.stat().st_size
+                path.unlink()  # HILP's is 1.5 GB
+            rows.append(row)
+        return {"observations": "walker pixels, 9×64×64", "rows": rows}
+
+    return Unit("model_size", "pixels", "model_size", 120, run)
+
+
 #: Kernels every x86-64 CPU runs (torch's scalar ATen kernels, MKL and oneDNN at SSE4), set
 #: before torch loads, on both sides: another summation order than the host family's own.
 PORTABLE_KERNELS = {"ATEN_CPU_CAPABILITY": "default", "MKL_ENABLE_INSTRUCTIONS": "SSE4_2",
@@ -838,9 +876,10 @@ def all_units() -> list[Unit]:
     """The queue, in order: this CPU family's equivalence checks (3 updates of every case,
     with its own kernels and with portable ones; 1000 on states at the twins' sizes), its
     env throughput, its update time beside the authors' (fp32; bf16 where native), the
-    memory soak, the roofline and the state path; the state twins seed by seed (so a partial
-    campaign has every method), their cross-evaluations, FB's extra seeds, the control cells
-    (another stream; the authors' target timing); the pixel twins (in bf16 too where native,
+    memory soak, the roofline and the state path; the model files' size; the state twins
+    seed by seed (so a partial campaign has every method), their cross-evaluations, FB's
+    extra seeds, the control cells (another stream; the authors' target timing); the pixel
+    twins (in bf16 too where native,
     and the bf16 quality gate on states); the stability screen and diagnosis (states, then
     pixels); the pixel twins with the authors' target timing; HILP's extra seeds (its
     five-seed gap, chance at ten); the stability confirmation; the pixel learning curves
@@ -856,7 +895,7 @@ def all_units() -> list[Unit]:
     confirms = [u for u in stable if u.name.startswith("confirm_")]
     return [equivalence_unit(), portable_equivalence_unit(), equivalence_long_unit(),
             self_divergence_unit(), env_throughput_unit(), speed_unit(), speed_unit("bf16"),
-            soak_unit(), roofline_unit(), state_path_unit(),
+            soak_unit(), roofline_unit(), state_path_unit(), model_size_unit(),
             *(twin_states(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *(twin_cross(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *_extra_seed_units("fb"),  # the gap the controls left unexplained first

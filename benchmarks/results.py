@@ -38,7 +38,7 @@ PAGES = [REPO / "README.md", REPO / "benchmarks" / "twin" / "README.md",
          REPO / "docs" / "benchmarks" / "speed.md",
          REPO / "docs" / "benchmarks" / "methods.md",
          REPO / "docs" / "benchmarks" / "soak.md",
-         REPO / "docs" / "benchmarks" / "exploration.md"]
+         REPO / "docs" / "benchmarks" / "exploration.md", REPO / "docs" / "agent.md"]
 BLOCK = re.compile(r"(<!-- results: (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /results -->)",
                    re.S)
 
@@ -646,6 +646,28 @@ def render_state_path() -> str:
         parts += ["", f"SRCP's step is {ratio:.2f}× HILP's: the ≤ "
                   f"{campaign.STATE_PATH_TARGET:g}× target is "
                   f"{'met' if ratio <= campaign.STATE_PATH_TARGET else 'not met'}.", ""]
+    return "\n".join([*parts, machines_of(list(units.values())), "",
+                      commits_of(list(units.values())), ""])
+
+
+def render_model_size() -> str:
+    """The bytes of a full-size model file with and without the optimisers' states."""
+    units = load_units("model_size")
+    if not units:
+        return "No unit has finished yet: `python benchmarks/campaign.py` runs it.\n"
+    parts = []
+    for _, unit in sorted(units.items()):
+        parts += [f"Full-size networks on {unit['observations']}, after one update "
+                  "(MiB; the save's seconds on this machine):", "",
+                  "| method | model file | `include_optimizer=False` | the networks' tensors "
+                  "(target copies included) | save, s (full / without the optimisers) |",
+                  "| --- | --- | --- | --- | --- |"]
+        for r in unit["rows"]:
+            parts.append(f"| {r['method'].upper()} | {r['file_bytes'] / 2**20:.0f} | "
+                         f"{r['inference_file_bytes'] / 2**20:.0f} | "
+                         f"{r['network_bytes'] / 2**20:.0f} | {r['file_save_s']:.1f} / "
+                         f"{r['inference_file_save_s']:.1f} |")
+        parts.append("")
     return "\n".join([*parts, machines_of(list(units.values())), "",
                       commits_of(list(units.values())), ""])
 
@@ -1397,7 +1419,7 @@ def render_readme_summary() -> str:
     """The README's rows for the campaign's results so far, each with its n and page."""
     import campaign
 
-    rows = ["| campaign result | so far | page |", "| --- | --- | --- |"]
+    rows = ["| what is measured | so far | page |", "| --- | --- | --- |"]
     eq = load_units("equivalence")
     if eq:
         worst = {kernel_family(u): max(max(c["loss_max"], c["param_max"]) for c in u["cases"])
@@ -1452,16 +1474,20 @@ def render_readme_summary() -> str:
                     f"{u['batch']}; target ≤ {campaign.STATE_PATH_TARGET:g}×) | {ratio:.2f}× "
                     f"({'met' if ratio <= campaign.STATE_PATH_TARGET else 'not met'}; n = "
                     f"{len(r)} rounds) | [training speed](docs/benchmarks/speed.md) |")
-    if gate := bf16_gate_pairs():
-        cells = []
-        for method, got in gate.items():
-            diffs = [b - a for a, b in got.values()]
-            cells.append(f"{method.upper()} {mean_ci(diffs)} ({bf16_verdict(diffs)}; "
-                         f"n = {len(diffs)})")
-        rows.append(f"| bf16 − fp32 zero-shot, paired by seed (walker states, "
-                    f"{campaign.GATE_STEPS} steps, a CPU with native bf16) | "
-                    + ", ".join(cells) + " | [training speed](docs/benchmarks/speed.md"
-                    "#bf16-quality-gate) |")
+    cells = []
+    for method, got in bf16_gate_pairs().items():
+        diffs = [b - a for a, b in got.values()]
+        cells.append(f"{method.upper()} {mean_ci(diffs)} ({bf16_verdict(diffs)}; "
+                     f"n = {len(diffs)})")
+    rows.append(f"| bf16 − fp32 zero-shot, paired by seed (walker states, "
+                f"{campaign.GATE_STEPS} steps, a CPU with native bf16) | "
+                + (", ".join(cells) or "queued: no CPU with native bf16 has run it yet")
+                + " | [training speed](docs/benchmarks/speed.md#bf16-quality-gate) |")
+    for _, u in sorted(load_units("model_size").items()):
+        rows.append(f"| a full-size model file ({u['observations']}), MiB | " + ", ".join(
+            f"{r['method'].upper()} {r['file_bytes'] / 2**20:.0f} "
+            f"({r['inference_file_bytes'] / 2**20:.0f} with `include_optimizer=False`)"
+            for r in u["rows"]) + " | [the agent](docs/agent.md#save-load-and-their-safety) |")
     for capability, u in sorted(load_units("soak").items()):
         rows.append(f"| resident memory over {u['steps']} tiny SRCP pixel steps ({capability}) "
                     f"| {100 * u['growth_after_warmup']:+.2f}% after the warm-up (bound "
@@ -1527,30 +1553,28 @@ def render_readme_summary() -> str:
                        f"(n = {len(randoms)})" if randoms else "")
                     + " | [zero-shot: SRCP, HILP, FB](docs/benchmarks/zero-shot-small.md) |")
     presets = load_units("methods")
-    if presets:
-        done = {u["method"] for u in presets.values()}
-        rows.append(f"| every other preset of the paper's tables (walker states, "
-                    f"{campaign.PRESET_STEPS} steps, {len(campaign.PRESET_SEEDS)} seeds) | "
-                    f"{len(presets)} of {len(campaign.TABLE_PRESETS) * len(campaign.PRESET_SEEDS)}"
-                    f" runs ({len(done)} presets); the ranking with SRCP, HILP and FB on the "
-                    "page | [every method](docs/benchmarks/methods.md) |")
+    done = {u["method"] for u in presets.values()}
+    rows.append(f"| every other preset of the paper's tables (walker states, "
+                f"{campaign.PRESET_STEPS} steps, {len(campaign.PRESET_SEEDS)} seeds) | "
+                f"{len(presets)} of {len(campaign.TABLE_PRESETS) * len(campaign.PRESET_SEEDS)}"
+                f" runs ({len(done)} presets); the ranking with SRCP, HILP and FB on the "
+                "page | [every method](docs/benchmarks/methods.md) |")
     expl = load_units("exploration")
-    if expl:
-        import exploration
+    import exploration
 
-        cover = [u for u in expl.values() if "share" in u]
-        best = {d: max((u for u in cover if u["domain"] == d), key=lambda u: u["share"])
-                for d in dict.fromkeys(u["domain"] for u in cover)}
-        n_cover = len(exploration.DOMAINS) * len(exploration.COVERAGE_AGENTS)
-        n_runs = (len(exploration.DOMAINS) * len(exploration.DOWNSTREAM_DATA)
-                  * len(exploration.DOWNSTREAM_METHODS) * len(exploration.SEEDS))
-        rows.append(f"| exploration agents' coverage ({exploration.STEPS} env steps per "
-                    "dataset, states) and SRCP, HILP on their data | most coverage: "
-                    + (", ".join(f"{d} {u['agent']} {u['share']:.1%}" for d, u in best.items())
-                       or "none yet")
-                    + f" ({len(cover)} of {n_cover} datasets); "
-                    f"{sum('returns' in u for u in expl.values())} of {n_runs} downstream "
-                    "runs | [exploration data](docs/benchmarks/exploration.md) |")
+    cover = [u for u in expl.values() if "share" in u]
+    best = {d: max((u for u in cover if u["domain"] == d), key=lambda u: u["share"])
+            for d in dict.fromkeys(u["domain"] for u in cover)}
+    n_cover = len(exploration.DOMAINS) * len(exploration.COVERAGE_AGENTS)
+    n_runs = (len(exploration.DOMAINS) * len(exploration.DOWNSTREAM_DATA)
+              * len(exploration.DOWNSTREAM_METHODS) * len(exploration.SEEDS))
+    rows.append(f"| exploration agents' coverage ({exploration.STEPS} env steps per "
+                "dataset, states) and SRCP, HILP on their data | most coverage: "
+                + (", ".join(f"{d} {u['agent']} {u['share']:.1%}" for d, u in best.items())
+                   or "none yet")
+                + f" ({len(cover)} of {n_cover} datasets); "
+                f"{sum('returns' in u for u in expl.values())} of {n_runs} downstream "
+                "runs | [exploration data](docs/benchmarks/exploration.md) |")
     import stability
 
     stab = load_units("stability")
@@ -1589,6 +1613,7 @@ RENDERERS: dict[str, Callable[[], str]] = {
     "speed": render_speed, "methods": render_methods, "soak": render_soak,
     "exploration": render_exploration, "roofline": render_roofline,
     "state_path": render_state_path, "bf16_gate": render_bf16_gate,
+    "model_size": render_model_size,
     "equivalence_long": render_equivalence_long,
     "twin_pixels": render_twin_pixels, "pixel_curves": render_pixel_curves,
     "pixel_table": render_pixel_table,

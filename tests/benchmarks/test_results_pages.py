@@ -870,6 +870,14 @@ def test_bf16_gate_pairs_each_seed_with_the_confirmations_fp32_run(results_dir):
     assert campaign.bf16_gate_unit("srcp", 0).needs == "native_bf16"
 
 
+def test_model_size_page_gives_mib_with_and_without_the_optimisers(results_dir):
+    results.write_unit("model_size", "pixels", {"observations": "walker pixels", "rows": [
+        {"method": "srcp", "file_bytes": 290 * 2**20, "inference_file_bytes": 111 * 2**20,
+         "network_bytes": 110 * 2**20, "file_save_s": 0.6, "inference_file_save_s": 0.2}]})
+    assert "| SRCP | 290 | 111 | 110 | 0.6 / 0.2 |" in results.render_model_size()
+    assert "SRCP 290 (111 with `include_optimizer=False`)" in results.render_readme_summary()
+
+
 def test_methods_page_ranks_every_preset_beside_the_confirmations_runs(results_dir):
     """The every-method table joins the presets' units with the confirmation's SRCP, HILP
     and FB and the random-action units of the same seeds, best average first, and says
