@@ -349,6 +349,30 @@ def soak_unit() -> Unit:
     return Unit("soak", capability, "soak", 420, run)
 
 
+COMPILE_RUNS = {"pixels": ("64", "3", "1"), "states": ("256", "10", "2")}  # batch, steps, warmup
+
+
+def compile_unit() -> Unit:
+    """``SRCP(compile=True)`` against eager on this CPU family (``train_step.py --compile``):
+    SRCP and HILP on pixels and on states, one thread, 2 rounds; the first compiled step is
+    the compile."""
+    import torch
+
+    capability = torch.backends.cpu.get_cpu_capability()
+
+    def run(work: Path) -> dict[str, Any]:
+        ours = {}
+        for obs, (batch, steps, warmup) in COMPILE_RUNS.items():
+            ours[obs] = _train_step(
+                work, f"compile_{capability}_{obs}",
+                ["--obs-type", obs, "--methods", "srcp", "hilp", "--batch-sizes", batch,
+                 "--steps", steps, "--warmup", warmup, "--rounds", "2", "--compile"],
+                authors=False)["ours"]
+        return {"capability": capability, "threads": 1, "rounds": 2, "ours": ours}
+
+    return Unit("compile", capability, "compile", 420, run)
+
+
 MODEL_SIZE_METHODS = ("srcp", "hilp", "fb")
 
 
@@ -876,10 +900,10 @@ def all_units() -> list[Unit]:
     """The queue, in order: this CPU family's equivalence checks (3 updates of every case,
     with its own kernels and with portable ones; 1000 on states at the twins' sizes), its
     env throughput, its update time beside the authors' (fp32; bf16 where native), the
-    memory soak, the roofline and the state path; the model files' size; the state twins
-    seed by seed (so a partial campaign has every method), their cross-evaluations, FB's
-    extra seeds, the control cells (another stream; the authors' target timing); the pixel
-    twins (in bf16 too where native,
+    memory soak, the roofline, the state path and `torch.compile`; the model files' size;
+    the state twins seed by seed (so a partial campaign has every method), their
+    cross-evaluations, FB's extra seeds, the control cells (another stream; the authors'
+    target timing); the pixel twins (in bf16 too where native,
     and the bf16 quality gate on states); the stability screen and diagnosis (states, then
     pixels); the pixel twins with the authors' target timing; HILP's extra seeds (its
     five-seed gap, chance at ten); the stability confirmation; the pixel learning curves
@@ -895,7 +919,7 @@ def all_units() -> list[Unit]:
     confirms = [u for u in stable if u.name.startswith("confirm_")]
     return [equivalence_unit(), portable_equivalence_unit(), equivalence_long_unit(),
             self_divergence_unit(), env_throughput_unit(), speed_unit(), speed_unit("bf16"),
-            soak_unit(), roofline_unit(), state_path_unit(), model_size_unit(),
+            soak_unit(), roofline_unit(), state_path_unit(), compile_unit(), model_size_unit(),
             *(twin_states(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *(twin_cross(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *_extra_seed_units("fb"),  # the gap the controls left unexplained first

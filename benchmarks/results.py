@@ -650,6 +650,45 @@ def render_state_path() -> str:
                       commits_of(list(units.values())), ""])
 
 
+def compile_ratios(rows: list[dict[str, Any]], method: str) -> list[float]:
+    """Compiled over eager ms per step for ``method``, round by round."""
+    def ms(variant_suffix: bool) -> dict[int, float]:
+        return {r["round"]: r["ms_median"] for r in rows if r["method"] == method
+                and r["variant"].endswith("+compile") == variant_suffix}
+
+    eager, compiled = ms(False), ms(True)
+    return [compiled[k] / eager[k] for k in sorted(set(eager) & set(compiled))]
+
+
+def render_compile() -> str:
+    """Per CPU family: eager and compiled ms per step, their ratio, the compile's time."""
+    units = load_units("compile")
+    if not units:
+        return "No unit has finished yet: `python benchmarks/campaign.py` runs it.\n"
+    parts = []
+    for _, unit in sorted(units.items()):
+        parts += [f"**{unit['capability']}**, fp32, {unit['threads']} thread, "
+                  f"{unit['rounds']} rounds (medians):", "",
+                  "| observations | method | batch | eager, ms | compiled, ms | compiled / eager "
+                  "(range over rounds) | first compiled step, s |",
+                  "| --- | --- | --- | --- | --- | --- | --- |"]
+        for obs, rows in unit["ours"].items():
+            for method in dict.fromkeys(r["method"] for r in rows):
+                mine = [r for r in rows if r["method"] == method]
+                eager = [r for r in mine if not r["variant"].endswith("+compile")]
+                compiled = [r for r in mine if r["variant"].endswith("+compile")]
+                ratio = compile_ratios(rows, method)
+                parts.append(
+                    f"| {obs} | {method.upper()} | {mine[0]['batch']} | "
+                    f"{np.median([r['ms_median'] for r in eager]):.0f} | "
+                    f"{np.median([r['ms_median'] for r in compiled]):.0f} | "
+                    f"{np.median(ratio):.2f} ({min(ratio):.2f}–{max(ratio):.2f}) | "
+                    f"{np.median([r['first_step_s'] for r in compiled]):.0f} |")
+        parts.append("")
+    return "\n".join([*parts, machines_of(list(units.values())), "",
+                      commits_of(list(units.values())), ""])
+
+
 def render_model_size() -> str:
     """The bytes of a full-size model file with and without the optimisers' states."""
     units = load_units("model_size")
@@ -1613,7 +1652,7 @@ RENDERERS: dict[str, Callable[[], str]] = {
     "speed": render_speed, "methods": render_methods, "soak": render_soak,
     "exploration": render_exploration, "roofline": render_roofline,
     "state_path": render_state_path, "bf16_gate": render_bf16_gate,
-    "model_size": render_model_size,
+    "model_size": render_model_size, "compile": render_compile,
     "equivalence_long": render_equivalence_long,
     "twin_pixels": render_twin_pixels, "pixel_curves": render_pixel_curves,
     "pixel_table": render_pixel_table,

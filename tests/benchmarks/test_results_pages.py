@@ -878,6 +878,20 @@ def test_model_size_page_gives_mib_with_and_without_the_optimisers(results_dir):
     assert "SRCP 290 (111 with `include_optimizer=False`)" in results.render_readme_summary()
 
 
+def test_compile_page_pairs_compiled_and_eager_round_by_round(results_dir):
+    def row(variant, rnd, ms, first=0.1):
+        return {"method": "srcp", "batch": 64, "variant": variant, "round": rnd,
+                "ms_median": ms, "first_step_s": first}
+
+    rows = [row("fp32", 0, 100.0), row("fp32+compile", 0, 90.0, 20.0),
+            row("fp32", 1, 200.0), row("fp32+compile", 1, 220.0, 30.0)]
+    results.write_unit("compile", "AVX2", {"capability": "AVX2", "threads": 1, "rounds": 2,
+                                           "ours": {"pixels": rows}})
+    # compiled/eager per round: 0.9 and 1.1; the first compiled step is the compile
+    assert "| pixels | SRCP | 64 | 150 | 155 | 1.00 (0.90–1.10) | 25 |" in \
+        results.render_compile()
+
+
 def test_methods_page_ranks_every_preset_beside_the_confirmations_runs(results_dir):
     """The every-method table joins the presets' units with the confirmation's SRCP, HILP
     and FB and the random-action units of the same seeds, best average first, and says
