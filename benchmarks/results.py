@@ -543,33 +543,40 @@ def speed_ratios(unit: dict[str, Any]) -> dict[tuple[str, int], list[float]]:
     return ratios
 
 
+def _per_unit_page(benchmark: str, section: Callable[[dict[str, Any]], list[str]]) -> str:
+    """Each of ``benchmark``'s units' section (by unit name, a CPU family), then the machines
+    and commits of them all."""
+    units = load_units(benchmark)
+    if not units:
+        return "No unit has finished yet: `python benchmarks/campaign.py` runs them.\n"
+    parts = [line for _, unit in sorted(units.items()) for line in (*section(unit), "")]
+    return "\n".join([*parts, machines_of(list(units.values())), "",
+                      commits_of(list(units.values())), ""])
+
+
 def render_speed() -> str:
     """Per CPU family and precision: our and the authors' ms per update (medians over the
     rounds) and the authors'/ours ratio (the median of the rounds' ratios, and their
     range), against the 2× target."""
-    units = load_units("speed")
-    if not units:
-        return "No unit has finished yet: `python benchmarks/campaign.py` runs them.\n"
-    parts = []
-    for _, unit in sorted(units.items()):
-        parts += [f"**{unit['capability']}, ours in {unit['precision']}** (the authors' in "
-                  f"fp32; {unit['threads']} thread, {unit['steps']} timed steps after "
-                  f"{unit['warmup']} warm-up, {unit['rounds']} rounds):", "",
-                  "| method | batch | ours, ms/update | authors', ms/update | authors' / ours "
-                  f"(range over rounds) | target ≥ {SPEED_TARGET:g}× |",
-                  "| --- | --- | --- | --- | --- | --- |"]
+    def section(unit: dict[str, Any]) -> list[str]:
+        lines = [f"**{unit['capability']}, ours in {unit['precision']}** (the authors' in "
+                 f"fp32; {unit['threads']} thread, {unit['steps']} timed steps after "
+                 f"{unit['warmup']} warm-up, {unit['rounds']} rounds):", "",
+                 "| method | batch | ours, ms/update | authors', ms/update | authors' / ours "
+                 f"(range over rounds) | target ≥ {SPEED_TARGET:g}× |",
+                 "| --- | --- | --- | --- | --- | --- |"]
         for (method, batch), ratios in speed_ratios(unit).items():
             ours = np.median([r["ms_median"] for r in unit["ours"]
                               if (r["method"], r["batch"]) == (method, batch)])
             theirs = np.median([r["median_ms"] for r in unit["authors"]
                                 if (r["method"], r["batch"]) == (method, batch)])
             ratio = float(np.median(ratios))
-            parts.append(f"| {method.upper()} | {batch} | {ours:.0f} | {theirs:.0f} | "
+            lines.append(f"| {method.upper()} | {batch} | {ours:.0f} | {theirs:.0f} | "
                          f"{ratio:.2f}× ({min(ratios):.2f}–{max(ratios):.2f}) | "
                          f"{'met' if ratio >= SPEED_TARGET else 'not met'} |")
-        parts.append("")
-    return "\n".join([*parts, machines_of(list(units.values())), "",
-                      commits_of(list(units.values())), ""])
+        return lines
+
+    return _per_unit_page("speed", section)
 
 
 def _flop_share(unit: dict[str, Any], method: str) -> float | None:
@@ -581,33 +588,29 @@ def _flop_share(unit: dict[str, Any], method: str) -> float | None:
 
 def render_roofline() -> str:
     """Per CPU family: FLOPs per update on both sides, achieved GFLOP/s and its share of the
-    peak measured in the same run, our FLOPs as a share of theirs, and one SRCP step's top
+    peak measured in the same run, our FLOPs as a share of theirs, and one SRCP update's top
     ops by self time."""
     from train_step import ROOFLINE_HEADER, profile_table, roofline_rows
 
-    units = load_units("roofline")
-    if not units:
-        return "No unit has finished yet: `python benchmarks/campaign.py` runs them.\n"
-    parts = []
-    for _, unit in sorted(units.items()):
+    def section(unit: dict[str, Any]) -> list[str]:
         peak = unit["ours"][0]["peak_gflops"]
         shares = {m: v for m in dict.fromkeys(r["method"] for r in unit["ours"])
                   if (v := _flop_share(unit, m)) is not None}
-        parts += [f"**{unit['capability']}**, batch {unit['batch']}, fp32, {unit['threads']} "
-                  f"thread, {unit['steps']} timed steps; this run's peak: "
-                  f"{peak['matmul']:.0f} GFLOP/s (2048² matmul), {peak['conv']:.0f} GFLOP/s "
-                  "(the encoder's convolutions, batch 256):", "", ROOFLINE_HEADER,
-                  *roofline_rows(unit["ours"], unit["authors"], peak), "",
-                  "Our FLOPs per update as a share of the authors': "
-                  + ", ".join(f"{m.upper()} {100 * v:.0f}%" for m, v in shares.items()) + ".",
-                  ""]
+        lines = [f"**{unit['capability']}**, batch {unit['batch']}, fp32, {unit['threads']} "
+                 f"thread, {unit['steps']} timed steps; this run's peak: "
+                 f"{peak['matmul']:.0f} GFLOP/s (2048² matmul), {peak['conv']:.0f} GFLOP/s "
+                 "(the encoder's convolutions, batch 256):", "", ROOFLINE_HEADER,
+                 *roofline_rows(unit["ours"], unit["authors"], peak), "",
+                 "Our FLOPs per update as a share of the authors': "
+                 + ", ".join(f"{m.upper()} {100 * v:.0f}%" for m, v in shares.items()) + "."]
         profiled = [r for r in unit["ours"] if r.get("profile")]
         if profiled:
             r = profiled[0]
-            parts += [f"One {r['method'].upper()} update, batch {r['batch']}: the top ops by "
-                      "self time:", "", profile_table(r["profile"]), ""]
-    return "\n".join([*parts, machines_of(list(units.values())), "",
-                      commits_of(list(units.values())), ""])
+            lines += ["", f"One {r['method'].upper()} update, batch {r['batch']}: the top ops "
+                      "by self time:", "", profile_table(r["profile"])]
+        return lines
+
+    return _per_unit_page("roofline", section)
 
 
 def state_path_ratios(unit: dict[str, Any], method: str, base: str = "hilp") -> list[float]:
@@ -624,30 +627,24 @@ def render_state_path() -> str:
     each method's time against HILP's (SRCP's target: within 1.5×)."""
     import campaign
 
-    units = load_units("state_path")
-    if not units:
-        return "No unit has finished yet: `python benchmarks/campaign.py` runs them.\n"
-    parts = []
-    for _, unit in sorted(units.items()):
-        methods = list(dict.fromkeys(r["method"] for r in unit["ours"]))
-        parts += [f"**{unit['capability']}**, batch {unit['batch']}, fp32, {unit['threads']} "
-                  f"thread, {unit['steps']} timed steps, {unit['rounds']} rounds (median):", "",
-                  "| method | ms / step | GFLOP / step | time / HILP's (range over rounds) |",
-                  "| --- | --- | --- | --- |"]
-        for m in methods:
+    def section(unit: dict[str, Any]) -> list[str]:
+        lines = [f"**{unit['capability']}**, batch {unit['batch']}, fp32, {unit['threads']} "
+                 f"thread, {unit['steps']} timed steps, {unit['rounds']} rounds (median):", "",
+                 "| method | ms / step | GFLOP / step | time / HILP's (range over rounds) |",
+                 "| --- | --- | --- | --- |"]
+        for m in dict.fromkeys(r["method"] for r in unit["ours"]):
             rows = [r for r in unit["ours"] if r["method"] == m]
-            ms = np.median([r["ms_median"] for r in rows])
             flops = rows[0].get("gflop_per_step")
-            parts.append(f"| {m.upper()} | {ms:.0f} | "
+            ratios = state_path_ratios(unit, m)
+            lines.append(f"| {m.upper()} | {np.median([r['ms_median'] for r in rows]):.0f} | "
                          + (f"{flops:.2f}" if flops is not None else "–")
-                         + f" | {np.median(r := state_path_ratios(unit, m)):.2f} "
-                         f"({min(r):.2f}–{max(r):.2f}) |")
+                         + f" | {np.median(ratios):.2f} ({min(ratios):.2f}–{max(ratios):.2f}) |")
         ratio = float(np.median(state_path_ratios(unit, "srcp")))
-        parts += ["", f"SRCP's step is {ratio:.2f}× HILP's: the ≤ "
-                  f"{campaign.STATE_PATH_TARGET:g}× target is "
-                  f"{'met' if ratio <= campaign.STATE_PATH_TARGET else 'not met'}.", ""]
-    return "\n".join([*parts, machines_of(list(units.values())), "",
-                      commits_of(list(units.values())), ""])
+        return [*lines, "", f"SRCP's step is {ratio:.2f}× HILP's: the ≤ "
+                f"{campaign.STATE_PATH_TARGET:g}× target is "
+                f"{'met' if ratio <= campaign.STATE_PATH_TARGET else 'not met'}."]
+
+    return _per_unit_page("state_path", section)
 
 
 def compile_ratios(rows: list[dict[str, Any]], method: str) -> list[float]:
@@ -662,53 +659,43 @@ def compile_ratios(rows: list[dict[str, Any]], method: str) -> list[float]:
 
 def render_compile() -> str:
     """Per CPU family: eager and compiled ms per step, their ratio, the compile's time."""
-    units = load_units("compile")
-    if not units:
-        return "No unit has finished yet: `python benchmarks/campaign.py` runs it.\n"
-    parts = []
-    for _, unit in sorted(units.items()):
-        parts += [f"**{unit['capability']}**, fp32, {unit['threads']} thread, "
-                  f"{unit['rounds']} rounds (medians):", "",
-                  "| observations | method | batch | eager, ms | compiled, ms | compiled / eager "
-                  "(range over rounds) | first compiled step, s |",
-                  "| --- | --- | --- | --- | --- | --- | --- |"]
+    def section(unit: dict[str, Any]) -> list[str]:
+        lines = [f"**{unit['capability']}**, fp32, {unit['threads']} thread, "
+                 f"{unit['rounds']} rounds (medians):", "",
+                 "| observations | method | batch | eager, ms | compiled, ms | compiled / eager "
+                 "(range over rounds) | first compiled step, s |",
+                 "| --- | --- | --- | --- | --- | --- | --- |"]
         for obs, rows in unit["ours"].items():
             for method in dict.fromkeys(r["method"] for r in rows):
                 mine = [r for r in rows if r["method"] == method]
-                eager = [r for r in mine if not r["variant"].endswith("+compile")]
                 compiled = [r for r in mine if r["variant"].endswith("+compile")]
+                eager = [r["ms_median"] for r in mine if r not in compiled]
                 ratio = compile_ratios(rows, method)
-                parts.append(
+                lines.append(
                     f"| {obs} | {method.upper()} | {mine[0]['batch']} | "
-                    f"{np.median([r['ms_median'] for r in eager]):.0f} | "
+                    f"{np.median(eager):.0f} | "
                     f"{np.median([r['ms_median'] for r in compiled]):.0f} | "
                     f"{np.median(ratio):.2f} ({min(ratio):.2f}–{max(ratio):.2f}) | "
                     f"{np.median([r['first_step_s'] for r in compiled]):.0f} |")
-        parts.append("")
-    return "\n".join([*parts, machines_of(list(units.values())), "",
-                      commits_of(list(units.values())), ""])
+        return lines
+
+    return _per_unit_page("compile", section)
 
 
 def render_model_size() -> str:
     """The bytes of a full-size model file with and without the optimisers' states."""
-    units = load_units("model_size")
-    if not units:
-        return "No unit has finished yet: `python benchmarks/campaign.py` runs it.\n"
-    parts = []
-    for _, unit in sorted(units.items()):
-        parts += [f"Full-size networks on {unit['observations']}, after one update "
-                  "(MiB; the save's seconds on this machine):", "",
-                  "| method | model file | `include_optimizer=False` | the networks' tensors "
-                  "(target copies included) | save, s (full / without the optimisers) |",
-                  "| --- | --- | --- | --- | --- |"]
-        for r in unit["rows"]:
-            parts.append(f"| {r['method'].upper()} | {r['file_bytes'] / 2**20:.0f} | "
-                         f"{r['inference_file_bytes'] / 2**20:.0f} | "
-                         f"{r['network_bytes'] / 2**20:.0f} | {r['file_save_s']:.1f} / "
-                         f"{r['inference_file_save_s']:.1f} |")
-        parts.append("")
-    return "\n".join([*parts, machines_of(list(units.values())), "",
-                      commits_of(list(units.values())), ""])
+    def section(unit: dict[str, Any]) -> list[str]:
+        return [f"Full-size networks on {unit['observations']}, after one update "
+                "(MiB; the save's seconds on this machine):", "",
+                "| method | model file | `include_optimizer=False` | the networks' tensors "
+                "(target copies included) | save, s (full / without the optimisers) |",
+                "| --- | --- | --- | --- | --- |",
+                *(f"| {r['method'].upper()} | {r['file_bytes'] / 2**20:.0f} | "
+                  f"{r['inference_file_bytes'] / 2**20:.0f} | "
+                  f"{r['network_bytes'] / 2**20:.0f} | {r['file_save_s']:.1f} / "
+                  f"{r['inference_file_save_s']:.1f} |" for r in unit["rows"])]
+
+    return _per_unit_page("model_size", section)
 
 
 def _soak_base(unit: dict[str, Any]) -> float:
@@ -774,19 +761,16 @@ def _throughput_row(row: dict[str, Any]) -> str:
 def render_env_throughput() -> str:
     """Per CPU family: each domain and look's raw and our frames per second (medians over
     the rounds) and ours/raw (the median of each round's ratio, and their range)."""
-    units = load_units("env_throughput")
-    if not units:
-        return "No unit has finished yet: `python benchmarks/campaign.py` runs them.\n"
-    parts = []
-    for capability, unit in sorted(units.items()):
+    def section(unit: dict[str, Any]) -> list[str]:
         rows = unit["rows"]
-        parts += [f"**{capability}** ({rows[0]['steps']} steps, {len(rows[0]['raw_fps'])} "
-                  f"rounds alternating raw and ours, MUJOCO_GL={unit.get('gl')}):", "",
-                  "| domain | look | raw fps (median) | ours fps (median) | ours/raw: median of "
-                  "the rounds' ratios (range) |", "| --- | --- | --- | --- | --- |",
-                  *map(_throughput_row, rows), ""]
-    return "\n".join([*parts, machines_of(list(units.values())), "",
-                      commits_of(list(units.values())), ""])
+        return [f"**{unit['capability']}** ({rows[0]['steps']} steps, "
+                f"{len(rows[0]['raw_fps'])} rounds alternating raw and ours, "
+                f"MUJOCO_GL={unit.get('gl')}):", "",
+                "| domain | look | raw fps (median) | ours fps (median) | ours/raw: median of "
+                "the rounds' ratios (range) |", "| --- | --- | --- | --- | --- |",
+                *map(_throughput_row, rows)]
+
+    return _per_unit_page("env_throughput", section)
 
 
 def _pixel_twins(units: dict[str, dict[str, Any]]) -> tuple[list[dict[str, Any]],
