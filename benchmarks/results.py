@@ -1625,8 +1625,24 @@ def render_readme_summary() -> str:
                 f"{sum(u.name.startswith('diagnose_') for u in stability.units(campaign.Unit))}"
                 " diagnoses, "
                 f"{sum(k.startswith('screen_') for k in stab)} of {n_screen} screen runs, "
-                f"{confirm}{verdict} | [stability](docs/benchmarks/stability.md) |")
+                f"{confirm}{verdict}{_verdict_cell()} | "
+                "[stability](docs/benchmarks/stability.md) |")
     return "\n".join(rows) + "\n"
+
+
+def _verdict_cell() -> str:
+    """The confirmation's verdict for the README's stability row ("" until it is complete)."""
+    import stability
+
+    verdict = stability.confirmation_verdict()
+    if verdict is None:
+        return ""
+    cells = [f"`{v}` − SRCP {r['diff']:+.1f} [{r['lo']:+.1f}, {r['hi']:+.1f}] (n = "
+             f"{len(stability.CONFIRM_SEEDS)})" for v, r in verdict["variants"].items()]
+    supported = verdict["supported"]
+    return (f"; confirmation at {verdict['budget']} steps: " + ", ".join(cells) + ": "
+            + (f"**`{supported}` helps** (joins the pixel curves)" if supported
+               else "**no variant helped**"))
 
 
 RENDERERS: dict[str, Callable[[], str]] = {

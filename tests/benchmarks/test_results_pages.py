@@ -960,6 +960,10 @@ def test_a_variant_the_confirmation_supports_joins_the_pixel_curves(results_dir,
     assert "At 8000 steps, phi_lr − SRCP paired by seed: " in text
     assert ("**Verdict: `phi_lr` keeps φ and ψ below SRCP's" in text) is supported
     assert ("**Verdict: no variant helped**" in text) is not supported
+    summary = results.render_readme_summary()
+    assert "; confirmation at 8000 steps: `phi_lr` − SRCP " in summary
+    assert ("**`phi_lr` helps** (joins the pixel curves)" in summary) is supported
+    assert ("**no variant helped**" in summary) is not supported
     cfg = campaign._curve_config(Path("data"), "phi_lr", 0, 2000)
     assert (cfg.method, cfg.hyperparameters) == ("srcp", {"phi_lr_scale": 1.0})
     assert campaign._curve_config(Path("data"), "hilp", 0, 2000).hyperparameters == {}
