@@ -163,7 +163,7 @@ def decode_grid(rows: list[str]) -> np.ndarray:
     return np.array([[int(c) for c in row.split()] for row in rows])
 
 
-def coverage_unit(unit: Any, domain: str, agent: str, work_name: str = "exploration") -> Any:
+def coverage_unit(unit: Any, domain: str, agent: str) -> Any:
     """One agent's dataset on ``domain`` (collected resumably) and its coverage."""
     from srcp_gym.datasets.online import is_online_agent
 
@@ -172,7 +172,7 @@ def coverage_unit(unit: Any, domain: str, agent: str, work_name: str = "explorat
     def run(work: Path) -> dict[str, Any]:
         from srcp_gym.datasets.coverage import dataset_coverage
 
-        out = work / work_name
+        out = work / "exploration"
         collected = collect_one(domain, agent, STEPS, str(out), full=False)
         share, grid = dataset_coverage(out / "data" / domain / agent / "buffer", domain, BINS)
         return {"domain": domain, "agent": agent, "steps": STEPS, "bins": BINS,
@@ -185,14 +185,13 @@ def coverage_unit(unit: Any, domain: str, agent: str, work_name: str = "explorat
                 600 if online else 120, run)
 
 
-def downstream_unit(unit: Any, domain: str, data: str, method: str, seed: int,
-                    work_name: str = "exploration") -> Any:
+def downstream_unit(unit: Any, domain: str, data: str, method: str, seed: int) -> Any:
     """``method`` pretrained on ``data``'s dataset of ``domain`` with zero_shot_small's
     protocol, evaluated task by task (a task without reward in the data is listed)."""
     def run(work: Path) -> dict[str, Any]:
         from srcp_sb3.evaluation import ZeroShotResult
 
-        out = work / work_name
+        out = work / "exploration"
         collect_one(domain, data, STEPS, str(out), full=False)  # the coverage unit's data
         ns = downstream_args(domain)
         seconds, path, missing = train_cell(ns, str(out / "data" / domain / data), method,
