@@ -44,6 +44,12 @@ def draw_into(folder: Path, monkeypatch) -> None:
     monkeypatch.setitem(results._DRAW, "on", True)
 
 
+def test_the_results_readme_names_every_benchmark_the_queue_writes():
+    text = (BENCH / "results" / "README.md").read_text()
+    benchmarks = {u.benchmark for u in campaign.all_units()}
+    assert {b for b in benchmarks if f"| `{b}/` |" not in text} == set()
+
+
 def test_unit_file_records_machine_commit_and_returns(results_dir):
     path = results.write_unit("twin_states", "fb_s0", _twin_unit("fb", 0, 90.0, 95.0))
     assert path == results_dir / "twin_states" / "fb_s0.json"
