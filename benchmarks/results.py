@@ -1329,12 +1329,14 @@ def render_exploration() -> str:
     if not units:
         return "Nothing landed yet: `python benchmarks/campaign.py --list` shows the units.\n"
     lines = [f"Coverage: {exploration.STEPS} env steps per dataset (states), the share of a "
-             f"{exploration.BINS}×{exploration.BINS} grid visited; in brackets the collection "
-             "seconds on one core ('…': not landed yet):", "",
+             f"{exploration.BINS}×{exploration.BINS} grid visited; in brackets the seconds "
+             "the collection took on one core, over every attempt ('…': not landed yet):", "",
              "| agent | " + " | ".join(exploration.DOMAINS) + " |",
              "|" + " --- |" * (len(exploration.DOMAINS) + 1)]
     for agent in exploration.COVERAGE_AGENTS:
-        cells = [f"{u['share']:.1%} ({u['collect_seconds']:.0f} s)"
+        # The unit's running time over every attempt: a resumed collection's own timer
+        # counts only its last attempt.
+        cells = [f"{u['share']:.1%} ({u.get('unit_seconds', u['collect_seconds']):.0f} s)"
                  if (u := cover.get((d, agent))) else "…" for d in exploration.DOMAINS]
         lines.append(f"| {agent} | " + " | ".join(cells) + " |")
     lines.append("")

@@ -66,7 +66,8 @@ def test_exploration_page_renders_coverage_figures_and_the_paired_data_effect(
     results.write_unit("exploration", "coverage_walker_rnd", {
         "domain": "walker", "agent": "rnd", "steps": 1000, "bins": exploration.BINS,
         "share": visited_share(grid), "visits": exploration.encode_grid(grid),
-        "collect_seconds": 60.0, "agent_options": exploration.ONLINE_SMALL})
+        "collect_seconds": 20.0, "unit_seconds": 60.0,  # resumed: its last attempt 20 s
+        "agent_options": exploration.ONLINE_SMALL})
     walker = ("stand", "walk", "run", "flip")
     for seed in (0, 1, 2):
         for data, base in (("rnd", 60.0), ("random_skill", 50.0)):
