@@ -993,16 +993,28 @@ def pending(only: list[str] | None = None) -> list[Unit]:
     return units
 
 
-def print_queue(work: Path, units: list[Unit]) -> None:
+BRIEF_NEXT = 5  # units a brief queue lists by name
+
+
+def print_queue(work: Path, units: list[Unit], brief: bool = False) -> None:
+    """Every pending unit with its ETA (or why it cannot run here) and the total; ``brief``
+    (between units, in the log): the next few that can run and the count per benchmark."""
     etas = eta_seconds(work, units)
-    total = 0.0
+    total, shown, counts = 0.0, 0, {}
     for u, eta in zip(units, etas, strict=True):
         why = can_run(u)
         if why is None:
             total += eta
+            counts[u.benchmark] = counts.get(u.benchmark, 0) + 1
+        if brief and (why is not None or shown >= BRIEF_NEXT):
+            continue
+        shown += why is None
         ran = measured_seconds(work, u)
         note = f" (ran {ran / 60:.0f} min so far)" if ran >= 60 else ""
         print(f"  {u.key:<32} {'skip: ' + why if why else f'~{eta / 60:.0f} min'}{note}")
+    if brief:
+        print("  runnable here, by benchmark: "
+              + ", ".join(f"{b} {n}" for b, n in counts.items()))
     print(f"{len(units)} pending, ETA {total / 3600:.1f} h on this machine", flush=True)
 
 
@@ -1145,7 +1157,7 @@ def main(argv: list[str] | None = None) -> None:
             failed.append(unit.key)
             print(f"FAILED: {unit.key} (stays pending; its work is kept)\n"
                   f"{traceback.format_exc()}", flush=True)
-        print_queue(args.work, pending(args.only))
+        print_queue(args.work, pending(args.only), brief=True)
         # After a restart a failed unit is tried once more, with the changed code.
         restart_if_code_changed(started_with)
     if failed:

@@ -184,6 +184,23 @@ def test_a_campaign_whose_new_code_is_broken_goes_on_with_the_old(results_dir, t
     assert "does not list the queue" in capsys.readouterr().out
 
 
+def test_between_units_the_log_lists_the_next_few_and_counts_the_rest(results_dir, tmp_path,
+                                                                     capsys):
+    def unit(name: str, needs: str | None = None) -> campaign.Unit:
+        return campaign.Unit("twin_states", name, "twin_states/fb", 60.0, lambda w: {},
+                             needs=needs)
+
+    units = [unit(f"fb_s{i}") for i in range(7)] + [unit("bf", "native_bf16")]
+    campaign.print_queue(tmp_path, units, brief=True)
+    out = capsys.readouterr().out
+    assert "fb_s4" in out and "fb_s5" not in out and "twin_states/bf" not in out
+    bf16 = campaign.can_run(units[-1]) is None
+    assert f"runnable here, by benchmark: twin_states {7 + bf16}" in out
+    assert "8 pending, ETA" in out
+    campaign.print_queue(tmp_path, units)  # in full: every unit
+    assert "fb_s6" in capsys.readouterr().out
+
+
 def test_a_units_time_leaves_out_a_pause_of_its_process():
     """A screen unit whose process stood still for 52 minutes (its training log shows the
     gap) recorded 64 minutes for about 11 of running, and every later screen's ETA said an
