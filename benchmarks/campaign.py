@@ -350,6 +350,7 @@ def soak_unit() -> Unit:
 
 
 COMPILE_RUNS = {"pixels": ("64", "3", "1"), "states": ("256", "10", "2")}  # batch, steps, warmup
+COMPILE_ROUNDS = 2
 
 
 def compile_unit() -> Unit:
@@ -366,9 +367,10 @@ def compile_unit() -> Unit:
             ours[obs] = _train_step(
                 work, f"compile_{capability}_{obs}",
                 ["--obs-type", obs, "--methods", "srcp", "hilp", "--batch-sizes", batch,
-                 "--steps", steps, "--warmup", warmup, "--rounds", "2", "--compile"],
+                 "--steps", steps, "--warmup", warmup, "--rounds", str(COMPILE_ROUNDS),
+                 "--compile"],
                 authors=False)["ours"]
-        return {"capability": capability, "threads": 1, "rounds": 2, "ours": ours}
+        return {"capability": capability, "threads": 1, "rounds": COMPILE_ROUNDS, "ours": ours}
 
     return Unit("compile", capability, "compile", 420, run)
 
