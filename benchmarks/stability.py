@@ -311,7 +311,7 @@ def confirmation_verdict() -> dict[str, Any] | None:
     from srcp_sb3.statistics import bootstrap_ci
 
     arms = confirm_arms()
-    variants = [a for a in arms or [] if a in VARIANTS]
+    variants = [a for a in arms or [] if a in VARIANTS and a != "srcp"]
     if not variants:
         return None
     budget, units = CONFIRM_BUDGETS[-1], results.load_units("stability")
