@@ -881,16 +881,24 @@ def preset_unit(method: str, seed: int) -> Unit:
                 _protocol_run(method, seed, PRESET_STEPS, "methods"))
 
 
-#: The bf16 quality gate: SRCP, HILP and FB in bf16 with the confirmation's protocol, seeds
-#: and budget, against its fp32 runs of the same seeds (where bf16 is native).
-GATE_METHODS, GATE_STEPS = ("srcp", "hilp", "fb"), 3000
+#: The bf16 quality gate: SRCP, HILP and FB with the confirmation's protocol, seeds and
+#: budget, in fp32 and in bf16 within one unit (where bf16 is native).
+GATE_METHODS, GATE_STEPS, GATE_PRECISIONS = ("srcp", "hilp", "fb"), 3000, ("fp32", "bf16")
 
 
 def bf16_gate_unit(method: str, seed: int) -> Unit:
+    """One method and seed trained in fp32, then in bf16: the same machine, data, seed and
+    initial weights, so that the pair differs by the precision alone (an fp32 run from
+    another CPU family would differ by its kernels and, possibly, its collected data)."""
+    def run(work: Path) -> dict[str, Any]:
+        runs = {p: _protocol_run(method, seed, GATE_STEPS, f"bf16_gate/{p}", p)(work)
+                for p in GATE_PRECISIONS}
+        return {"method": method, "seed": seed, "steps": GATE_STEPS,
+                "precisions": {p: {k: r[k] for k in ("returns", "episodes", "train_seconds")}
+                               for p, r in runs.items()}}
+
     return Unit("bf16_gate", f"{method}_s{seed}", f"bf16_gate/{method}",
-                {"srcp": 400, "hilp": 200, "fb": 150}[method],
-                _protocol_run(method, seed, GATE_STEPS, "bf16_gate", "bf16"),
-                needs="native_bf16")
+                {"srcp": 900, "hilp": 400, "fb": 300}[method], run, needs="native_bf16")
 
 
 def _extra_seed_units(method: str) -> list[Unit]:

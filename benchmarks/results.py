@@ -1392,17 +1392,13 @@ def render_exploration() -> str:
 
 
 def bf16_gate_pairs() -> dict[str, dict[int, tuple[float, float]]]:
-    """Per method, seed → (fp32 average, bf16 average): the gate's bf16 unit beside the
-    stability confirmation's fp32 run of the same protocol, seed and budget."""
-    import campaign
-
-    stab = load_units("stability")
+    """Per method, seed → (fp32 average, bf16 average), both from the gate's unit (one
+    machine, data and seed)."""
     pairs: dict[str, dict[int, tuple[float, float]]] = {}
     for u in load_units("bf16_gate").values():
-        fp32 = stab.get(f"confirm_{u['method']}_s{u['seed']}_{campaign.GATE_STEPS}")
-        if fp32 is not None:
-            pairs.setdefault(u["method"], {})[u["seed"]] = (_avg(fp32["returns"]),
-                                                           _avg(u["returns"]))
+        got = u["precisions"]
+        pairs.setdefault(u["method"], {})[u["seed"]] = (_avg(got["fp32"]["returns"]),
+                                                       _avg(got["bf16"]["returns"]))
     return pairs
 
 
@@ -1425,17 +1421,22 @@ def render_bf16_gate() -> str:
                 "AMX); `python benchmarks/campaign.py --list` shows them.\n")
     pairs = bf16_gate_pairs()
     lines = [f"Walker states, {campaign.GATE_STEPS} steps, zero_shot_small.py's protocol; "
-             "fp32 is the stability confirmation's run of the same seed; averages over the "
-             "four tasks, 95% bootstrap CIs over seeds:", "",
-             "| method | fp32 | bf16 | bf16 − fp32, paired | seeds | verdict |",
-             "| --- | --- | --- | --- | --- | --- |"]
+             "each seed trained in fp32 and in bf16 in the same unit (one machine, data and "
+             "initial weights); averages over the four tasks, 95% bootstrap CIs over seeds; "
+             "the time ratio is bf16's training seconds over fp32's (median over seeds):", "",
+             "| method | fp32 | bf16 | bf16 − fp32, paired | seeds | verdict | bf16 / fp32 "
+             "time |", "| --- | --- | --- | --- | --- | --- | --- |"]
     for method in campaign.GATE_METHODS:
         if not (got := pairs.get(method)):
             continue
         fp32, bf16 = zip(*got.values())
         diffs = list(np.subtract(bf16, fp32))
+        ratio = np.median([u["precisions"]["bf16"]["train_seconds"]
+                           / u["precisions"]["fp32"]["train_seconds"]
+                           for u in units.values() if u["method"] == method])
         lines.append(f"| {method.upper()} | {mean_ci(fp32)} | {mean_ci(bf16)} | "
-                     f"{mean_ci(diffs)} | {len(diffs)} | {bf16_verdict(diffs)} |")
+                     f"{mean_ci(diffs)} | {len(diffs)} | {bf16_verdict(diffs)} | "
+                     f"{ratio:.2f}× |")
     everything = list(units.values())
     return "\n".join([*lines, "", machines_of(everything), "", commits_of(everything), ""])
 

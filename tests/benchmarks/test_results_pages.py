@@ -870,27 +870,27 @@ def test_roofline_page_shares_flops_and_peak_and_the_state_path_pairs_rounds(res
     assert "target ≤ 1.5×) | 2.25× (not met; n = 2 rounds) |" in summary
 
 
-def test_bf16_gate_pairs_each_seed_with_the_confirmations_fp32_run(results_dir):
-    """bf16 is judged against the fp32 run of the same seed and protocol: SRCP a steady 5
-    below on every seed is "bf16 lower" although the seeds' spread dwarfs 5; HILP's
-    differences of both signs are not; a bf16 unit without its fp32 run is left out."""
+def test_bf16_gate_pairs_each_seed_with_the_fp32_run_of_its_own_unit(results_dir):
+    """bf16 is judged against the fp32 run of the same unit (machine, data, seed): SRCP a
+    steady 5 below on every seed is "bf16 lower" although the seeds' spread dwarfs 5; HILP's
+    differences of both signs are not; a confirmation run of the same seed is not used."""
     tasks = ("stand", "walk", "run", "flip")
     for seed, base in enumerate((40.0, 90.0, 60.0)):
+        results.write_unit("stability", f"confirm_srcp_s{seed}_3000", {
+            "arm": "srcp", "seed": seed, "steps": 3000, "returns": {t: 0.0 for t in tasks}})
         for method, gap in (("srcp", -5.0), ("hilp", (-3.0, 4.0, -1.0)[seed])):
-            results.write_unit("stability", f"confirm_{method}_s{seed}_3000", {
-                "arm": method, "seed": seed, "steps": 3000,
-                "returns": {t: base for t in tasks}})
             results.write_unit("bf16_gate", f"{method}_s{seed}", {
-                "method": method, "seed": seed, "steps": 3000, "precision": "bf16",
-                "returns": {t: base + gap for t in tasks}, "train_seconds": 10.0})
-    results.write_unit("bf16_gate", "fb_s0", {"method": "fb", "seed": 0, "steps": 3000,
-                                              "returns": {t: 1.0 for t in tasks}})
+                "method": method, "seed": seed, "steps": 3000, "precisions": {
+                    "fp32": {"returns": {t: base for t in tasks}, "train_seconds": 20.0},
+                    "bf16": {"returns": {t: base + gap for t in tasks},
+                             "train_seconds": 10.0 + seed}}})
     text = results.render_bf16_gate()
     assert "| SRCP | 63.3 [40.0, 90.0] | 58.3 [35.0, 85.0] | -5.0 [-5.0, -5.0] | 3 | " \
-        "bf16 lower |" in text
+        "bf16 lower | 0.55× |" in text
     assert "| HILP |" in text and "| 3 | no loss found |" in text and "| FB |" not in text
     assert "SRCP -5.0 [-5.0, -5.0] (bf16 lower; n = 3)" in results.render_readme_summary()
-    assert campaign.bf16_gate_unit("srcp", 0).needs == "native_bf16"
+    unit = campaign.bf16_gate_unit("srcp", 0)
+    assert unit.needs == "native_bf16" and campaign.GATE_PRECISIONS == ("fp32", "bf16")
 
 
 def test_model_size_page_gives_mib_with_and_without_the_optimisers(results_dir):
