@@ -531,12 +531,29 @@ def _cached(key: str, make: Callable[[], Any]) -> Any:
     return _DATASETS[key]
 
 
+def same_batches(first: dict[str, float], twin: dict[str, Any] | None) -> dict[str, Any]:
+    """Whether an ours-only run trained on its fp32 twin unit's batches: its first update's
+    losses in fp32 against that unit's first row (equal to float32 rounding only with the
+    same data, first batch and initial weights; another machine may have collected other
+    data)."""
+    from equivalence import LOSS_TOL
+
+    if twin is None:
+        return {"holds": False, "why": "no fp32 twin unit of this seed"}
+    theirs = twin["losses_at"]["ours"]["1"]
+    rel = max(abs(first[c] - theirs[c]) / max(abs(theirs[c]), 1e-12) for c in first)
+    return {"fp32_unit": twin["unit"], "max_rel": rel, "tolerance": LOSS_TOL["float32"],
+            "holds": bool(rel <= LOSS_TOL["float32"])}
+
+
 def twin_pixels(seed: int, precision: str = "fp32", authors_timing: bool = False) -> Unit:
     """``loss_curves.py`` for one seed (both SRCPs on the same RND pixel batches, 1000 steps),
     then both evaluated zero-shot. Ours alone on the same batches from the same weights:
     with ``precision="bf16"`` (what ``precision="auto"`` picks on a CPU with native bf16),
     or with ``authors_timing`` (the authors' target timing, ``phi_targets_in_loss=True``,
-    the control that explains SRCP's state twin gap)."""
+    the control that explains SRCP's state twin gap). An ours-only run also records whether
+    it trained on the fp32 twin unit's batches (:func:`same_batches`): the page pairs it
+    with that unit only then."""
     def run(work: Path) -> dict[str, Any]:
         import loss_curves
 
@@ -550,6 +567,9 @@ def twin_pixels(seed: int, precision: str = "fp32", authors_timing: bool = False
         else:
             loss_curves.run_ours_only(args, dataset, seed, out)
         record = loss_curves.evaluate_seed(args, dataset, seed, out, ours_only=tag)
+        if tag is not None:
+            record["same_batches"] = same_batches(loss_curves.first_update_losses(
+                args, dataset, seed), results.load_units("twin_pixels").get(f"srcp_s{seed}"))
         rows = {side: loss_curves.read_rows(out / f"s{seed}" / f"{side}.csv")
                 for side in ((f"ours_{tag}",) if tag else ("ours", "theirs"))}
         record["losses_at"] = {side: {str(s): loss_curves._pick(r, s)

@@ -810,13 +810,22 @@ def render_twin_pixels() -> str:
     summary = [f"Over {len(fp32)} seed(s): ours {mean_ci(ours)}, authors' {mean_ci(theirs)}, "
                f"paired difference {mean_ci(diff)}."]
     bf16 = {u["seed"]: u for u in units.values() if u.get("precision") == "bf16"}
+    apart = {s: u["same_batches"] for s, u in bf16.items()
+             if not u.get("same_batches", {"holds": True})["holds"]}
+    bf16 = {s: u for s, u in bf16.items() if s not in apart}
     if bf16:
         pairs = [(np.mean([bf16[u["seed"]]["ours"][k] for k in tasks]),
                   np.mean([u["ours"][k] for k in tasks])) for u in fp32 if u["seed"] in bf16]
         d = [b - f for b, f in pairs]
         summary.append(f"Ours in bf16 on the same batches ({len(pairs)} seed(s)): "
                        f"{mean_ci([b for b, _ in pairs])}; bf16 − fp32 {mean_ci(d)}.")
-    else:
+    if apart:
+        summary.append("Not paired, not on the fp32 run's batches (the first update's losses "
+                       "differ from its first row; the data were collected again on another "
+                       "machine): bf16 seed(s) " + ", ".join(
+                           f"{s} ({a['max_rel']:.1e} > {a['tolerance']:g})" if "max_rel" in a
+                           else f"{s} ({a['why']})" for s, a in sorted(apart.items())) + ".")
+    elif not bf16:
         summary.append("Ours in bf16 on the same batches: not run yet (its units need a CPU "
                        "with native bf16).")
     if timed:

@@ -270,13 +270,46 @@ def evaluate_seed(args: argparse.Namespace, dataset: Any, seed: int, out: Path,
     return record
 
 
+def ours_from_their_init(dataset: Any, args: argparse.Namespace, seed: int,
+                         precision: str) -> Any:
+    """Ours at ``precision`` with the authors' initial weights (built by their worker)."""
+    from twin_client import AuthorsAgent
+
+    sz = sizes(args.width, args.batch_size)
+    with AuthorsAgent(threads=1) as theirs:
+        init = theirs.init("srcp", "pixels", dataset.observation_shape,
+                           {k: v for k, v in vars(sz).items() if k != "batch_size"},
+                           args.batch_size, seed)
+    model = build_ours(dataset, args, seed, precision=precision,
+                       authors_timing=getattr(args, "authors_timing", False))
+    load_their_init(model, init, sz)
+    return model
+
+
+def first_update_losses(args: argparse.Namespace, dataset: Any, seed: int) -> dict[str, float]:
+    """Ours in fp32 on the seed's first batch, from the authors' initial weights: the
+    losses its first row logs. Equal (to float32 rounding) to an earlier run's first row only
+    if that run's data, first batch and initial weights were the same, so an ours-only run on
+    another machine can show it trains on the twin run's batches."""
+    import torch
+
+    torch.set_num_threads(1)
+    model = ours_from_their_init(dataset, args, seed, "fp32")
+    model.policy.set_training_mode(True)
+    batch = dataset.sample(args.batch_size, np.random.default_rng(seed),
+                           p_randomgoal=model.p_randomgoal,
+                           future_discount=model.future_discount,
+                           **model.policy.objective.sample_options)
+    return {c: v for c, v in _row(1, model.train_step(model._batch_to_tensors(batch)),
+                                  OUR_NAMES, 0.0).items() if c in COLUMNS}
+
+
 def run_ours_only(args: argparse.Namespace, dataset: Any, seed: int, out: Path) -> None:
     """Ours alone at ``--precision`` (e.g. bf16, as zero_shot_pixels.py trains), or with
     ``--authors-timing`` the authors' target timing (``phi_targets_in_loss=True``), on the
     twin run's batches (the same sampler seed) from the same initial weights (their init,
     built by the worker, then closed): ``ours_<tag>.csv``. Resumable like the twins."""
     import torch
-    from twin_client import AuthorsAgent
 
     from srcp_gym.atomic import write_json_atomic
     from srcp_sb3 import SRCP
@@ -290,19 +323,12 @@ def run_ours_only(args: argparse.Namespace, dataset: Any, seed: int, out: Path) 
     start = json.loads(state_file.read_text())["step"] if state_file.exists() else 0
     if start >= args.steps:
         return
-    sz = sizes(args.width, args.batch_size)
     rng = np.random.default_rng(seed)
     if start:
         model = SRCP.load(ckpt / f"ours-{tag}_{start}.zip", dataset=dataset, device="cpu")
         rng.bit_generator.state = json.loads(state_file.read_text())["sampler"]
     else:
-        with AuthorsAgent(threads=1) as theirs:
-            init = theirs.init("srcp", "pixels", dataset.observation_shape,
-                               {k: v for k, v in vars(sz).items() if k != "batch_size"},
-                               args.batch_size, seed)
-        model = build_ours(dataset, args, seed, precision=args.precision,
-                           authors_timing=getattr(args, "authors_timing", False))
-        load_their_init(model, init, sz)
+        model = ours_from_their_init(dataset, args, seed, args.precision)
     model.policy.set_training_mode(True)
     csv_path = folder / f"ours_{tag}.csv"
     rows = read_rows(csv_path, start)

@@ -316,6 +316,15 @@ def test_every_renderer_renders_units_of_its_benchmark(results_dir, tmp_path, mo
     assert ("target timing (`phi_targets_in_loss=True`) on the same batches and draws "
             "(1 seed(s)): 9.5; − ours -2.0, − authors' -2.0.") in pixels
     assert "Ours in bf16 on the same batches (1 seed(s)): 12.5; bf16 − fp32 1.0." in pixels
+    # A bf16 run whose first update shows other batches (data collected on another machine)
+    # is listed, not paired with the fp32 twin.
+    results.write_unit("twin_pixels", "srcp_bf16_s2", {
+        "seed": 2, "steps": 1000, "precision": "bf16", "ours": ret,
+        "same_batches": {"holds": False, "max_rel": 0.03, "tolerance": 1e-4},
+        "losses_at": {"ours_bf16": {"1000": losses}}})
+    pixels = results.render_twin_pixels()
+    assert "Ours in bf16 on the same batches (1 seed(s))" in pixels
+    assert "bf16 seed(s) 2 (3.0e-02 > 0.0001)" in pixels
     curves = results.render_pixel_curves()
     assert "| SRCP | 11.5 | 11.5 |" in curves and "500 ms per step" in curves
     assert (tmp_path / "docs" / "benchmarks" / "pixel_curves.png").stat().st_size > 0
@@ -1008,3 +1017,14 @@ def test_soak_page_reports_growth_after_the_warmup_against_its_bound(results_dir
     assert ("| resident memory over 3000 tiny SRCP pixel steps (AVX2) | +2.00% after the "
             "warm-up (bound 5%), losses finite |") in results.render_readme_summary()
     assert campaign.soak_unit().name == __import__("torch").backends.cpu.get_cpu_capability()
+
+
+def test_same_batches_holds_only_when_the_first_update_matches_the_fp32_twin():
+    """An ours-only pixel run pairs with the fp32 twin only if its first fp32 update logs the
+    twin's first row to float32 rounding; other data (another machine) shows as far more."""
+    twin = {"unit": "srcp_s0", "losses_at": {"ours": {"1": {"phi_loss": 1.0, "sf_loss": 0.5}}}}
+    same = campaign.same_batches({"phi_loss": 1.0 + 3e-6, "sf_loss": 0.5}, twin)
+    assert same["holds"] and same["fp32_unit"] == "srcp_s0" and same["max_rel"] < 1e-5
+    other = campaign.same_batches({"phi_loss": 1.02, "sf_loss": 0.5}, twin)
+    assert not other["holds"] and abs(other["max_rel"] - 0.02) < 1e-9
+    assert not campaign.same_batches({"phi_loss": 1.0}, None)["holds"]
