@@ -10,6 +10,8 @@ PRECISIONS = ("fp32", "bf16", "fp16")
 #: What ``precision=`` accepts: a precision, or ``"auto"`` (resolved by
 #: :func:`srcp_sb3.common.precision.resolve_precision`).
 PRECISION_CHOICES = (*PRECISIONS, "auto")
+#: ``SRCP``'s, ``RunConfig``'s and ``srcp pretrain``'s default.
+DEFAULT_PRECISION = "fp32"
 
 
 class RunInUseError(RuntimeError):

@@ -22,7 +22,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from srcp_gym.atomic import atomic_path
 from srcp_gym.datasets.paths import dataset_name, safe_name
 
-from .constants import RunInUseError
+from .constants import DEFAULT_PRECISION, RunInUseError
 from .evaluation import (
     DEFAULT_EPISODES,
     DEFAULT_INFERENCE_TRANSITIONS,
@@ -55,7 +55,7 @@ class RunConfig:
     eval_inference: int = DEFAULT_INFERENCE_TRANSITIONS
     render_quality: str = "default"
     domain_preset: str | None = None  # e.g. "hilp_authors" (methods.DOMAIN_PRESETS)
-    precision: str = "fp32"  # "bf16" / "fp16" / "auto": mixed precision (SRCP(precision=...))
+    precision: str = DEFAULT_PRECISION  # "fp32" / "bf16" / "fp16" / "auto" (SRCP(precision=...))
     compile: bool = False  # torch.compile the networks (SRCP(compile=True)); for CUDA
     dataset_root: str | None = None
     pixels_dir: str | None = None  # frames and caches outside a read-only dataset

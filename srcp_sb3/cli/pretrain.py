@@ -8,7 +8,7 @@ from pathlib import Path
 
 from srcp_gym.datasets.cli import SEED_HELP, non_negative_int
 
-from ..constants import DEFAULT_INFERENCE_TRANSITIONS, PRECISION_CHOICES
+from ..constants import DEFAULT_INFERENCE_TRANSITIONS, DEFAULT_PRECISION, PRECISION_CHOICES
 from ..srcp.presets import DOMAIN_PRESETS, METHODS  # a leaf: `..methods` would load torch
 
 
@@ -52,7 +52,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--eval-inference", type=int, default=DEFAULT_INFERENCE_TRANSITIONS,
                    help="labelled transitions for skill inference (--eval-every)")
     p.add_argument("--device", default="auto")
-    p.add_argument("--precision", default="fp32", choices=list(PRECISION_CHOICES),
+    p.add_argument("--precision", default=DEFAULT_PRECISION, choices=list(PRECISION_CHOICES),
                    help="mixed precision: bf16 (CPUs with AVX512-BF16/AMX, GPUs; emulated "
                    "and many times slower elsewhere), fp16 (CUDA, gradient scaler), or auto "
                    "(bf16 where native, else fp32); losses, norms and linear algebra stay fp32")

@@ -45,6 +45,7 @@ from srcp_sb3.common.precision import (
     resolve_precision,
 )
 from srcp_sb3.common.skills import REWARD_QUANTILE
+from srcp_sb3.constants import DEFAULT_PRECISION
 from srcp_sb3.srcp import identity
 from srcp_sb3.srcp.components.actors import ActorConfig
 from srcp_sb3.srcp.components.base import COUNT, DISCOUNT, POSITIVE, UNIT, Range, TrainStep
@@ -190,7 +191,7 @@ class SRCP(SkillMixin, IdentityMixin, OfflineAlgorithm):
         phi_detach_goal: bool = RepresentationConfig.phi_detach_goal,
         inference_samples: int = 10_000,
         check_finite: bool = True,
-        precision: str = "fp32",
+        precision: str = DEFAULT_PRECISION,
         compile: bool | dict[str, Any] = False,
         prefetch: bool = True,
         policy_kwargs: dict[str, Any] | None = None,

@@ -154,3 +154,18 @@ def test_auto_precision_in_the_run_config_is_recorded_resolved(monkeypatch, tmp_
     assert RunConfig.load(run).precision == "fp32"
     assert main(pretrain_args(data, run, 3, "--resume")) == 0  # auto was fp32: same run
 
+
+
+def test_the_api_the_run_config_and_the_cli_share_one_default_precision():
+    """`SRCP(...)`, a `RunConfig` and `srcp pretrain` without `--precision` train alike."""
+    import argparse
+    import inspect
+
+    from srcp_sb3.cli import pretrain
+    from srcp_sb3.constants import DEFAULT_PRECISION, PRECISION_CHOICES
+    from srcp_sb3.runs import RunConfig
+
+    cli = pretrain.add_parser(argparse.ArgumentParser().add_subparsers())
+    assert inspect.signature(SRCP.__init__).parameters["precision"].default == DEFAULT_PRECISION
+    assert RunConfig().precision == DEFAULT_PRECISION == cli.get_default("precision")
+    assert DEFAULT_PRECISION in PRECISION_CHOICES
