@@ -817,8 +817,17 @@ def render_twin_pixels() -> str:
         pairs = [(np.mean([bf16[u["seed"]]["ours"][k] for k in tasks]),
                   np.mean([u["ours"][k] for k in tasks])) for u in fp32 if u["seed"] in bf16]
         d = [b - f for b, f in pairs]
+        paired = [u for u in fp32 if u["seed"] in bf16]
+
+        def last_losses(side: str, rows: list[dict[str, Any]]) -> str:
+            return " / ".join(f"{np.mean([u['losses_at'][side][last][k] for u in rows]):.3g}"
+                              for k in ("phi_loss", "sf_loss"))
+
         summary.append(f"Ours in bf16 on the same batches ({len(pairs)} seed(s)): "
-                       f"{mean_ci([b for b, _ in pairs])}; bf16 − fp32 {mean_ci(d)}.")
+                       f"{mean_ci([b for b, _ in pairs])}; bf16 − fp32 {mean_ci(d)}; φ / ψ "
+                       f"loss at step {last}, mean over those seeds: bf16 "
+                       f"{last_losses('ours_bf16', [bf16[u['seed']] for u in paired])}, fp32 "
+                       f"{last_losses('ours', paired)}.")
     if apart:
         summary.append("Not paired, not on the fp32 run's batches (the first update's losses "
                        "differ from its first row; the data were collected again on another "

@@ -315,7 +315,8 @@ def test_every_renderer_renders_units_of_its_benchmark(results_dir, tmp_path, mo
     assert "| 0 | 11.5 | 11.5 | +0.0 | — |" in pixels  # no timing control for seed 0
     assert ("target timing (`phi_targets_in_loss=True`) on the same batches and draws "
             "(1 seed(s)): 9.5; − ours -2.0, − authors' -2.0.") in pixels
-    assert "Ours in bf16 on the same batches (1 seed(s)): 12.5; bf16 − fp32 1.0." in pixels
+    assert ("Ours in bf16 on the same batches (1 seed(s)): 12.5; bf16 − fp32 1.0; φ / ψ loss "
+            "at step 1000, mean over those seeds: bf16 1 / 2, fp32 1 / 2.") in pixels
     # A bf16 run whose first update shows other batches (data collected on another machine)
     # is listed, not paired with the fp32 twin.
     results.write_unit("twin_pixels", "srcp_bf16_s2", {
