@@ -784,6 +784,44 @@ def _pixel_twins(units: dict[str, dict[str, Any]]) -> tuple[list[dict[str, Any]]
                               _avg(u["theirs"])) for u in fp32 if u["seed"] in timed}
 
 
+def _pixel_bf16(units: dict[str, dict[str, Any]]) -> tuple[dict[int, dict[str, Any]],
+                                                            dict[int, dict[str, Any]]]:
+    """The bf16 pixel units by seed: those on their fp32 twin's batches, and the others'
+    same-batches checks (units from before the check ran on the twin's machine count as
+    on its batches)."""
+    bf16 = {u["seed"]: u for u in units.values() if u.get("precision") == "bf16"}
+    apart = {s: u["same_batches"] for s, u in bf16.items()
+             if not u.get("same_batches", {"holds": True})["holds"]}
+    return {s: u for s, u in bf16.items() if s not in apart}, apart
+
+
+def bf16_pixels_verdict(fp32: list[dict[str, Any]], bf16: dict[int, dict[str, Any]]) -> str:
+    """The twin README's rule for "bf16 holds on pixels", over the fp32 twins of every pixel
+    twin seed and the bf16 units paired with them: the paired interval of bf16 − fp32 (the
+    4-task average) not below 0, and bf16's mean φ and ψ losses at the last step inside the
+    range of the fp32 runs' (ours and the authors', every seed)."""
+    import campaign
+
+    from srcp_sb3.statistics import bootstrap_ci
+
+    paired = [u for u in fp32 if u["seed"] in bf16]
+    if len(paired) < len(campaign.PIXEL_TWIN_SEEDS):
+        return (f"not decided yet ({len(paired)} of {len(campaign.PIXEL_TWIN_SEEDS)} seeds "
+                "paired)")
+    last = str(paired[0]["steps"])
+    diffs = [_avg(bf16[u["seed"]]["ours"]) - _avg(u["ours"]) for u in paired]
+    failed = ["bf16 − fp32's interval lies below 0"] if bootstrap_ci(np.asarray(diffs))[1] < 0 \
+        else []
+    for key, name in (("phi_loss", "φ"), ("sf_loss", "ψ")):
+        ref = [u["losses_at"][side][last][key] for u in paired for side in ("ours", "theirs")]
+        mean = float(np.mean([bf16[u["seed"]]["losses_at"]["ours_bf16"][last][key]
+                              for u in paired]))
+        if not min(ref) <= mean <= max(ref):
+            failed.append(f"bf16's mean {name} loss {mean:.3g} is outside the fp32 runs' "
+                          f"{min(ref):.3g}–{max(ref):.3g}")
+    return "does not hold: " + "; ".join(failed) if failed else "holds"
+
+
 def render_twin_pixels() -> str:
     """Per seed: both SRCPs' zero-shot returns after the same batches, the paired difference,
     ours with the authors' target timing, their φ and ψ losses at the last step; ours in bf16
@@ -809,10 +847,7 @@ def render_twin_pixels() -> str:
     diff = np.subtract(ours, theirs)
     summary = [f"Over {len(fp32)} seed(s): ours {mean_ci(ours)}, authors' {mean_ci(theirs)}, "
                f"paired difference {mean_ci(diff)}."]
-    bf16 = {u["seed"]: u for u in units.values() if u.get("precision") == "bf16"}
-    apart = {s: u["same_batches"] for s, u in bf16.items()
-             if not u.get("same_batches", {"holds": True})["holds"]}
-    bf16 = {s: u for s, u in bf16.items() if s not in apart}
+    bf16, apart = _pixel_bf16(units)
     if bf16:
         pairs = [(np.mean([bf16[u["seed"]]["ours"][k] for k in tasks]),
                   np.mean([u["ours"][k] for k in tasks])) for u in fp32 if u["seed"] in bf16]
@@ -827,7 +862,8 @@ def render_twin_pixels() -> str:
                        f"{mean_ci([b for b, _ in pairs])}; bf16 − fp32 {mean_ci(d)}; φ / ψ "
                        f"loss at step {last}, mean over those seeds: bf16 "
                        f"{last_losses('ours_bf16', [bf16[u['seed']] for u in paired])}, fp32 "
-                       f"{last_losses('ours', paired)}.")
+                       f"{last_losses('ours', paired)}. **bf16 on pixels, by the rule "
+                       f"above: {bf16_pixels_verdict(fp32, bf16)}.**")
     if apart:
         summary.append("Not paired, not on the fp32 run's batches (the first update's losses "
                        "differ from its first row; the data were collected again on another "
@@ -1570,6 +1606,14 @@ def render_readme_summary() -> str:
                     + (f"; ours with the authors' target timing − theirs: "
                        f"{mean_ci([p - t for p, _, t in timed.values()])} (n = {len(timed)})"
                        if timed else "") + " | [twins](docs/benchmarks/twin.md) |")
+    bf16, _ = _pixel_bf16(load_units("twin_pixels"))
+    if fp32 and bf16:
+        diffs = [_avg(bf16[u["seed"]]["ours"]) - _avg(u["ours"]) for u in fp32
+                 if u["seed"] in bf16]
+        rows.append(f"| ours in bf16 against ours in fp32 on the same pixel batches (walker "
+                    f"RND pixels, {fp32[0]['steps']} steps) | bf16 − fp32 {mean_ci(diffs)} "
+                    f"(n = {len(diffs)} seeds); bf16 on pixels "
+                    f"{bf16_pixels_verdict(fp32, bf16)} | [twins](docs/benchmarks/twin.md) |")
     curves = [k for k in load_units("pixel_curves") if k not in ("random", "step_time")]
     planned = sum(len(b) for b in campaign.curve_plan(campaign.curve_methods()).values())
     rows.append(f"| Pixel learning curves (SRCP, HILP, FB, every {campaign.CURVE_BUDGETS[0]} "

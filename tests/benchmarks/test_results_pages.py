@@ -316,7 +316,8 @@ def test_every_renderer_renders_units_of_its_benchmark(results_dir, tmp_path, mo
     assert ("target timing (`phi_targets_in_loss=True`) on the same batches and draws "
             "(1 seed(s)): 9.5; − ours -2.0, − authors' -2.0.") in pixels
     assert ("Ours in bf16 on the same batches (1 seed(s)): 12.5; bf16 − fp32 1.0; φ / ψ loss "
-            "at step 1000, mean over those seeds: bf16 1 / 2, fp32 1 / 2.") in pixels
+            "at step 1000, mean over those seeds: bf16 1 / 2, fp32 1 / 2. **bf16 on pixels, "
+            "by the rule above: not decided yet (1 of 3 seeds paired).**") in pixels
     # A bf16 run whose first update shows other batches (data collected on another machine)
     # is listed, not paired with the fp32 twin.
     results.write_unit("twin_pixels", "srcp_bf16_s2", {
@@ -1029,3 +1030,31 @@ def test_same_batches_holds_only_when_the_first_update_matches_the_fp32_twin():
     other = campaign.same_batches({"phi_loss": 1.02, "sf_loss": 0.5}, twin)
     assert not other["holds"] and abs(other["max_rel"] - 0.02) < 1e-9
     assert not campaign.same_batches({"phi_loss": 1.0}, None)["holds"]
+
+
+def _pixel_twin(seed, ours, phi, side="ours", theirs=50.0):
+    losses = {"1000": {"phi_loss": phi, "sf_loss": 2.0 * phi}}
+    return {"seed": seed, "steps": 1000, "ours": {"stand": ours, "walk": ours},
+            "theirs": {"stand": theirs, "walk": theirs},
+            "losses_at": {side: losses, "theirs": losses}}
+
+
+@pytest.mark.parametrize("gap, bf16_phi, verdict", [
+    (+1.0, 20.0, "holds"),
+    (-6.0, 20.0, "does not hold: bf16 − fp32's interval lies below 0"),
+    (+1.0, 90.0, "does not hold: bf16's mean φ loss 90 is outside the fp32 runs' 10–40; "
+                 "bf16's mean ψ loss 180 is outside the fp32 runs' 20–80")])
+def test_the_bf16_pixel_rule_needs_every_seed_no_loss_and_losses_in_fp32s_range(
+        results_dir, gap, bf16_phi, verdict):
+    """bf16 holds on pixels only with all three seeds paired, no paired loss in returns and
+    its φ and ψ losses inside the fp32 twins' range."""
+    fp32 = [_pixel_twin(s, 50.0 + 10 * s, phi) for s, phi in enumerate((10.0, 25.0, 40.0))]
+    bf16 = {s: _pixel_twin(s, 50.0 + 10 * s + gap - (s == 1) * 0.5 * abs(gap), bf16_phi,
+                           "ours_bf16") for s in range(3)}
+    assert results.bf16_pixels_verdict(fp32, bf16) == verdict
+    assert results.bf16_pixels_verdict(fp32, {0: bf16[0]}).startswith("not decided yet")
+    for u in fp32:
+        results.write_unit("twin_pixels", f"srcp_s{u['seed']}", u)
+    for seed, u in bf16.items():
+        results.write_unit("twin_pixels", f"srcp_bf16_s{seed}", {**u, "precision": "bf16"})
+    assert f"(n = 3 seeds); bf16 on pixels {verdict} |" in results.render_readme_summary()
