@@ -11,6 +11,10 @@ One unit at a time, on one core by default (``--cpus``), one torch thread::
     nohup python benchmarks/campaign.py --commit > ~/.cache/srcp/campaign/log 2>&1 &
     python benchmarks/campaign.py --list          # pending units, in order, with an ETA
     python benchmarks/campaign.py --only twin_states/fb_s1
+    python benchmarks/campaign.py --commit --deadline 20:50   # on a machine that stops then
+
+On a machine whose work folder goes with it, ``--deadline`` keeps the last hour for units
+that finish in it, rather than starting one that would be lost half done.
 
 Units that need a capability this machine lacks (native bf16) are skipped with a line.
 """
@@ -1141,6 +1145,25 @@ def pin(cpus: int) -> str:
     return "all cores"
 
 
+def parse_deadline(text: str, now: float | None = None) -> float:
+    """``HH:MM`` (this machine's clock; the next such time) or an ISO date-time, as epoch
+    seconds: when the machine, and everything running on it, will stop."""
+    import datetime as dt
+
+    now = time.time() if now is None else now
+    try:
+        if len(text) <= 5 and ":" in text:
+            hour, minute = (int(v) for v in text.split(":"))
+            today = dt.datetime.fromtimestamp(now).replace(hour=hour, minute=minute,
+                                                            second=0, microsecond=0)
+            when = today if today.timestamp() > now else today + dt.timedelta(days=1)
+            return when.timestamp()
+        return dt.datetime.fromisoformat(text).timestamp()
+    except ValueError:
+        raise SystemExit(f"--deadline {text!r}: give HH:MM (for example 20:50) or an ISO "
+                         "date-time (2026-12-21T20:50)") from None
+
+
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--list", action="store_true", help="print the pending units and stop")
@@ -1150,7 +1173,12 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--commit", action="store_true", help="git commit each result file")
     p.add_argument("--work", type=Path, default=WORK,
                    help="data and checkpoints, outside the work tree")
+    p.add_argument("--deadline", metavar="HH:MM",
+                   help="when this machine stops (its work folder may not outlive it): start "
+                        "no unit whose ETA runs past it, so the time goes to one that "
+                        "finishes")
     args = p.parse_args(argv)
+    deadline = parse_deadline(args.deadline) if args.deadline else None
     units = pending(args.only)
     print_queue(args.work, units)
     if args.list:
@@ -1166,10 +1194,16 @@ def main(argv: list[str] | None = None) -> None:
         # Read the queue afresh after each unit: units that appear meanwhile (the
         # confirmation once the screen is complete, a result removed to be re-run) join it.
         unit = None
-        for u in pending(args.only):
+        queue = pending(args.only)
+        etas = dict(zip((u.key for u in queue), eta_seconds(args.work, queue), strict=True)) \
+            if deadline is not None else {}
+        for u in queue:
             if u.key in failed:
                 continue
-            if why := can_run(u):
+            why = can_run(u)
+            if why is None and deadline is not None and time.time() + etas[u.key] > deadline:
+                why = f"~{etas[u.key] / 60:.0f} min would run past --deadline {args.deadline}"
+            if why:
                 if u.key not in skipped:
                     skipped.add(u.key)
                     print(f"skip: {u.key}: {why}", flush=True)

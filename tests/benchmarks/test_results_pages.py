@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -246,6 +247,28 @@ def test_a_failing_unit_stays_pending_and_the_queue_goes_on(results_dir, tmp_pat
     with pytest.raises(SystemExit, match="1 unit.*failed: fake/bad"):
         campaign.main(["--work", str(tmp_path / "work")])
     assert [u.name for u in campaign.pending()] == ["bad"]
+
+
+def test_before_a_deadline_only_units_that_can_finish_start(results_dir, tmp_path, monkeypatch,
+                                                            capsys):
+    """A unit whose ETA runs past --deadline is not started (its work would be lost with the
+    machine); a later, shorter one runs instead, and both are in the log."""
+    ran = []
+    units = [campaign.Unit("fake", "long", "fake/long", 7200.0, lambda w: ran.append("long")),
+             campaign.Unit("fake", "short", "fake/short", 60.0,
+                           lambda w: ran.append("short") or {"value": 1})]
+    monkeypatch.setattr(campaign, "all_units", lambda: units)
+    monkeypatch.setattr(campaign, "pin", lambda cpus: "test")
+    in_30_min = time.strftime("%H:%M", time.localtime(time.time() + 1800))
+    campaign.main(["--work", str(tmp_path / "work"), "--deadline", in_30_min])
+    assert ran == ["short"] and [u.name for u in campaign.pending()] == ["long"]
+    assert f"skip: fake/long: ~120 min would run past --deadline {in_30_min}" in \
+        capsys.readouterr().out
+    now = time.mktime((2026, 12, 21, 20, 0, 0, 0, 0, -1))
+    assert campaign.parse_deadline("20:50", now) - now == 3000  # later today
+    assert campaign.parse_deadline("19:00", now) - now == 23 * 3600  # tomorrow
+    with pytest.raises(SystemExit, match="give HH:MM"):
+        campaign.parse_deadline("soon")
 
 
 def test_units_that_need_native_bf16_are_skipped_where_it_is_missing(monkeypatch):
