@@ -922,7 +922,7 @@ def bf16_gate_unit(method: str, seed: int) -> Unit:
                                for p, r in runs.items()}}
 
     return Unit("bf16_gate", f"{method}_s{seed}", f"bf16_gate/{method}",
-                {"srcp": 900, "hilp": 400, "fb": 300}[method], run, needs="native_bf16")
+                {"srcp": 1500, "hilp": 450, "fb": 350}[method], run, needs="native_bf16")
 
 
 def _extra_seed_units(method: str) -> list[Unit]:
