@@ -1514,13 +1514,17 @@ def render_readme_summary() -> str:
     long = {k: u for k, u in load_units("equivalence_long").items()
             if not k.startswith("self_")}
     if long:
-        by_verdict: dict[str, list[str]] = {}
-        for (_, agent), verdict in long_verdicts().items():
-            by_verdict.setdefault(verdict, []).append(agent.upper())
+        by_family: dict[str, dict[str, list[str]]] = {}
+        for (family, agent), verdict in long_verdicts().items():
+            by_family.setdefault(family, {}).setdefault(verdict, []).append(agent.upper())
+
+        def said(verdicts: dict[str, list[str]]) -> str:
+            return "; ".join(f"{', '.join(dict.fromkeys(a))}: {v}" for v, a in verdicts.items())
+
         first = next(iter(long.values()))
         rows.append(f"| the same, {first['updates']} updates on states at the twins' sizes | "
-                    + "; ".join(f"{', '.join(dict.fromkeys(a))}: {v}"
-                                for v, a in by_verdict.items())
+                    + (said(next(iter(by_family.values()))) if len(by_family) == 1 else
+                       " — ".join(f"{f}: {said(v)}" for f, v in sorted(by_family.items())))
                     + f" (n = {len(long)} CPU famil{'y' if len(long) == 1 else 'ies'}) | "
                     "[twins](docs/benchmarks/twin.md) |")
     throughput = load_units("env_throughput")

@@ -692,6 +692,15 @@ def test_the_long_equivalence_sets_the_sides_drift_beside_ours_from_itself(resul
     summary = results.render_readme_summary()
     assert "SRCP: beyond the bound, as ours parts from itself; HILP: within the bound; FB: " \
            "**parts faster than ours from itself** (n = 1 CPU family)" in summary
+    # With a second family, each family's verdicts are named for it.
+    results.write_unit("equivalence_long", "float64_AVX512", {
+        "capability": "AVX512", "dtype": "float64", "updates": 1000, "record_every": 50,
+        "sizes": {"hidden_dim": 256, "z_dim": 50, "batch_size": 256}, "loss_tol": 1e-6,
+        "param_tol": 1e-6, "cases": [{**c, "passed": True, "param_max_by_update": flat}
+                                     for c in cases]})
+    assert "| AVX2: SRCP: beyond the bound, as ours parts from itself; HILP: within the bound; " \
+           "FB: **parts faster than ours from itself** — AVX512: SRCP, HILP, FB: within the " \
+           "bound (n = 2 CPU families) |" in results.render_readme_summary()
 
 
 def test_above_random_is_a_stratified_interval_over_episodes():
