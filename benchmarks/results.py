@@ -795,6 +795,11 @@ def _pixel_bf16(units: dict[str, dict[str, Any]]) -> tuple[dict[int, dict[str, A
     return {s: u for s, u in bf16.items() if s not in apart}, apart
 
 
+def _bf16_diffs(fp32: list[dict[str, Any]], bf16: dict[int, dict[str, Any]]) -> list[float]:
+    """bf16 − fp32 of ours (the 4-task average), seed by seed, over the paired seeds."""
+    return [_avg(bf16[u["seed"]]["ours"]) - _avg(u["ours"]) for u in fp32 if u["seed"] in bf16]
+
+
 def bf16_pixels_verdict(fp32: list[dict[str, Any]], bf16: dict[int, dict[str, Any]]) -> str:
     """The twin README's rule for "bf16 holds on pixels", over the fp32 twins of every pixel
     twin seed and the bf16 units paired with them: the paired interval of bf16 − fp32 (the
@@ -809,7 +814,7 @@ def bf16_pixels_verdict(fp32: list[dict[str, Any]], bf16: dict[int, dict[str, An
         return (f"not decided yet ({len(paired)} of {len(campaign.PIXEL_TWIN_SEEDS)} seeds "
                 "paired)")
     last = str(paired[0]["steps"])
-    diffs = [_avg(bf16[u["seed"]]["ours"]) - _avg(u["ours"]) for u in paired]
+    diffs = _bf16_diffs(paired, bf16)
     failed = ["bf16 − fp32's interval lies below 0"] if bootstrap_ci(np.asarray(diffs))[1] < 0 \
         else []
     for key, name in (("phi_loss", "φ"), ("sf_loss", "ψ")):
@@ -849,17 +854,15 @@ def render_twin_pixels() -> str:
                f"paired difference {mean_ci(diff)}."]
     bf16, apart = _pixel_bf16(units)
     if bf16:
-        pairs = [(np.mean([bf16[u["seed"]]["ours"][k] for k in tasks]),
-                  np.mean([u["ours"][k] for k in tasks])) for u in fp32 if u["seed"] in bf16]
-        d = [b - f for b, f in pairs]
         paired = [u for u in fp32 if u["seed"] in bf16]
 
         def last_losses(side: str, rows: list[dict[str, Any]]) -> str:
             return " / ".join(f"{np.mean([u['losses_at'][side][last][k] for u in rows]):.3g}"
                               for k in ("phi_loss", "sf_loss"))
 
-        summary.append(f"Ours in bf16 on the same batches ({len(pairs)} seed(s)): "
-                       f"{mean_ci([b for b, _ in pairs])}; bf16 − fp32 {mean_ci(d)}; φ / ψ "
+        summary.append(f"Ours in bf16 on the same batches ({len(paired)} seed(s)): "
+                       f"{mean_ci([_avg(bf16[u['seed']]['ours']) for u in paired])}; bf16 − "
+                       f"fp32 {mean_ci(_bf16_diffs(paired, bf16))}; φ / ψ "
                        f"loss at step {last}, mean over those seeds: bf16 "
                        f"{last_losses('ours_bf16', [bf16[u['seed']] for u in paired])}, fp32 "
                        f"{last_losses('ours', paired)}. **bf16 on pixels, by the rule "
@@ -1612,8 +1615,7 @@ def render_readme_summary() -> str:
                        if timed else "") + " | [twins](docs/benchmarks/twin.md) |")
     bf16, _ = _pixel_bf16(load_units("twin_pixels"))
     if fp32 and bf16:
-        diffs = [_avg(bf16[u["seed"]]["ours"]) - _avg(u["ours"]) for u in fp32
-                 if u["seed"] in bf16]
+        diffs = _bf16_diffs(fp32, bf16)
         rows.append(f"| ours in bf16 against ours in fp32 on the same pixel batches (walker "
                     f"RND pixels, {fp32[0]['steps']} steps) | bf16 − fp32 {mean_ci(diffs)} "
                     f"(n = {len(diffs)} seeds); bf16 on pixels "

@@ -189,9 +189,7 @@ def run_seed(args: argparse.Namespace, dataset: Any, seed: int, out: Path) -> di
         model.policy.set_training_mode(True)
         ours_rows = read_rows(folder / "ours.csv", start)
         their_rows = read_rows(folder / "theirs.csv", start)
-        sample_kwargs = dict(p_randomgoal=model.p_randomgoal,
-                             future_discount=model.future_discount,
-                             **model.policy.objective.sample_options)
+        sample_kwargs = sampler_options(model)
         t0 = time.perf_counter()
         for step in range(start + 1, args.steps + 1):
             batch = dataset.sample(args.batch_size, rng, **sample_kwargs)
@@ -270,6 +268,12 @@ def evaluate_seed(args: argparse.Namespace, dataset: Any, seed: int, out: Path,
     return record
 
 
+def sampler_options(model: Any) -> dict[str, Any]:
+    """What our model's batches are drawn with (the goal and future-state options)."""
+    return dict(p_randomgoal=model.p_randomgoal, future_discount=model.future_discount,
+                **model.policy.objective.sample_options)
+
+
 def ours_from_their_init(dataset: Any, args: argparse.Namespace, seed: int,
                          precision: str) -> Any:
     """Ours at ``precision`` with the authors' initial weights (built by their worker)."""
@@ -297,9 +301,7 @@ def first_update_losses(args: argparse.Namespace, dataset: Any, seed: int) -> di
     model = ours_from_their_init(dataset, args, seed, "fp32")
     model.policy.set_training_mode(True)
     batch = dataset.sample(args.batch_size, np.random.default_rng(seed),
-                           p_randomgoal=model.p_randomgoal,
-                           future_discount=model.future_discount,
-                           **model.policy.objective.sample_options)
+                           **sampler_options(model))
     return {c: v for c, v in _row(1, model.train_step(model._batch_to_tensors(batch)),
                                   OUR_NAMES, 0.0).items() if c in COLUMNS}
 
@@ -332,8 +334,7 @@ def run_ours_only(args: argparse.Namespace, dataset: Any, seed: int, out: Path) 
     model.policy.set_training_mode(True)
     csv_path = folder / f"ours_{tag}.csv"
     rows = read_rows(csv_path, start)
-    kwargs = dict(p_randomgoal=model.p_randomgoal, future_discount=model.future_discount,
-                  **model.policy.objective.sample_options)
+    kwargs = sampler_options(model)
     t0 = time.perf_counter()
     for step in range(start + 1, args.steps + 1):
         batch = dataset.sample(args.batch_size, rng, **kwargs)
