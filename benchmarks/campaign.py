@@ -447,6 +447,7 @@ def portable_equivalence_unit() -> Unit:
 
 #: The long float64 check: updates, and every how many the parameters are compared.
 LONG_UPDATES, LONG_RECORD_EVERY = 1000, 50
+LONG_NUDGE = 1e-15  # the control's relative change of every initial weight
 
 
 def _state_twin_sizes() -> Any:
@@ -459,9 +460,12 @@ def _state_twin_sizes() -> Any:
 
 def equivalence_long_unit() -> Unit:
     """``equivalence.py --dtype float64`` on states at the state twins' sizes (``train.py``'s
-    width and batch) for :data:`LONG_UPDATES` updates. The float32 twins part within a few
-    hundred steps; this asks whether the computation itself stays the same that long, so a
-    paired gap can only come from rounding and the random draws."""
+    width and batch) for :data:`LONG_UPDATES` updates, with its control beside it: ours
+    again from the same initial weights nudged by :data:`LONG_NUDGE`, on the same batches
+    and draws. The float32 twins part within a few hundred steps; this asks whether the
+    computation itself stays the same that long, so a paired gap can only come from
+    rounding and the random draws; where the sides part, the control says whether this very
+    trajectory amplifies a rounding-sized difference as fast."""
     import torch
 
     capability = torch.backends.cpu.get_cpu_capability()
@@ -473,44 +477,20 @@ def equivalence_long_unit() -> Unit:
         cases = []
         for agent in equivalence.AGENTS:
             r = equivalence.run_case(agent, "states", sizes, LONG_UPDATES, "float64",
-                                     record_every=LONG_RECORD_EVERY)
+                                     record_every=LONG_RECORD_EVERY, control_nudge=LONG_NUDGE)
             cases.append({**{k: r[k] for k in ("agent", "obs_type", "loss_max", "param_max",
                                                "loss_worst", "param_worst", "passed")},
                           "param_max_by_update": {str(u): max(d for d, _ in per)
-                                                  for u, per in r["params_by_update"]}})
+                                                  for u, per in r["params_by_update"]},
+                          "control_max_by_update": {str(u): max(per.values())
+                                                    for u, per in r["control_by_update"]}})
         return {"capability": capability, "dtype": "float64", "updates": LONG_UPDATES,
-                "record_every": LONG_RECORD_EVERY, "sizes": vars(sizes),
-                "loss_tol": equivalence.LOSS_TOL["float64"],
+                "record_every": LONG_RECORD_EVERY, "sizes": vars(sizes), "nudge": LONG_NUDGE,
+                "init_seed": 0, "loss_tol": equivalence.LOSS_TOL["float64"],
                 "param_tol": equivalence.PARAM_TOL["float64"], "cases": cases,
                 "authors_versions": r["versions"]}
 
-    return Unit("equivalence_long", f"float64_{capability}", "equivalence_long", 1800, run)
-
-
-def self_divergence_unit() -> Unit:
-    """The long check's control: ours against ours with its initial weights nudged by a
-    rounding-sized 1e-15, the same batches, draws and sizes. Where the sides part beyond the
-    bound, this says whether ours parts from itself as fast (a training that amplifies
-    rounding) or the authors' code computes something else."""
-    import torch
-
-    capability = torch.backends.cpu.get_cpu_capability()
-
-    def run(work: Path) -> dict[str, Any]:
-        import equivalence
-
-        sizes = _state_twin_sizes()
-        nudge = 1e-15
-        return {"capability": capability, "dtype": "float64", "updates": LONG_UPDATES,
-                "record_every": LONG_RECORD_EVERY, "sizes": vars(sizes), "nudge": nudge,
-                "cases": [{"agent": agent, "obs_type": "states",
-                           "param_max_by_update": equivalence.self_divergence(
-                               agent, "states", sizes, LONG_UPDATES, "float64",
-                               record_every=LONG_RECORD_EVERY, nudge=nudge)}
-                          for agent in equivalence.AGENTS]}
-
-    return Unit("equivalence_long", f"self_float64_{capability}", "equivalence_long/self",
-                900, run)
+    return Unit("equivalence_long", f"float64_{capability}", "equivalence_long", 2700, run)
 
 
 # --- (b) pixel twins with evaluation -------------------------------------------------------
@@ -952,7 +932,7 @@ def all_units() -> list[Unit]:
     stable = stability.units(Unit)
     confirms = [u for u in stable if u.name.startswith("confirm_")]
     return [equivalence_unit(), portable_equivalence_unit(), equivalence_long_unit(),
-            self_divergence_unit(), env_throughput_unit(), speed_unit(), speed_unit("bf16"),
+            env_throughput_unit(), speed_unit(), speed_unit("bf16"),
             soak_unit(), roofline_unit(), state_path_unit(), compile_unit(), model_size_unit(),
             *(twin_states(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),
             *(twin_cross(m, s) for s in TWIN_SEEDS for m in results.TWIN_METHODS),

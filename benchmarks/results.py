@@ -429,22 +429,15 @@ def render_equivalence() -> str:
 
 def long_verdicts() -> dict[tuple[str, str], str]:
     """Per (CPU family, agent) of the long float64 check: within the bound; beyond it but no
-    faster than ours parts from itself after a rounding-sized nudge (the control unit); or
-    different."""
-    units = load_units("equivalence_long")
-    selves = {u["capability"]: {c["agent"]: c["param_max_by_update"] for c in u["cases"]}
-              for k, u in units.items() if k.startswith("self_")}
+    faster than its control (ours from the same weights nudged by a rounding-sized amount)
+    parts from ours; or different."""
     out = {}
-    for k, u in units.items():
-        if k.startswith("self_"):
-            continue
+    for u in load_units("equivalence_long").values():
         for c in u["cases"]:
-            own = selves.get(u["capability"], {}).get(c["agent"])
+            own = c["control_max_by_update"]
             beyond = {m: v for m, v in c["param_max_by_update"].items() if v > u["param_tol"]}
             if c["passed"]:
                 verdict = "within the bound"
-            elif own is None:
-                verdict = "**beyond the bound** (its control has not run)"
             elif all(v <= 10 * own.get(m, 0.0) for m, v in beyond.items()):
                 verdict = "beyond the bound, as ours parts from itself"
             else:
@@ -457,43 +450,37 @@ def render_equivalence_long() -> str:
     """The long float64 check: per CPU family and agent, the parameters' largest relative
     difference as the updates go on, ours against the authors' and (the control) ours
     against ours nudged; the verdict; the figure ``benchmarks/twin/equivalence_long.png``."""
-    units = load_units("equivalence_long")
-    twins = [u for k, u in units.items() if not k.startswith("self_")]
+    twins = list(load_units("equivalence_long").values())
     if not twins:
         return "No unit has finished yet: `python benchmarks/campaign.py` runs them.\n"
-    selves = {u["capability"]: {c["agent"]: c["param_max_by_update"] for c in u["cases"]}
-              for k, u in units.items() if k.startswith("self_")}
     verdicts = long_verdicts()
     first = twins[0]
     sz, n = first["sizes"], first["updates"]
     marks = [str(m) for m in (first["record_every"], n // 4, n // 2, 3 * n // 4, n)]
     lines = [f"float64 on walker states at the state twins' sizes (hidden {sz['hidden_dim']}, "
              f"z_dim {sz['z_dim']}, batch {sz['batch_size']}), {n} updates; the largest "
-             "relative parameter difference after N updates, ours − the authors' / ours − "
-             "ours with its initial weights nudged by 1e-15 (the control; — where it has "
-             f"not run); bound {first['param_tol']:g}:", "",
+             "relative parameter difference after N updates, ours − the authors' (both "
+             f"from the authors' initial weights, seed {first['init_seed']}) / ours − ours "
+             f"from those weights nudged by {first['nudge']:g} (the control); bound "
+             f"{first['param_tol']:g}:", "",
              "| CPU family (torch capability) | agent | max loss rel | "
              + " | ".join(f"after {m}" for m in marks) + " | verdict |",
              "|" + " --- |" * (4 + len(marks))]
     for u in twins:
         for c in u["cases"]:
-            own = selves.get(u["capability"], {}).get(c["agent"], {})
-            cells = [f"{c['param_max_by_update'][m]:.1e} / "
-                     + (f"{own[m]:.1e}" if m in own else "—") for m in marks]
+            own = c["control_max_by_update"]
+            cells = [f"{c['param_max_by_update'][m]:.1e} / {own[m]:.1e}" for m in marks]
             lines.append(f"| {u['capability']} | {c['agent'].upper()} | {c['loss_max']:.1e} | "
                          + " | ".join(cells) + f" | {verdicts[(u['capability'], c['agent'])]} |")
     path = figure_path("equivalence_long.png", "benchmarks/twin")
     if path is not None:
-        _plot_equivalence_long(twins, selves, path)
+        _plot_equivalence_long(twins, path)
     figure = ["![the parameters' difference by update, ours − the authors' and ours − ours "
               "nudged](equivalence_long.png)", ""]
-    all_units = list(units.values())
-    return "\n".join([*lines, "", *figure, machines_of(all_units), "", commits_of(all_units),
-                      ""])
+    return "\n".join([*lines, "", *figure, machines_of(twins), "", commits_of(twins), ""])
 
 
-def _plot_equivalence_long(twins: list[dict[str, Any]], selves: dict[str, dict[str, Any]],
-                           path: Path) -> None:
+def _plot_equivalence_long(twins: list[dict[str, Any]], path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -509,11 +496,10 @@ def _plot_equivalence_long(twins: list[dict[str, Any]], selves: dict[str, dict[s
             steps = sorted(c["param_max_by_update"], key=int)
             ax.semilogy([int(m) for m in steps], [c["param_max_by_update"][m] for m in steps],
                         "o-", ms=3, label=f"ours − authors' ({u['capability']})")
-            own = selves.get(u["capability"], {}).get(agent)
-            if own:
-                ms = sorted(own, key=int)
-                ax.semilogy([int(m) for m in ms], [max(own[m], 1e-17) for m in ms], "s--",
-                            ms=3, label=f"ours − ours nudged 1e-15 ({u['capability']})")
+            own = c["control_max_by_update"]
+            ms = sorted(own, key=int)
+            ax.semilogy([int(m) for m in ms], [max(own[m], 1e-17) for m in ms], "s--",
+                        ms=3, label=f"ours − ours nudged {u['nudge']:g} ({u['capability']})")
         ax.axhline(twins[0]["param_tol"], color="k", lw=0.8, ls=":", label="bound")
         ax.set_title(agent.upper(), fontsize=9)
         ax.set_xlabel("update", fontsize=8)
@@ -1514,8 +1500,7 @@ def render_readme_summary() -> str:
                     "difference " + ", ".join(f"{v:.1e} on {k}" for k, v in worst.items())
                     + f" (n = {families} CPU famil{'y' if families == 1 else 'ies'}) | "
                     "[twins](docs/benchmarks/twin.md) |")
-    long = {k: u for k, u in load_units("equivalence_long").items()
-            if not k.startswith("self_")}
+    long = load_units("equivalence_long")
     if long:
         by_family: dict[str, dict[str, list[str]]] = {}
         for (family, agent), verdict in long_verdicts().items():

@@ -207,6 +207,16 @@ def _recording(forward: Callable[[Any], Any], inputs: list[Any]) -> Callable[[An
     return record
 
 
+def seed_all(seed: int) -> None:
+    """torch, numpy and ``random``: the agent's initial weights, and a training run's draws."""
+    import numpy as np
+    import torch
+
+    torch.manual_seed(seed)
+    np.random.seed(seed)
+    random.seed(seed)
+
+
 def run(job: dict[str, Any]) -> dict[str, Any]:
     import numpy as np
     import torch
@@ -214,6 +224,9 @@ def run(job: dict[str, Any]) -> dict[str, Any]:
     torch.set_num_threads(int(job.get("threads", 1)))
     dtype = getattr(torch, job["dtype"])
     torch.set_default_dtype(dtype)
+    # The step test's draws all come from its tapes; the seed fixes the initial weights
+    # (which ours loads), so a case is the same computation in every run.
+    seed_all(int(job["seed"]))
     agent, module = build_agent(job)
     from url_benchmark import utils as utils_mod
     from url_benchmark.in_memory_replay_buffer import EpisodeBatch
@@ -316,15 +329,11 @@ class Trainer:
     """
 
     def __init__(self, job: dict[str, Any]) -> None:
-        import numpy as np
         import torch
 
         torch.set_num_threads(int(job.get("threads", 1)))
         torch.set_default_dtype(torch.float32)
-        seed = int(job["seed"])
-        torch.manual_seed(seed)
-        np.random.seed(seed)
-        random.seed(seed)
+        seed_all(int(job["seed"]))
         self.job = job
         self.agent, self.module = build_agent(job)
         if job["agent"] == "srcp" and job["obs_type"] == "states":

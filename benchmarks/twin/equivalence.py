@@ -431,52 +431,23 @@ def case_inputs(agent: str, obs_type: str, sizes: Sizes, n_updates: int, dtype: 
                      for _ in range(n_updates)]
 
 
-def self_divergence(agent: str, obs_type: str, sizes: Sizes, n_updates: int,
-                    dtype: str = "float64", seed: int = 0, record_every: int = 1,
-                    nudge: float = 1e-15) -> dict[str, float]:
-    """Ours against ours with every initial weight scaled by ``1 + nudge``, on a case's
-    batches and draws (as :func:`run_case` trains ours): how fast our own training
-    amplifies a rounding-sized difference. The largest relative parameter difference
-    (the zero-gradient tensors left out), by update, every ``record_every`` updates."""
-    torch.set_num_threads(1)
-    batches, draws = case_inputs(agent, obs_type, sizes, n_updates, dtype, seed)
-    models = [build_ours(agent, obs_type, sizes, dtype) for _ in range(2)]
-    models[1].policy.load_state_dict(models[0].policy.state_dict())
-    with torch.no_grad():
-        for p in models[1].policy.parameters():
-            p.mul_(1.0 + nudge)
-    for m in models:
-        for opt in m.policy.optimizers.values():
-            for group in opt.param_groups:
-                group["eps"] = ADAM_EPS[dtype]
-    out: dict[str, float] = {}
-    with contextlib.ExitStack() as stack:
-        for m in models:
-            stack.enter_context(authors_behaviour(m, agent))
-        for i in range(n_updates):
-            for m in models:
-                with our_tape(our_streams(agent, obs_type, draws[i])):
-                    m.train_step(our_batch(batches[i], dtype))
-            if (i + 1) % record_every == 0 or i + 1 == n_updates:
-                a, b = our_params(models[0]), our_params(models[1])
-                out[str(i + 1)] = max(rel(b[k], a[k]) for k in a
-                                      if k not in ZERO_GRADIENT and a[k].is_floating_point())
-    return out
-
-
 def run_case(agent: str, obs_type: str, sizes: Sizes, n_updates: int = 3,
              dtype: str = "float32", seed: int = 0, threads: int = 1,
              show_map: bool = False, adam_eps: float | None = None,
-             record_every: int = 1) -> dict[str, Any]:
+             record_every: int = 1, control_nudge: float | None = None) -> dict[str, Any]:
     """Run both sides; returns the maxima, the worst entries and what was switched. The
     losses are compared at every update, the parameters every ``record_every`` updates
-    (and after the last)."""
+    (and after the last). With ``control_nudge``, a second copy of ours trains beside it
+    from the same loaded weights scaled by ``1 + control_nudge``, on the same batches and
+    draws: ``control_by_update`` holds its relative difference from ours per tensor (how
+    fast this very trajectory amplifies a rounding-sized difference)."""
     _, python = authors_env()
     if adam_eps is None:
         adam_eps = ADAM_EPS[dtype]
     torch.set_num_threads(threads)
     batches, draws = case_inputs(agent, obs_type, sizes, n_updates, dtype, seed)
     job = dict(agent=agent, obs_type=obs_type, obs_shape=obs_shape(obs_type), adam_eps=adam_eps,
+               seed=seed,
                action_dim=ACTION_DIM, batch_size=sizes.batch_size, dtype=dtype, threads=threads,
                sizes={k: v for k, v in dataclasses.asdict(sizes).items() if k != "batch_size"},
                batches=[{"obs": t(b["obs"]), "next_obs": t(b["next_obs"]),
@@ -511,14 +482,32 @@ def run_case(agent: str, obs_type: str, sizes: Sizes, n_updates: int = 3,
     model.policy.load_state_dict({**model.policy.state_dict(), **loaded})
     if dtype == "float64":
         model.policy.to(torch.float64)
+    models = [model]
+    if control_nudge is not None:
+        control = build_ours(agent, obs_type, sizes, dtype)
+        control.policy.load_state_dict(model.policy.state_dict())
+        with torch.no_grad():
+            for p in control.policy.parameters():
+                p.mul_(1.0 + control_nudge)
+        for opt in control.policy.optimizers.values():
+            for group in opt.param_groups:
+                group["eps"] = adam_eps
+        models.append(control)
 
     names = LOSS_NAMES[agent]
     result: dict[str, Any] = dict(agent=agent, obs_type=obs_type, loss_max=0.0, param_max=0.0,
                                   loss_worst="", param_worst="", rows=[], shims=theirs["shims"],
-                                  params_by_update=[], zero_grad_abs=0.0)
-    with authors_behaviour(model, agent) as switched:
+                                  params_by_update=[], zero_grad_abs=0.0,
+                                  control_by_update=[])
+    with contextlib.ExitStack() as stack:
+        switched = stack.enter_context(authors_behaviour(model, agent))
+        for m in models[1:]:
+            stack.enter_context(authors_behaviour(m, agent))
         result["switched"] = switched
         for i in range(n_updates):
+            for m in models[1:]:
+                with our_tape(our_streams(agent, obs_type, draws[i])):
+                    m.train_step(our_batch(batches[i], dtype))
             with our_tape(our_streams(agent, obs_type, draws[i])):
                 logs = model.train_step(our_batch(batches[i], dtype))
             ref = their_losses(agent, theirs["updates"][i])
@@ -530,6 +519,11 @@ def run_case(agent: str, obs_type: str, sizes: Sizes, n_updates: int = 3,
             if theirs["updates"][i]["params"] is None:
                 continue
             params = our_params(model)
+            if control_nudge is not None:
+                nudged = our_params(models[1])
+                result["control_by_update"].append((i + 1, {
+                    k: rel(nudged[k], params[k]) for k in params
+                    if k not in ZERO_GRADIENT and params[k].is_floating_point()}))
             per_param = []
             for k, v in mapping.items():
                 if v is None:

@@ -662,27 +662,24 @@ def test_the_long_equivalence_sets_the_sides_drift_beside_ours_from_itself(resul
                                                                            monkeypatch):
     """SRCP's sides part beyond the bound after ~800 float64 updates: whether that is the
     authors' code computing something else or SRCP's training amplifying rounding is read
-    off the control, ours against ours nudged by 1e-15."""
+    off the control, ours from the same weights nudged by 1e-15."""
     draw_into(tmp_path, monkeypatch)  # the figure goes beside the twin page
     (tmp_path / "benchmarks" / "twin").mkdir(parents=True)
     grows = {"50": 1e-13, "250": 1e-11, "500": 1e-9, "750": 1e-6 * 3, "1000": 1e-2}
     flat = {m: 1e-14 for m in grows}
+    half = {m: v / 2 for m, v in grows.items()}
     cases = [{"agent": a, "obs_type": "states", "loss_max": 1e-12, "param_max": max(by.values()),
               "loss_worst": "", "param_worst": "", "passed": max(by.values()) <= 1e-6,
-              "param_max_by_update": by}
-             for a, by in (("srcp", grows), ("hilp", flat), ("fb", grows))]
-    results.write_unit("equivalence_long", "float64_AVX2", {
-        "capability": "AVX2", "dtype": "float64", "updates": 1000, "record_every": 50,
-        "sizes": {"hidden_dim": 256, "z_dim": 50, "batch_size": 256}, "loss_tol": 1e-6,
-        "param_tol": 1e-6, "cases": cases})
-    assert "SRCP, FB: **beyond the bound** (its control has not run)" in \
-        results.render_readme_summary()
-    results.write_unit("equivalence_long", "self_float64_AVX2", {
-        "capability": "AVX2", "updates": 1000, "record_every": 50, "nudge": 1e-15,
-        "cases": [{"agent": "srcp", "param_max_by_update": {m: v / 2 for m, v in grows.items()}},
-                  {"agent": "hilp", "param_max_by_update": flat},
-                  {"agent": "fb", "param_max_by_update": flat}]})
+              "param_max_by_update": by, "control_max_by_update": control}
+             for a, by, control in (("srcp", grows, half), ("hilp", flat, flat),
+                                    ("fb", grows, flat))]
+    unit = {"capability": "AVX2", "dtype": "float64", "updates": 1000, "record_every": 50,
+            "sizes": {"hidden_dim": 256, "z_dim": 50, "batch_size": 256}, "loss_tol": 1e-6,
+            "param_tol": 1e-6, "nudge": 1e-15, "init_seed": 0, "cases": cases}
+    results.write_unit("equivalence_long", "float64_AVX2", unit)
     page = results.render_equivalence_long()
+    assert "from the authors' initial weights, seed 0) / ours − ours from those weights " \
+           "nudged by 1e-15 (the control)" in page
     assert "| after 50 | after 250 | after 500 | after 750 | after 1000 | verdict |" in page
     assert "| AVX2 | SRCP | 1.0e-12 | 1.0e-13 / 5.0e-14 |" in page
     assert "beyond the bound, as ours parts from itself |" in page
@@ -694,10 +691,8 @@ def test_the_long_equivalence_sets_the_sides_drift_beside_ours_from_itself(resul
            "**parts faster than ours from itself** (n = 1 CPU family)" in summary
     # With a second family, each family's verdicts are named for it.
     results.write_unit("equivalence_long", "float64_AVX512", {
-        "capability": "AVX512", "dtype": "float64", "updates": 1000, "record_every": 50,
-        "sizes": {"hidden_dim": 256, "z_dim": 50, "batch_size": 256}, "loss_tol": 1e-6,
-        "param_tol": 1e-6, "cases": [{**c, "passed": True, "param_max_by_update": flat}
-                                     for c in cases]})
+        **unit, "capability": "AVX512",
+        "cases": [{**c, "passed": True, "param_max_by_update": flat} for c in cases]})
     assert "| AVX2: SRCP: beyond the bound, as ours parts from itself; HILP: within the bound; " \
            "FB: **parts faster than ours from itself** — AVX512: SRCP, HILP, FB: within the " \
            "bound (n = 2 CPU families) |" in results.render_readme_summary()

@@ -51,6 +51,25 @@ def test_three_updates_match_the_authors(equivalence, agent, obs_type):
     assert r["param_max"] <= equivalence.PARAM_TOL["float64"], r["param_worst"]
 
 
+def test_a_case_is_the_same_computation_in_every_run_and_its_control_starts_beside_it(
+        equivalence):
+    # Both sides start from the authors' seeded initial weights: a long check can be rerun
+    # and compared across machines. The control (ours nudged by 1e-15 from those weights)
+    # stays at 0 when the nudge is 0, so it measures only what the nudge starts.
+    sizes = equivalence.Sizes(hidden_dim=16, feature_dim=8, phi_hidden_dim=16,
+                              backward_hidden_dim=16, z_dim=4, batch_size=6)
+    runs = [equivalence.run_case("srcp", "states", sizes, n_updates=2, dtype="float64",
+                                 control_nudge=nudge) for nudge in (0.0, 0.0, 1e-15)]
+    assert runs[0]["rows"] == runs[1]["rows"]
+    assert runs[0]["params_by_update"] == runs[1]["params_by_update"]
+    assert all(v == 0.0 for _, per in runs[0]["control_by_update"] for v in per.values())
+    nudged = [v for _, per in runs[2]["control_by_update"] for v in per.values()]
+    assert 0.0 < max(nudged) < 1e-9  # far below the 1e-6 bound
+    other_seed = equivalence.run_case("srcp", "states", sizes, n_updates=2, dtype="float64",
+                                      seed=1)
+    assert other_seed["rows"][0][3] != runs[0]["rows"][0][3]
+
+
 @pytest.fixture(scope="module")
 def train():
     return _twin_module("train")
