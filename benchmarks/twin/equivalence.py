@@ -581,6 +581,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--top", type=int, default=0,
                         help="print the N most different parameters after each update")
     parser.add_argument("--show-map", action="store_true", help="print the state-dict map")
+    parser.add_argument("--record-every", type=int, default=1,
+                        help="compare the parameters every N updates (and after the last)")
+    parser.add_argument("--control-nudge", type=float, default=None, metavar="REL",
+                        help="also train ours from the same weights scaled by 1 + REL and "
+                        "print, per compared update, how far it parts from ours beside how "
+                        "far the sides part (the long check's control uses 1e-15)")
     parser.add_argument("--json", type=Path, default=None,
                         help="also write each case's result, the torch CPU capability and the "
                         "authors' versions to this file")
@@ -598,8 +604,13 @@ def main(argv: list[str] | None = None) -> int:
     for case in args.cases:
         agent, obs_type = case.split(":")
         r = run_case(agent, obs_type, sizes, args.updates, args.dtype, args.seed,
-                     args.threads, args.show_map, args.adam_eps)
+                     args.threads, args.show_map, args.adam_eps, args.record_every,
+                     args.control_nudge)
         results.append(r)
+        control = dict(r["control_by_update"])
+        for update, per_param in r["params_by_update"] if control else []:
+            print(f"  {case:13s} after update {update}: sides {per_param[0][0]:.2e}, control "
+                  f"{max(control[update].values()):.2e}")
         if args.verbose:
             for update, name, ours, theirs, d in r["rows"]:
                 print(f"  {case:13s} update {update} {name:15s} ours {ours:+.8e} "
