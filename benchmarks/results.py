@@ -1511,8 +1511,7 @@ def render_readme_summary() -> str:
 
         first = next(iter(long.values()))
         rows.append(f"| the same, {first['updates']} updates on states at the twins' sizes | "
-                    + (said(next(iter(by_family.values()))) if len(by_family) == 1 else
-                       " — ".join(f"{f}: {said(v)}" for f, v in sorted(by_family.items())))
+                    + " — ".join(f"{f}: {said(v)}" for f, v in sorted(by_family.items()))
                     + f" (n = {len(long)} CPU famil{'y' if len(long) == 1 else 'ies'}) | "
                     "[twins](docs/benchmarks/twin.md) |")
     throughput = load_units("env_throughput")

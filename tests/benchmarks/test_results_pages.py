@@ -687,8 +687,8 @@ def test_the_long_equivalence_sets_the_sides_drift_beside_ours_from_itself(resul
     assert "| AVX2 | HILP |" in page and "within the bound |" in page
     assert (tmp_path / "benchmarks" / "twin" / "equivalence_long.png").stat().st_size > 0
     summary = results.render_readme_summary()
-    assert "SRCP: beyond the bound, as ours parts from itself; HILP: within the bound; FB: " \
-           "**parts faster than ours from itself** (n = 1 CPU family)" in summary
+    assert "| AVX2: SRCP: beyond the bound, as ours parts from itself; HILP: within the " \
+           "bound; FB: **parts faster than ours from itself** (n = 1 CPU family) |" in summary
     # With a second family, each family's verdicts are named for it.
     results.write_unit("equivalence_long", "float64_AVX512", {
         **unit, "capability": "AVX512",
