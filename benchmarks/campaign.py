@@ -692,7 +692,15 @@ def pixel_curve(method: str, seed: int, budget: int) -> Unit:
                 "settings": _curve_settings(folder)}
 
     return Unit("pixel_curves", f"{method}_s{seed}_{budget}", f"pixel_curves/{method}",
-                {"hilp": 3000}.get(method, 2400), run)
+                {"hilp": 3000}.get(method, 2400), run, needs=curve_needs())
+
+
+def curve_needs() -> str | None:
+    """What a curve or table unit needs of the CPU: native bf16 once the step time (the plan)
+    was measured in bf16, so that every budget of a curve trains in the one precision its
+    plan timed (a bf16 run resumed where bf16 is not native is ~13× slower)."""
+    step = results.load_units("pixel_curves").get("step_time", {})
+    return "native_bf16" if step.get("precision") == "bf16" else None
 
 
 def budget_model(folder: Path, budget: int) -> Path:
@@ -828,7 +836,7 @@ def pixel_table(method: str, seed: int, budget: int) -> Unit:
     ms = results.load_units("pixel_curves").get("step_time", {}).get("ms_per_step", {})
     estimate = 600 + (0 if seed == 0 else budget * ms.get(method, 1500.0) / 1000)
     return Unit("pixel_table", f"{method}_s{seed}_{budget}", f"pixel_table/{method}",
-                estimate, run)
+                estimate, run, needs=curve_needs())
 
 
 def table_units() -> list[Unit]:

@@ -657,6 +657,28 @@ def test_pixel_curves_stop_where_about_two_hours_of_one_core_end(results_dir):
             in results.render_pixel_curves())
 
 
+def test_curves_planned_in_bf16_wait_for_native_bf16(results_dir, monkeypatch):
+    """A curve continues one run folder: every budget trains in the precision the step time
+    was measured in, never a bf16 run resumed on a CPU where bf16 is ~13× slower."""
+    from srcp_sb3.common import hardware
+
+    def curve_units():
+        return [u for u in campaign.all_units() if u.benchmark == "pixel_curves"
+                and u.name not in ("step_time", "random")]
+
+    step = {"threads": 1, "ms_per_step": {"srcp": 500.0, "hilp": 480.0, "fb": 290.0},
+            "hours_for_10k": {"srcp": 1.4, "hilp": 1.3, "fb": 0.8}}
+    results.write_unit("pixel_curves", "step_time", {**step, "precision": "fp32"})
+    assert all(u.needs is None for u in curve_units())
+    results.write_unit("pixel_curves", "step_time", {**step, "precision": "bf16"})
+    units = curve_units()
+    assert units and all(u.needs == "native_bf16" for u in units)
+    monkeypatch.setattr(hardware, "machine", lambda: {"native_bf16_cpu": False})
+    assert "needs a CPU with native bf16" in campaign.can_run(units[0])
+    monkeypatch.setattr(hardware, "machine", lambda: {"native_bf16_cpu": True})
+    assert campaign.can_run(units[0]) is None
+
+
 def test_the_long_equivalence_sets_the_sides_drift_beside_ours_from_itself(results_dir,
                                                                            tmp_path,
                                                                            monkeypatch):
