@@ -925,12 +925,12 @@ def all_units() -> list[Unit]:
     memory soak, the roofline, the state path and `torch.compile`; the model files' size;
     the state twins seed by seed (so a partial campaign has every method), their
     cross-evaluations, FB's extra seeds, the control cells (another stream; the authors'
-    target timing); the pixel twins (in bf16 too where native,
-    and the bf16 quality gate on states); the stability screen and diagnosis (states, then
-    pixels); the pixel twins with the authors' target timing; HILP's extra seeds (its
-    five-seed gap, chance at ten); the stability confirmation; the pixel learning curves
-    (budget by budget); the table at the budget where a method leaves random, once the curves
-    have found one; SRCP's extra seeds (the target timing explains its gap); every other
+    target timing); the pixel twins (in bf16 too where native); the pixel learning curves
+    (budget by budget) and the table at the budget where a method leaves random, once the
+    curves have found one; the bf16 quality gate on states; the stability screen and
+    diagnosis (states, then pixels); the pixel twins with the authors' target timing; HILP's
+    extra seeds (its five-seed gap, chance at ten); the stability confirmation; SRCP's extra
+    seeds (the target timing explains its gap); every other
     preset of the paper's tables on states; the exploration agents' coverage and the
     downstream runs on their data last."""
     import exploration
@@ -949,6 +949,10 @@ def all_units() -> list[Unit]:
             *(twin_timing(m, s) for s in TWIN_SEEDS for m in TIMED_METHODS),
             *(twin_pixels(s) for s in PIXEL_TWIN_SEEDS),
             *(twin_pixels(s, "bf16") for s in PIXEL_TWIN_SEEDS),
+            Unit("pixel_curves", "step_time", "pixel_curves/step_time", 900, pixel_step_time),
+            Unit("pixel_curves", "random", "pixel_curves/random", 900, pixel_random),
+            *(pixel_curve(m, 0, b) for b in CURVE_BUDGETS for m in plan if b in plan[m]),
+            *table_units(),
             *(bf16_gate_unit(m, s) for s in stability.CONFIRM_SEEDS for m in GATE_METHODS),
             *(u for u in stable if u.name.startswith("screen_")),
             *(u for u in stable if u not in confirms and not u.name.startswith("screen_")),
@@ -957,10 +961,6 @@ def all_units() -> list[Unit]:
             *(twin_weights(m, s) for m in results.TWIN_METHODS
               for s in (*TWIN_SEEDS, *EXTRA_SEEDS.get(m, ()))),
             *confirms,
-            Unit("pixel_curves", "step_time", "pixel_curves/step_time", 900, pixel_step_time),
-            Unit("pixel_curves", "random", "pixel_curves/random", 900, pixel_random),
-            *(pixel_curve(m, 0, b) for b in CURVE_BUDGETS for m in plan if b in plan[m]),
-            *table_units(),
             *_extra_seed_units("srcp"),
             *(preset_unit(m, s) for s in PRESET_SEEDS for m in TABLE_PRESETS),
             *exploration.units(Unit)]
