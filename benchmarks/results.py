@@ -931,7 +931,7 @@ def render_pixel_curves() -> str:
         table.append(f"| {m.upper()} | " + " | ".join(cells) + " |")
     path = figure_path("pixel_curves.png")
     if path is not None:
-        _plot_pixel_curves(runs, methods, rand, path)
+        _plot_pixel_curves(runs, methods, units.get("random"), path)
     return "\n".join([*lines, "Average return over the 4 walker tasks, seed 0, "
                       f"{runs[0]['eval_episodes']} episodes per task, clean:", "", *table, "",
                       "![returns by budget](pixel_curves.png)", "",
@@ -1008,27 +1008,47 @@ def render_pixel_table() -> str:
     return "\n".join([*lines, machines_of(table), "", commits_of(table), ""])
 
 
+def _average_and_half_width(episodes: dict[str, list[float]]) -> tuple[float, float]:
+    """The 4-task average of per-task means and its normal 95% half-width (the tasks'
+    episodes independent)."""
+    tasks = sorted(episodes)
+    mean = float(np.mean([np.mean(episodes[t]) for t in tasks]))
+    var = sum(np.var(episodes[t], ddof=1) / len(episodes[t]) for t in tasks) / len(tasks) ** 2
+    return mean, 1.96 * float(np.sqrt(var))
+
+
 def _plot_pixel_curves(runs: list[dict[str, Any]], methods: list[str],
-                       rand: float | None, path: Path) -> None:
+                       random: dict[str, Any] | None, path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from campaign import CURVE_BUDGETS
 
     from srcp_gym.atomic import save_figure
 
-    fig, ax = plt.subplots(figsize=(6, 3.6))
-    for m in methods:
-        pts = sorted((u["steps"], np.mean(list(u["returns"].values())))
+    fig, ax = plt.subplots(figsize=(7.2, 3.6))
+    for i, m in enumerate(methods):
+        pts = sorted((u["steps"], *_average_and_half_width(u["episodes"]))
                      for u in runs if u["method"] == m)
-        ax.plot(*zip(*pts), marker="o", label=m.upper())
-    if rand is not None:
-        ax.axhline(rand, color="grey", ls="--", label="random actions")
+        steps, means, half = zip(*pts)
+        # Methods side by side at each budget, so their intervals do not hide each other.
+        offset = (i - (len(methods) - 1) / 2) * 120
+        ax.errorbar([s + offset for s in steps], means, yerr=half, marker="o", capsize=3,
+                    label=m.upper())
+    if random is not None:
+        level, half = _average_and_half_width(random["episodes"])
+        ax.axhline(level, color="grey", ls="--", label="random actions")
+        ax.axhspan(level - half, level + half, color="grey", alpha=0.15)
+    ax.set_xlim(0, CURVE_BUDGETS[-1] + 500)
+    ax.set_xticks([0, *CURVE_BUDGETS])
     ax.set_xlabel("gradient steps (batch 64)")
     ax.set_ylabel("average return, 4 walker tasks")
-    ax.set_title("RND walker pixels, seed 0: zero-shot return by budget", fontsize=10)
+    ax.set_title("RND walker pixels, seed 0: zero-shot return by budget\n"
+                 "(bars and band: 95% intervals over the evaluation episodes)", fontsize=9)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    fig.tight_layout()
     save_figure(fig, path)  # closes it
 
 

@@ -302,13 +302,16 @@ def test_every_renderer_renders_units_of_its_benchmark(results_dir, tmp_path, mo
             "seed": seed, "steps": 1000, "batch_size": 64, "width": 256, "transitions": 30000,
             "eval_episodes": 5, "precision": "fp32", "ours": ret, "theirs": ret,
             "losses_at": {"ours": {"1000": losses}, "theirs": {"1000": losses}}})
-    results.write_unit("pixel_curves", "random", {"returns": ret, "eval_episodes": 10})
+    episodes = {t: [v - 1.0, v + 1.0] for t, v in ret.items()}
+    results.write_unit("pixel_curves", "random", {"returns": ret, "episodes": episodes,
+                                                  "eval_episodes": 10})
     results.write_unit("pixel_curves", "step_time", {
         "threads": 1, "precision": "fp32", "ms_per_step": {"srcp": 500.0},
         "hours_for_10k": {"srcp": 1.4}})
     for budget in (2000, 4000):
         results.write_unit("pixel_curves", f"srcp_s0_{budget}", {
-            "method": "srcp", "seed": 0, "steps": budget, "returns": ret, "eval_episodes": 5})
+            "method": "srcp", "seed": 0, "steps": budget, "returns": ret, "episodes": episodes,
+            "eval_episodes": 5})
     steps = list(range(0, 301, 10))
     diag = [{"step": s, **{k: 1.0 + (s > 150) * s for k in ("h_drift", "phi_norm")}}
             for s in steps]
@@ -1107,3 +1110,13 @@ def test_the_bf16_pixel_rule_needs_every_seed_no_loss_and_losses_in_fp32s_range(
     for seed, u in bf16.items():
         results.write_unit("twin_pixels", f"srcp_bf16_s{seed}", {**u, "precision": "bf16"})
     assert f"(n = 3 seeds); bf16 on pixels {verdict} |" in results.render_readme_summary()
+
+
+def test_the_curves_interval_is_the_task_averages_normal_interval():
+    # Two tasks, each 4 episodes: the average of the task means, and 1.96 × its standard
+    # error (each task's sample variance over its episodes, the tasks independent).
+    episodes = {"stand": [1.0, 3.0, 5.0, 7.0], "walk": [2.0, 2.0, 2.0, 2.0]}
+    mean, half = results._average_and_half_width(episodes)
+    assert mean == 3.0
+    assert half == pytest.approx(1.96 * np.sqrt(np.var([1, 3, 5, 7], ddof=1) / 4) / 2)
+    assert results._average_and_half_width({"walk": [2.0, 2.0]})[1] == 0.0
