@@ -973,7 +973,7 @@ def render_pixel_table() -> str:
             cells.append(f"**{cell}**" if campaign.clearly_above(u["episodes"], random)
                          else cell)
         lines.append(f"| {m.upper()} | " + " | ".join(cells) + " |")
-    lines.append("")
+    lines += ["", _curve_order(runs, budgets, campaign.CURVE_METHODS), ""]
     if not campaign.curves_complete():
         return "\n".join([*lines, "(d) waits until every planned budget has its unit.", ""])
     budget = campaign.table_budget()
@@ -1006,6 +1006,26 @@ def render_pixel_table() -> str:
                   "P(srcp > method): rliable's probability of improvement):", "",
                   aggregate_table(scores, "srcp" if "srcp" in scores else None).rstrip(), ""]
     return "\n".join([*lines, machines_of(table), "", commits_of(table), ""])
+
+
+def _curve_order(runs: dict[str, dict[str, Any]], budgets: list[int],
+                 methods: tuple[str, ...]) -> str:
+    """The methods ranked by their 4-task average at each budget where all of them have run,
+    beside the paper's order (``methods`` as given: SRCP > HILP > FB). One seed: a ranking,
+    not a test."""
+    said = []
+    for b in budgets:
+        units = [runs.get(f"{m}_s0_{b}") for m in methods]
+        if any(u is None for u in units):
+            continue
+        avg = {m: float(np.mean(list(u["returns"].values())))
+               for m, u in zip(methods, units, strict=True)}
+        ranked = sorted(methods, key=lambda m: -avg[m])
+        said.append(f"{b} steps: {' > '.join(m.upper() for m in ranked)}"
+                    + (" (the paper's order)" if tuple(ranked) == methods else ""))
+    paper = " > ".join(m.upper() for m in methods)
+    return (f"Ranked by the average (seed 0 only; the paper's order is {paper}): "
+            + ("; ".join(said) if said else "no budget has all three yet") + ".")
 
 
 def _average_and_half_width(episodes: dict[str, list[float]]) -> tuple[float, float]:

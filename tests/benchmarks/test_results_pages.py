@@ -1120,3 +1120,16 @@ def test_the_curves_interval_is_the_task_averages_normal_interval():
     assert mean == 3.0
     assert half == pytest.approx(1.96 * np.sqrt(np.var([1, 3, 5, 7], ddof=1) / 4) / 2)
     assert results._average_and_half_width({"walk": [2.0, 2.0]})[1] == 0.0
+
+
+def test_the_curves_rank_the_methods_at_each_budget_beside_the_papers_order():
+    def unit(avg):
+        return {"returns": {"stand": avg, "walk": avg}}
+
+    runs = {"srcp_s0_2000": unit(60.0), "hilp_s0_2000": unit(80.0), "fb_s0_2000": unit(70.0),
+            "srcp_s0_4000": unit(90.0), "hilp_s0_4000": unit(80.0), "fb_s0_4000": unit(70.0),
+            "srcp_s0_6000": unit(90.0)}
+    said = results._curve_order(runs, [2000, 4000, 6000], ("srcp", "hilp", "fb"))
+    assert said == ("Ranked by the average (seed 0 only; the paper's order is SRCP > HILP > "
+                    "FB): 2000 steps: HILP > FB > SRCP; 4000 steps: SRCP > HILP > FB (the "
+                    "paper's order).")
