@@ -486,11 +486,11 @@ def equivalence_long_unit() -> Unit:
                                                     for u, per in r["control_by_update"]}})
         return {"capability": capability, "dtype": "float64", "updates": LONG_UPDATES,
                 "record_every": LONG_RECORD_EVERY, "sizes": vars(sizes), "nudge": LONG_NUDGE,
-                "init_seed": 0, "loss_tol": equivalence.LOSS_TOL["float64"],
+                "init_seed": r["seed"], "loss_tol": equivalence.LOSS_TOL["float64"],
                 "param_tol": equivalence.PARAM_TOL["float64"], "cases": cases,
                 "authors_versions": r["versions"]}
 
-    return Unit("equivalence_long", f"float64_{capability}", "equivalence_long", 2700, run)
+    return Unit("equivalence_long", f"float64_{capability}", "equivalence_long", 1800, run)
 
 
 # --- (b) pixel twins with evaluation -------------------------------------------------------
@@ -668,7 +668,7 @@ def pixel_step_time(work: Path) -> dict[str, Any]:
     return out
 
 
-def pixel_curve(method: str, seed: int, budget: int) -> Unit:
+def pixel_curve(method: str, seed: int, budget: int, needs: str | None) -> Unit:
     """Pretrain ``method`` on RND walker pixels to ``budget`` steps (continuing the same run
     folder from the previous budget), then evaluate it zero-shot, clean."""
     def run(work: Path) -> dict[str, Any]:
@@ -692,7 +692,7 @@ def pixel_curve(method: str, seed: int, budget: int) -> Unit:
                 "settings": _curve_settings(folder)}
 
     return Unit("pixel_curves", f"{method}_s{seed}_{budget}", f"pixel_curves/{method}",
-                {"hilp": 3000}.get(method, 2400), run, needs=curve_needs())
+                {"hilp": 3000}.get(method, 2400), run, needs=needs)
 
 
 def curve_needs() -> str | None:
@@ -797,7 +797,7 @@ def table_budget() -> int | None:
     return None
 
 
-def pixel_table(method: str, seed: int, budget: int) -> Unit:
+def pixel_table(method: str, seed: int, budget: int, needs: str | None) -> Unit:
     """(d): ``method`` at ``budget`` on the curves' data, sizes and evaluation, clean and
     under color_hard. Seed 0 is the curve's run, its model kept at that budget: evaluated
     only; seeds 1 and 2 train their own runs."""
@@ -836,7 +836,7 @@ def pixel_table(method: str, seed: int, budget: int) -> Unit:
     ms = results.load_units("pixel_curves").get("step_time", {}).get("ms_per_step", {})
     estimate = 600 + (0 if seed == 0 else budget * ms.get(method, 1500.0) / 1000)
     return Unit("pixel_table", f"{method}_s{seed}_{budget}", f"pixel_table/{method}",
-                estimate, run, needs=curve_needs())
+                estimate, run, needs=needs)
 
 
 def table_units() -> list[Unit]:
@@ -844,7 +844,8 @@ def table_units() -> list[Unit]:
     budget = table_budget()
     if budget is None:
         return []
-    return [pixel_table(m, s, budget) for s in TABLE_SEEDS for m in CURVE_METHODS]
+    needs = curve_needs()
+    return [pixel_table(m, s, budget, needs) for s in TABLE_SEEDS for m in CURVE_METHODS]
 
 
 def _curve_settings(folder: Path) -> dict[str, Any]:
@@ -936,7 +937,7 @@ def all_units() -> list[Unit]:
     import exploration
     import stability
 
-    plan = curve_plan(curve_methods())
+    plan, needs = curve_plan(curve_methods()), curve_needs()
     stable = stability.units(Unit)
     confirms = [u for u in stable if u.name.startswith("confirm_")]
     return [equivalence_unit(), portable_equivalence_unit(), equivalence_long_unit(),
@@ -951,7 +952,8 @@ def all_units() -> list[Unit]:
             *(twin_pixels(s, "bf16") for s in PIXEL_TWIN_SEEDS),
             Unit("pixel_curves", "step_time", "pixel_curves/step_time", 900, pixel_step_time),
             Unit("pixel_curves", "random", "pixel_curves/random", 900, pixel_random),
-            *(pixel_curve(m, 0, b) for b in CURVE_BUDGETS for m in plan if b in plan[m]),
+            *(pixel_curve(m, 0, b, needs) for b in CURVE_BUDGETS for m in plan
+              if b in plan[m]),
             *table_units(),
             *(bf16_gate_unit(m, s) for s in stability.CONFIRM_SEEDS for m in GATE_METHODS),
             *(u for u in stable if u.name.startswith("screen_")),

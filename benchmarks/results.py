@@ -1018,8 +1018,7 @@ def _curve_order(runs: dict[str, dict[str, Any]], budgets: list[int],
         units = [runs.get(f"{m}_s0_{b}") for m in methods]
         if any(u is None for u in units):
             continue
-        avg = {m: float(np.mean(list(u["returns"].values())))
-               for m, u in zip(methods, units, strict=True)}
+        avg = {m: _avg(u["returns"]) for m, u in zip(methods, units, strict=True)}
         ranked = sorted(methods, key=lambda m: -avg[m])
         said.append(f"{b} steps: {' > '.join(m.upper() for m in ranked)}"
                     + (" (the paper's order)" if tuple(ranked) == methods else ""))

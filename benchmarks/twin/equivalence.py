@@ -353,6 +353,13 @@ def build_ours(agent: str, obs_type: str, sizes: Sizes, dtype: str) -> Any:
     return model
 
 
+def set_adam_eps(model: Any, eps: float) -> None:
+    """Every optimiser of ``model`` with Adam's ε = ``eps`` (the same on both sides)."""
+    for opt in model.policy.optimizers.values():
+        for group in opt.param_groups:
+            group["eps"] = eps
+
+
 @contextlib.contextmanager
 def authors_behaviour(model: Any, agent: str) -> Iterator[list[str]]:
     """Switch documented deviations (docs/fidelity.md) of ours to the authors' behaviour."""
@@ -468,9 +475,7 @@ def run_case(agent: str, obs_type: str, sizes: Sizes, n_updates: int = 3,
         theirs = torch.load(out_path, weights_only=False)
 
     model = build_ours(agent, obs_type, sizes, dtype)
-    for opt in model.policy.optimizers.values():
-        for group in opt.param_groups:
-            group["eps"] = adam_eps
+    set_adam_eps(model, adam_eps)
     mapping = key_map(list(theirs["init"]), agent)
     ours0 = our_params(model)
     check_map(mapping, theirs["init"], ours0, sizes)
@@ -482,32 +487,29 @@ def run_case(agent: str, obs_type: str, sizes: Sizes, n_updates: int = 3,
     model.policy.load_state_dict({**model.policy.state_dict(), **loaded})
     if dtype == "float64":
         model.policy.to(torch.float64)
-    models = [model]
+    control = None
     if control_nudge is not None:
         control = build_ours(agent, obs_type, sizes, dtype)
         control.policy.load_state_dict(model.policy.state_dict())
         with torch.no_grad():
             for p in control.policy.parameters():
                 p.mul_(1.0 + control_nudge)
-        for opt in control.policy.optimizers.values():
-            for group in opt.param_groups:
-                group["eps"] = adam_eps
-        models.append(control)
+        set_adam_eps(control, adam_eps)
 
     names = LOSS_NAMES[agent]
     result: dict[str, Any] = dict(agent=agent, obs_type=obs_type, loss_max=0.0, param_max=0.0,
                                   loss_worst="", param_worst="", rows=[], shims=theirs["shims"],
                                   params_by_update=[], zero_grad_abs=0.0,
-                                  control_by_update=[])
+                                  control_by_update=[], seed=seed)
     with contextlib.ExitStack() as stack:
         switched = stack.enter_context(authors_behaviour(model, agent))
-        for m in models[1:]:
-            stack.enter_context(authors_behaviour(m, agent))
+        if control is not None:
+            stack.enter_context(authors_behaviour(control, agent))
         result["switched"] = switched
         for i in range(n_updates):
-            for m in models[1:]:
+            if control is not None:
                 with our_tape(our_streams(agent, obs_type, draws[i])):
-                    m.train_step(our_batch(batches[i], dtype))
+                    control.train_step(our_batch(batches[i], dtype))
             with our_tape(our_streams(agent, obs_type, draws[i])):
                 logs = model.train_step(our_batch(batches[i], dtype))
             ref = their_losses(agent, theirs["updates"][i])
@@ -519,8 +521,8 @@ def run_case(agent: str, obs_type: str, sizes: Sizes, n_updates: int = 3,
             if theirs["updates"][i]["params"] is None:
                 continue
             params = our_params(model)
-            if control_nudge is not None:
-                nudged = our_params(models[1])
+            if control is not None:
+                nudged = our_params(control)
                 result["control_by_update"].append((i + 1, {
                     k: rel(nudged[k], params[k]) for k in params
                     if k not in ZERO_GRADIENT and params[k].is_floating_point()}))

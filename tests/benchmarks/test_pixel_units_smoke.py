@@ -40,19 +40,19 @@ def test_a_curve_unit_and_the_tables_units_run_at_tiny_sizes(tmp_path, monkeypat
         srcp_sb3.runs.evaluate_run, max_episode_steps=3, n_inference=20))
     work = tmp_path / "work"
 
-    curve = campaign.pixel_curve("srcp", 0, 2).run(work)
+    curve = campaign.pixel_curve("srcp", 0, 2, None).run(work)
     folder = work / "pixel_curves" / "runs" / "srcp_s0"
     assert curve["steps"] == 2 and set(curve["returns"]) == {"stand", "walk", "run", "flip"}
     kept = campaign.budget_model(folder, 2)
     assert kept.read_bytes() == (folder / "model.zip").read_bytes()
 
-    first = campaign.pixel_table("srcp", 0, 2).run(work)
+    first = campaign.pixel_table("srcp", 0, 2, None).run(work)
     assert first["from_curve_run"] and first["train_seconds_this_unit"] == 0.0
     assert set(first["returns"]) == set(campaign.TABLE_EVALUATIONS)
     evals = [json.loads(p.read_text()) for p in (folder / "eval").glob("*.json")]
     assert any(e.get("settings", {}).get("distraction") == "color_hard" for e in evals)
 
-    other = campaign.pixel_table("srcp", 1, 2).run(work)
+    other = campaign.pixel_table("srcp", 1, 2, None).run(work)
     assert not other["from_curve_run"] and other["train_seconds_this_unit"] > 0
     run = work / "pixel_table" / "runs" / "srcp_s1"
     assert json.loads((run / "config.json").read_text())["seed"] == 1

@@ -809,7 +809,7 @@ def test_a_curve_run_keeps_its_model_at_each_budget_for_the_table(tmp_path):
     assert kept == campaign.budget_model(folder, 2000) and kept.read_text() == "at 2000"
     assert not [p for p in kept.parent.iterdir() if p.name.startswith(".")]  # no temporary
     with pytest.raises(FileNotFoundError, match="pixel_curves/srcp_s0_4000 keeps it"):
-        campaign.pixel_table("srcp", 0, 4000).run(tmp_path)
+        campaign.pixel_table("srcp", 0, 4000, None).run(tmp_path)
 
 
 def test_the_portable_kernels_check_is_its_own_row_and_not_a_cpu_family(results_dir):
