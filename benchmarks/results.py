@@ -961,6 +961,7 @@ def render_pixel_table() -> str:
              f"{campaign.CLEAR_GAIN:.0%} of the random level):", "",
              "| method | " + " | ".join(f"{b} steps" for b in budgets) + " |",
              "|" + " --- |" * (len(budgets) + 1)]
+    halves = []  # each interval's half-width: how small a gain this evaluation can see
     for m in campaign.curve_methods():
         cells = []
         for b in budgets:
@@ -969,6 +970,7 @@ def render_pixel_table() -> str:
                 cells.append("–")
                 continue
             d, lo, hi = campaign.above_random(u["episodes"], random)
+            halves.append((hi - lo) / 2)
             cell = f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}]"
             cells.append(f"**{cell}**" if campaign.clearly_above(u["episodes"], random)
                          else cell)
@@ -980,8 +982,13 @@ def render_pixel_table() -> str:
     if budget is None:
         return "\n".join([*lines, f"**No method is clearly above random at any budget up to "
                            f"{budgets[-1]} steps, so (d) is skipped: that is the finding.** "
-                           "On one core, these pixel budgets are too small for SRCP, HILP or "
-                           "FB to leave the random-action level.", ""])
+                           "What it means is bounded by the evaluation: with one seed and "
+                           f"{next(iter(runs.values()))['eval_episodes']} episodes per task, "
+                           f"the intervals' half-width is {np.median(halves):.1f} points "
+                           f"(median; {min(halves):.1f}–{max(halves):.1f}), so a gain over "
+                           "random smaller than that could not be seen here. Within that "
+                           "resolution, these pixel budgets on one core are too small for "
+                           "SRCP, HILP or FB to leave the random-action level.", ""])
     lines.append(f"The first budget at which a method is clearly above random: **{budget} "
                  f"steps**. (d) runs SRCP, HILP and FB there with {len(campaign.TABLE_SEEDS)} "
                  "seeds (seed 0 is the curve's run), clean and under DMC-GB's `color_hard`.")

@@ -796,8 +796,15 @@ def test_without_a_budget_clear_of_random_the_pixel_table_is_skipped_and_says_so
     _curve_units({(m, b): 30.5 for m in campaign.CURVE_METHODS for b in (2000, 4000)})
     assert campaign.curves_complete() and campaign.table_budget() is None
     assert not [u for u in campaign.all_units() if u.benchmark == "pixel_table"]
+    page = results.render_pixel_table()
     assert ("No method is clearly above random at any budget up to 4000 steps, so (d) is "
-            "skipped: that is the finding." in results.render_pixel_table())
+            "skipped: that is the finding." in page)
+    # The skip says how small a gain the evaluation could have seen.
+    units = results.load_units("pixel_curves")
+    _, lo, hi = campaign.above_random(units["srcp_s0_2000"]["episodes"],
+                                      units["random"]["episodes"])
+    assert (f"with one seed and 5 episodes per task, the intervals' half-width is "
+            f"{(hi - lo) / 2:.1f} points" in page)
 
 
 def test_a_curve_run_keeps_its_model_at_each_budget_for_the_table(tmp_path):
