@@ -61,6 +61,9 @@ class Unit:
     run: Callable[[Path], dict[str, Any]]
     needs: str | None = None  # "native_bf16": skipped on CPUs without it
     waits: Callable[[], str | None] | None = None  # what must land first (None: nothing)
+    #: Whether a landed record still meets the unit's protocol (None: any record does); one
+    #: that does not is run again, and its new file replaces the old (git keeps that).
+    current: Callable[[dict[str, Any]], bool] | None = None
 
     @property
     def key(self) -> str:
@@ -68,7 +71,10 @@ class Unit:
 
     @property
     def done(self) -> bool:
-        return results.unit_path(self.benchmark, self.name).exists()
+        path = results.unit_path(self.benchmark, self.name)
+        if not path.exists():
+            return False
+        return self.current is None or self.current(json.loads(path.read_text()))
 
 
 # --- (a) twin training runs on walker states ----------------------------------------------
@@ -580,7 +586,10 @@ def twin_pixels(seed: int, precision: str = "fp32", authors_timing: bool = False
 CURVE_METHODS = ("srcp", "hilp", "fb")
 CURVE_BUDGETS = (2000, 4000, 6000, 8000, 10000)
 CURVE_HOURS = 2.0  # about this much training per method on one core; the budgets stop there
-CURVE_EPISODES = 5  # per task, at every budget
+#: Per task, at every budget: as many as the random level's, so that both sides of the
+#: difference are measured alike (the first units, at 5, are evaluated again from the models
+#: kept at their budgets; see :func:`pixel_curve`).
+CURVE_EPISODES = 10
 RANDOM_EPISODES = 10
 
 
@@ -668,31 +677,47 @@ def pixel_step_time(work: Path) -> dict[str, Any]:
     return out
 
 
+def curve_current(record: dict[str, Any]) -> bool:
+    """A curve or table record meets the protocol: :data:`CURVE_EPISODES` per task."""
+    return record.get("eval_episodes", 0) >= CURVE_EPISODES
+
+
 def pixel_curve(method: str, seed: int, budget: int, needs: str | None) -> Unit:
     """Pretrain ``method`` on RND walker pixels to ``budget`` steps (continuing the same run
-    folder from the previous budget), then evaluate it zero-shot, clean."""
+    folder from the previous budget), then evaluate it zero-shot, clean. Where the model at
+    ``budget`` is already kept (a record of fewer episodes, or a unit cut off while it
+    evaluated), it is evaluated without training again."""
     def run(work: Path) -> dict[str, Any]:
         from srcp_sb3.evaluation import ZeroShotResult
         from srcp_sb3.runs import evaluate_run, pretrain
 
-        data = _rnd_pixels(work)
         folder = work / "pixel_curves" / "runs" / f"{method}_s{seed}"
-        cfg = _curve_config(data, method, seed, budget)
-        t = time.perf_counter()
-        pretrain(cfg, folder, resume=(folder / "config.json").exists(), progress_bar=False,
-                 verbose=0)
-        trained = time.perf_counter() - t
-        keep_budget_model(folder, budget)
+        kept = budget_model(folder, budget)
+        old = results.load_units("pixel_curves").get(f"{method}_s{seed}_{budget}", {})
+        trained = old.get("train_seconds_this_unit", 0.0)  # what made the kept model
+        if not kept.exists():
+            cfg = _curve_config(_rnd_pixels(work), method, seed, budget)
+            t = time.perf_counter()
+            pretrain(cfg, folder, resume=(folder / "config.json").exists(),
+                     progress_bar=False, verbose=0)
+            trained = time.perf_counter() - t
+            keep_budget_model(folder, budget)
         result = ZeroShotResult.load(evaluate_run(
-            folder, n_episodes=CURVE_EPISODES, progress_bar=False, n_rounds=1))
+            folder, n_episodes=CURVE_EPISODES, progress_bar=False, n_rounds=1,
+            checkpoint=str(kept)))
         return {"method": method, "seed": seed, "steps": budget,
                 "returns": {t: result.mean(t) for t in result.returns},
                 "episodes": result.returns, "eval_episodes": CURVE_EPISODES,
                 "inference_transitions": result.n_inference, "train_seconds_this_unit": trained,
                 "settings": _curve_settings(folder)}
 
-    return Unit("pixel_curves", f"{method}_s{seed}_{budget}", f"pixel_curves/{method}",
-                {"hilp": 3000}.get(method, 2400), run, needs=needs)
+    name = f"{method}_s{seed}_{budget}"
+    path = results.unit_path("pixel_curves", name)
+    if path.exists() and not curve_current(json.loads(path.read_text())):  # evaluation only
+        return Unit("pixel_curves", name, "pixel_curves/evaluated_again", 300, run,
+                    needs=needs, current=curve_current)
+    return Unit("pixel_curves", name, f"pixel_curves/{method}",
+                {"hilp": 3000}.get(method, 2400), run, needs=needs, current=curve_current)
 
 
 def curve_needs() -> str | None:
@@ -754,7 +779,8 @@ def curves_complete() -> bool:
     """Whether (c) has finished: the step time, the random level and every planned budget."""
     units = results.load_units("pixel_curves")
     return {"step_time", "random"} <= set(units) and all(
-        f"{m}_s0_{b}" in units for m, budgets in curve_plan().items() for b in budgets)
+        curve_current(units.get(f"{m}_s0_{b}", {}))
+        for m, budgets in curve_plan().items() for b in budgets)
 
 
 def above_random(episodes: dict[str, list[float]], random: dict[str, list[float]],
@@ -836,7 +862,7 @@ def pixel_table(method: str, seed: int, budget: int, needs: str | None) -> Unit:
     ms = results.load_units("pixel_curves").get("step_time", {}).get("ms_per_step", {})
     estimate = 600 + (0 if seed == 0 else budget * ms.get(method, 1500.0) / 1000)
     return Unit("pixel_table", f"{method}_s{seed}_{budget}", f"pixel_table/{method}",
-                estimate, run, needs=needs)
+                estimate, run, needs=needs, current=curve_current)
 
 
 def table_units() -> list[Unit]:
@@ -1087,6 +1113,7 @@ def run_unit(work: Path, unit: Unit, commit: bool) -> Path:
         write_json_atomic(timing, {"seconds": clock.tick()})
     record["unit_seconds"] = clock.seconds
     path = results.write_unit(unit.benchmark, unit.name, record)
+    timing.unlink()  # in the record now; a later run of the unit (a new protocol) starts at 0
     print(f"done: {unit.key} in {record['unit_seconds'] / 60:.1f} min -> "
           f"{results.shown(path)}", flush=True)
     if commit:

@@ -886,6 +886,22 @@ def _random_level(units: dict[str, dict[str, Any]]) -> float | None:
     return float(np.mean(list(r["returns"].values()))) if r else None
 
 
+def _older(unit: dict[str, Any]) -> str:
+    """The mark of a curve unit evaluated with fewer episodes than the protocol's now."""
+    import campaign
+
+    return "" if campaign.curve_current(unit) else "†"
+
+
+def _episodes_note(runs: list[dict[str, Any]]) -> str:
+    import campaign
+
+    older = sorted({u["eval_episodes"] for u in runs if _older(u)})
+    return f"{campaign.CURVE_EPISODES} episodes per task" + (
+        f" (†: still {', '.join(map(str, older))}, evaluated again from the model kept at "
+        "that budget as the queue reaches it)" if older else "")
+
+
 def render_pixel_curves() -> str:
     """Zero-shot returns on RND walker pixels by budget, against the random-action level;
     the figure ``docs/benchmarks/pixel_curves.png``."""
@@ -927,13 +943,14 @@ def render_pixel_curves() -> str:
         cells = []
         for b in budgets:
             u = next((u for u in runs if u["method"] == m and u["steps"] == b), None)
-            cells.append(f"{np.mean(list(u['returns'].values())):.1f}" if u else "–")
+            cells.append(f"{np.mean(list(u['returns'].values())):.1f}{_older(u)}"
+                         if u else "–")
         table.append(f"| {m.upper()} | " + " | ".join(cells) + " |")
     path = figure_path("pixel_curves.png")
     if path is not None:
         _plot_pixel_curves(runs, methods, units.get("random"), path)
     return "\n".join([*lines, "Average return over the 4 walker tasks, seed 0, "
-                      f"{runs[0]['eval_episodes']} episodes per task, clean:", "", *table, "",
+                      f"{_episodes_note(runs)}, clean:", "", *table, "",
                       "![returns by budget](pixel_curves.png)", "",
                       machines_of(list(units.values())), "",
                       commits_of(list(units.values())), ""])
@@ -956,7 +973,8 @@ def render_pixel_table() -> str:
         return "(c)'s answer waits for the curves' first budget.\n"
     budgets = sorted({u["steps"] for u in runs.values()})
     lines = ["Each method's 4-task average minus the random level's, with its 95% interval "
-             "(bootstrap over each task's episodes, both sides); **bold**: clearly above "
+             f"(bootstrap over each task's episodes, both sides; "
+             f"{_episodes_note(list(runs.values()))}); **bold**: clearly above "
              f"random (the interval above 0 and a gain of at least "
              f"{campaign.CLEAR_GAIN:.0%} of the random level):", "",
              "| method | " + " | ".join(f"{b} steps" for b in budgets) + " |",
@@ -972,8 +990,8 @@ def render_pixel_table() -> str:
             d, lo, hi = campaign.above_random(u["episodes"], random)
             halves.append((hi - lo) / 2)
             cell = f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}]"
-            cells.append(f"**{cell}**" if campaign.clearly_above(u["episodes"], random)
-                         else cell)
+            cells.append((f"**{cell}**" if campaign.clearly_above(u["episodes"], random)
+                          else cell) + _older(u))
         lines.append(f"| {m.upper()} | " + " | ".join(cells) + " |")
     lines += ["", _curve_order(runs, budgets, campaign.CURVE_METHODS), ""]
     if not campaign.curves_complete():
@@ -983,7 +1001,7 @@ def render_pixel_table() -> str:
         return "\n".join([*lines, f"**No method is clearly above random at any budget up to "
                            f"{budgets[-1]} steps, so (d) is skipped: that is the finding.** "
                            "What it means is bounded by the evaluation: with one seed and "
-                           f"{next(iter(runs.values()))['eval_episodes']} episodes per task, "
+                           f"{campaign.CURVE_EPISODES} episodes per task, "
                            f"the intervals' half-width is {np.median(halves):.1f} points "
                            f"(median; {min(halves):.1f}–{max(halves):.1f}), so a gain over "
                            "random smaller than that could not be seen here. Within that "

@@ -45,6 +45,26 @@ def test_a_curve_unit_and_the_tables_units_run_at_tiny_sizes(tmp_path, monkeypat
     assert curve["steps"] == 2 and set(curve["returns"]) == {"stand", "walk", "run", "flip"}
     kept = campaign.budget_model(folder, 2)
     assert kept.read_bytes() == (folder / "model.zip").read_bytes()
+    assert all(len(v) == campaign.CURVE_EPISODES for v in curve["episodes"].values())
+
+    # A record evaluated with fewer episodes than the protocol's is run again, from the
+    # model kept at its budget, without training; it keeps the seconds that trained it.
+    results.write_unit("pixel_curves", "srcp_s0_2",
+                       {**curve, "eval_episodes": 5, "train_seconds_this_unit": 12.5})
+    unit = campaign.pixel_curve("srcp", 0, 2, None)
+    assert not unit.done
+    real_pretrain = srcp_sb3.runs.pretrain
+
+    def no_training(*args, **kwargs):
+        raise AssertionError("the kept model was trained again")
+
+    monkeypatch.setattr(srcp_sb3.runs, "pretrain", no_training)
+    again = unit.run(work)
+    monkeypatch.setattr(srcp_sb3.runs, "pretrain", real_pretrain)
+    assert again["train_seconds_this_unit"] == 12.5
+    assert all(len(v) == campaign.CURVE_EPISODES for v in again["episodes"].values())
+    results.write_unit("pixel_curves", "srcp_s0_2", again)
+    assert unit.done
 
     first = campaign.pixel_table("srcp", 0, 2, None).run(work)
     assert first["from_curve_run"] and first["train_seconds_this_unit"] == 0.0

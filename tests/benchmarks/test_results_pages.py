@@ -124,6 +124,9 @@ def test_queue_skips_finished_units_and_keeps_a_cut_off_unit_pending(results_dir
     assert calls == ["b", "c"] and campaign.pending() == []
     record = json.loads((results_dir / "fake" / "c.json").read_text())
     assert record["value"] == "c" and record["unit_seconds"] >= 0
+    # A landed unit's time is in its record: a later run of it (a record that no longer
+    # meets its protocol) measures its own time from 0.
+    assert not (tmp_path / "work" / "timing" / "fake__b.json").exists()
 
 
 def test_units_that_join_the_queue_while_it_runs_are_run_by_it(results_dir, tmp_path,
@@ -311,7 +314,7 @@ def test_every_renderer_renders_units_of_its_benchmark(results_dir, tmp_path, mo
     for budget in (2000, 4000):
         results.write_unit("pixel_curves", f"srcp_s0_{budget}", {
             "method": "srcp", "seed": 0, "steps": budget, "returns": ret, "episodes": episodes,
-            "eval_episodes": 5})
+            "eval_episodes": campaign.CURVE_EPISODES})
     steps = list(range(0, 301, 10))
     diag = [{"step": s, **{k: 1.0 + (s > 150) * s for k in ("h_drift", "phi_norm")}}
             for s in steps]
@@ -742,7 +745,7 @@ def test_above_random_is_a_stratified_interval_over_episodes():
 
 def _curve_units(levels: dict[tuple[str, int], float], random: float = 30.0) -> None:
     """The (c) units: the step time (planning budgets 2000 and 4000 for every method), the
-    random level and one unit per (method, budget) at ``levels``, 5 episodes per task."""
+    random level and one unit per (method, budget) at ``levels``, the protocol's episodes."""
     tasks = ("flip", "run", "stand", "walk")
     results.write_unit("pixel_curves", "step_time", {
         "threads": 1, "precision": "fp32", "ms_per_step": dict.fromkeys(campaign.CURVE_METHODS,
@@ -754,9 +757,10 @@ def _curve_units(levels: dict[tuple[str, int], float], random: float = 30.0) -> 
         "episodes": {t: [random + x for x in (*spread, *spread)] for t in tasks}})
     for (method, budget), level in levels.items():
         results.write_unit("pixel_curves", f"{method}_s0_{budget}", {
-            "method": method, "seed": 0, "steps": budget, "eval_episodes": 5,
-            "returns": dict.fromkeys(tasks, level),
-            "episodes": {t: [level + x for x in spread] for t in tasks}})
+            "method": method, "seed": 0, "steps": budget,
+            "eval_episodes": campaign.CURVE_EPISODES, "returns": dict.fromkeys(tasks, level),
+            "episodes": {t: [level + spread[i % 5] for i in range(campaign.CURVE_EPISODES)]
+                         for t in tasks}})
 
 
 def test_the_pixel_table_waits_for_the_curves_and_takes_the_first_budget_clear_of_random(
@@ -803,8 +807,26 @@ def test_without_a_budget_clear_of_random_the_pixel_table_is_skipped_and_says_so
     units = results.load_units("pixel_curves")
     _, lo, hi = campaign.above_random(units["srcp_s0_2000"]["episodes"],
                                       units["random"]["episodes"])
-    assert (f"with one seed and 5 episodes per task, the intervals' half-width is "
+    assert (f"with one seed and {campaign.CURVE_EPISODES} episodes per task, the intervals' "
+            f"half-width is "
             f"{(hi - lo) / 2:.1f} points" in page)
+
+
+def test_a_curve_unit_of_fewer_episodes_is_marked_and_does_not_choose_the_table(
+        results_dir):
+    """A unit evaluated with fewer episodes than the protocol's (an older record) is queued
+    again, marked on the pages, and (d) does not decide on it."""
+    _curve_units({(m, b): 30.5 for m in campaign.CURVE_METHODS for b in (2000, 4000)})
+    old = results.load_units("pixel_curves")["fb_s0_4000"]
+    results.write_unit("pixel_curves", "fb_s0_4000", {
+        **old, "eval_episodes": 5, "episodes": {t: v[:5] for t, v in old["episodes"].items()}})
+    assert not campaign.curves_complete()
+    assert [u.key for u in campaign.pending(["pixel_curves/*"])] == ["pixel_curves/fb_s0_4000"]
+    curves, table = results.render_pixel_curves(), results.render_pixel_table()
+    assert "| FB | 30.5 | 30.5† |" in curves
+    assert (f"{campaign.CURVE_EPISODES} episodes per task (†: still 5, evaluated again from "
+            "the model kept at that budget" in curves)
+    assert "†" in table and "(d) waits until every planned budget has its unit." in table
 
 
 def test_a_curve_run_keeps_its_model_at_each_budget_for_the_table(tmp_path):
