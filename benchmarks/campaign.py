@@ -838,7 +838,9 @@ def pixel_table(method: str, seed: int, budget: int, needs: str | None) -> Unit:
             if not checkpoint.exists():
                 raise FileNotFoundError(
                     f"{checkpoint} is missing: the curve unit pixel_curves/{method}_s0_{budget} "
-                    "keeps it; rerun that unit (delete its result file) to make it again.")
+                    "keeps it as it trains to that budget. A run gone past the budget cannot "
+                    f"make it again: remove {folder} and its curve units' result files to "
+                    "train the curve anew.")
         else:
             folder = work / "pixel_table" / "runs" / f"{method}_s{seed}"
             checkpoint = None
