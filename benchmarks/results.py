@@ -1668,12 +1668,16 @@ def render_readme_summary() -> str:
                     f"RND pixels, {fp32[0]['steps']} steps) | bf16 − fp32 {mean_ci(diffs)} "
                     f"(n = {len(diffs)} seeds); bf16 on pixels "
                     f"{bf16_pixels_verdict(fp32, bf16)} | [twins](docs/benchmarks/twin.md) |")
-    curves = [k for k in load_units("pixel_curves") if k not in ("random", "step_time")]
+    curves = [u for k, u in load_units("pixel_curves").items()
+              if k not in ("random", "step_time")]
+    redo = sum(not campaign.curve_current(u) for u in curves)
     planned = sum(len(b) for b in campaign.curve_plan(campaign.curve_methods()).values())
     rows.append(f"| Pixel learning curves (SRCP, HILP, FB, every {campaign.CURVE_BUDGETS[0]} "
                 f"steps up to {campaign.CURVE_BUDGETS[-1]} or about "
-                f"{campaign.CURVE_HOURS:.0f} h of one core) | "
-                f"{len(curves)} of {planned} budgets | [pixels](docs/benchmarks/pixels.md) |")
+                f"{campaign.CURVE_HOURS:.0f} h of one core; {campaign.CURVE_EPISODES} "
+                f"episodes per task) | {len(curves) - redo} of {planned} budgets"
+                + (f" ({redo} more to evaluate again with {campaign.CURVE_EPISODES} episodes)"
+                   if redo else "") + " | [pixels](docs/benchmarks/pixels.md) |")
     budget = campaign.table_budget()
     status = ("waits for the curves" if not campaign.curves_complete() else
               "skipped: no method clearly above random at any budget" if budget is None else

@@ -827,6 +827,8 @@ def test_a_curve_unit_of_fewer_episodes_is_marked_and_does_not_choose_the_table(
     assert (f"{campaign.CURVE_EPISODES} episodes per task (†: still 5, evaluated again from "
             "the model kept at that budget" in curves)
     assert "†" in table and "(d) waits until every planned budget has its unit." in table
+    assert (f"| 5 of 6 budgets (1 more to evaluate again with {campaign.CURVE_EPISODES} "
+            "episodes) |" in results.render_readme_summary())
 
 
 def test_a_curve_run_keeps_its_model_at_each_budget_for_the_table(tmp_path):
