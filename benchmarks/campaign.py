@@ -695,7 +695,8 @@ def pixel_curve(method: str, seed: int, budget: int, needs: str | None) -> Unit:
         kept = budget_model(folder, budget)
         old = results.load_units("pixel_curves").get(f"{method}_s{seed}_{budget}", {})
         trained = old.get("train_seconds_this_unit", 0.0)  # what made the kept model
-        if not kept.exists():
+        again = kept.exists()
+        if not again:
             cfg = _curve_config(_rnd_pixels(work), method, seed, budget)
             t = time.perf_counter()
             pretrain(cfg, folder, resume=(folder / "config.json").exists(),
@@ -709,11 +710,13 @@ def pixel_curve(method: str, seed: int, budget: int, needs: str | None) -> Unit:
                 "returns": {t: result.mean(t) for t in result.returns},
                 "episodes": result.returns, "eval_episodes": CURVE_EPISODES,
                 "inference_transitions": result.n_inference, "train_seconds_this_unit": trained,
-                "settings": _curve_settings(folder)}
+                "evaluated_again": again, "settings": _curve_settings(folder)}
 
     name = f"{method}_s{seed}_{budget}"
     path = results.unit_path("pixel_curves", name)
-    if path.exists() and not curve_current(json.loads(path.read_text())):  # evaluation only
+    record = json.loads(path.read_text()) if path.exists() else None
+    if record is not None and (not curve_current(record) or record.get("evaluated_again")):
+        # evaluation only: its time is not the time of a unit that trains
         return Unit("pixel_curves", name, "pixel_curves/evaluated_again", 300, run,
                     needs=needs, current=curve_current)
     return Unit("pixel_curves", name, f"pixel_curves/{method}",
@@ -809,39 +812,36 @@ def clearly_above(episodes: dict[str, list[float]], random: dict[str, list[float
 
 def table_budget() -> int | None:
     """(d)'s budget: the smallest curve budget at which some method is
-    :func:`clearly_above` random. None while (c) is incomplete, and when no budget is (then
-    (d) is skipped: that is the finding)."""
-    if not curves_complete():
-        return None
+    :func:`clearly_above` random, decided once every planned unit up to it has landed with
+    the protocol's episodes (later budgets cannot change it). None until then, and when no
+    budget is (then, with (c) complete, (d) is skipped: that is the finding)."""
     units = results.load_units("pixel_curves")
+    if "random" not in units:
+        return None
     random = units["random"]["episodes"]
+    plan = curve_plan()
     for budget in CURVE_BUDGETS:
-        for m in CURVE_METHODS:
-            u = units.get(f"{m}_s0_{budget}")
-            if u is not None and clearly_above(u["episodes"], random):
-                return budget
+        landed = [units.get(f"{m}_s0_{budget}", {}) for m, b in plan.items() if budget in b]
+        if not all(curve_current(u) for u in landed):
+            return None
+        if any(clearly_above(u["episodes"], random) for u in landed):
+            return budget
     return None
 
 
 def pixel_table(method: str, seed: int, budget: int, needs: str | None) -> Unit:
     """(d): ``method`` at ``budget`` on the curves' data, sizes and evaluation, clean and
     under color_hard. Seed 0 is the curve's run, its model kept at that budget: evaluated
-    only; seeds 1 and 2 train their own runs."""
+    only; seeds 1 and 2 train their own runs, and so does seed 0 where the curve's model is
+    not on this machine (the curve ran on another; the record says which)."""
     def run(work: Path) -> dict[str, Any]:
         from srcp_sb3.evaluation import ZeroShotResult
         from srcp_sb3.runs import evaluate_run, pretrain
 
         trained = 0.0
-        if seed == 0:
-            folder = work / "pixel_curves" / "runs" / f"{method}_s0"
-            checkpoint = budget_model(folder, budget)
-            if not checkpoint.exists():
-                raise FileNotFoundError(
-                    f"{checkpoint} is missing: the curve unit pixel_curves/{method}_s0_{budget} "
-                    "keeps it as it trains to that budget. A run gone past the budget cannot "
-                    f"make it again: remove {folder} and its curve units' result files to "
-                    "train the curve anew.")
-        else:
+        folder = work / "pixel_curves" / "runs" / f"{method}_s0"
+        checkpoint: Path | None = budget_model(folder, budget)
+        if seed != 0 or not checkpoint.exists():
             folder = work / "pixel_table" / "runs" / f"{method}_s{seed}"
             checkpoint = None
             t = time.perf_counter()
@@ -858,22 +858,24 @@ def pixel_table(method: str, seed: int, budget: int, needs: str | None) -> Unit:
                 "returns": {k: {t: r.mean(t) for t in r.returns} for k, r in evals.items()},
                 "episodes": {k: r.returns for k, r in evals.items()},
                 "eval_episodes": CURVE_EPISODES, "train_seconds_this_unit": trained,
-                "from_curve_run": seed == 0,
+                "from_curve_run": checkpoint is not None,
                 "settings": _curve_settings(folder)}
 
     ms = results.load_units("pixel_curves").get("step_time", {}).get("ms_per_step", {})
-    estimate = 600 + (0 if seed == 0 else budget * ms.get(method, 1500.0) / 1000)
-    return Unit("pixel_table", f"{method}_s{seed}_{budget}", f"pixel_table/{method}",
-                estimate, run, needs=needs, current=curve_current)
+    estimate = 1200 + (0 if seed == 0 else budget * ms.get(method, 1500.0) / 1000)
+    kind = "pixel_table/curve_model" if seed == 0 else f"pixel_table/{method}"
+    return Unit("pixel_table", f"{method}_s{seed}_{budget}", kind, estimate, run, needs=needs,
+                current=curve_current)
 
 
-def table_units() -> list[Unit]:
-    """(d)'s units, seed by seed, once (c) has chosen a budget; none before, or without one."""
+def table_units(seeds: tuple[int, ...] = TABLE_SEEDS) -> list[Unit]:
+    """(d)'s units for ``seeds``, seed by seed, once (c) has chosen a budget; none before,
+    or without one."""
     budget = table_budget()
     if budget is None:
         return []
     needs = curve_needs()
-    return [pixel_table(m, s, budget, needs) for s in TABLE_SEEDS for m in CURVE_METHODS]
+    return [pixel_table(m, s, budget, needs) for s in seeds for m in CURVE_METHODS]
 
 
 def _curve_settings(folder: Path) -> dict[str, Any]:
@@ -980,9 +982,12 @@ def all_units() -> list[Unit]:
             *(twin_pixels(s, "bf16") for s in PIXEL_TWIN_SEEDS),
             Unit("pixel_curves", "step_time", "pixel_curves/step_time", 900, pixel_step_time),
             Unit("pixel_curves", "random", "pixel_curves/random", 900, pixel_random),
+            # (d)'s seed 0 evaluates the curves' kept models: first, while they are on this
+            # machine; the curves' later budgets, then (d)'s other seeds.
+            *table_units((0,)),
             *(pixel_curve(m, 0, b, needs) for b in CURVE_BUDGETS for m in plan
               if b in plan[m]),
-            *table_units(),
+            *table_units(TABLE_SEEDS[1:]),
             *(bf16_gate_unit(m, s) for s in stability.CONFIRM_SEEDS for m in GATE_METHODS),
             *(u for u in stable if u.name.startswith("screen_")),
             *(u for u in stable if u not in confirms and not u.name.startswith("screen_")),

@@ -994,9 +994,11 @@ def render_pixel_table() -> str:
                           else cell) + _older(u))
         lines.append(f"| {m.upper()} | " + " | ".join(cells) + " |")
     lines += ["", _curve_order(runs, budgets, campaign.CURVE_METHODS), ""]
-    if not campaign.curves_complete():
-        return "\n".join([*lines, "(d) waits until every planned budget has its unit.", ""])
     budget = campaign.table_budget()
+    if budget is None and not campaign.curves_complete():
+        return "\n".join([*lines, "(d) waits for its budget: the first at which a method is "
+                           "clearly above random, once every method's units up to it have "
+                           "landed.", ""])
     if budget is None:
         return "\n".join([*lines, f"**No method is clearly above random at any budget up to "
                            f"{budgets[-1]} steps, so (d) is skipped: that is the finding.** "
@@ -1010,8 +1012,13 @@ def render_pixel_table() -> str:
     lines.append(f"The first budget at which a method is clearly above random: **{budget} "
                  f"steps**. (d) runs SRCP, HILP and FB there with {len(campaign.TABLE_SEEDS)} "
                  "seeds (seed 0 is the curve's run), clean and under DMC-GB's `color_hard`.")
-    lines.append("")
     table = [u for u in load_units("pixel_table").values() if u["steps"] == budget]
+    apart = sorted(u["method"].upper() for u in table if u["seed"] == 0
+                   and not u.get("from_curve_run", True))
+    if apart:  # the curve's model was not on the machine that ran the unit
+        lines[-1] += (f" Seed 0 of {', '.join(apart)}: its own run with the curve's seed and "
+                      "settings, the curve's model not being on the machine that ran it.")
+    lines.append("")
     if not table:
         return "\n".join([*lines, "No (d) unit has finished yet (`pixel_table/*`).", ""])
     import srcp_gym
@@ -1679,7 +1686,7 @@ def render_readme_summary() -> str:
                 + (f" ({redo} more to evaluate again with {campaign.CURVE_EPISODES} episodes)"
                    if redo else "") + " | [pixels](docs/benchmarks/pixels.md) |")
     budget = campaign.table_budget()
-    status = ("waits for the curves" if not campaign.curves_complete() else
+    status = ("waits for the curves" if budget is None and not campaign.curves_complete() else
               "skipped: no method clearly above random at any budget" if budget is None else
               f"at {budget} steps: {len(load_units('pixel_table'))} of "
               f"{len(campaign.TABLE_SEEDS) * len(campaign.CURVE_METHODS)} runs")

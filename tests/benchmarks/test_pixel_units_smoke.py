@@ -1,6 +1,7 @@
 """The pixel curve and table units of the campaign, end to end at tiny sizes: a curve unit
 keeps its model at its budget, the table's seed 0 evaluates that model clean and under
-color_hard without training, and another seed trains its own run."""
+color_hard without training (or, where it is not kept, trains its own run), and another
+seed trains its own run."""
 
 import dataclasses
 import functools
@@ -61,16 +62,26 @@ def test_a_curve_unit_and_the_tables_units_run_at_tiny_sizes(tmp_path, monkeypat
     monkeypatch.setattr(srcp_sb3.runs, "pretrain", no_training)
     again = unit.run(work)
     monkeypatch.setattr(srcp_sb3.runs, "pretrain", real_pretrain)
-    assert again["train_seconds_this_unit"] == 12.5
+    assert again["train_seconds_this_unit"] == 12.5 and again["evaluated_again"]
+    assert not curve["evaluated_again"]
     assert all(len(v) == campaign.CURVE_EPISODES for v in again["episodes"].values())
     results.write_unit("pixel_curves", "srcp_s0_2", again)
     assert unit.done
+    # Its time is an evaluation's: it does not set the ETA of the units that train.
+    assert campaign.pixel_curve("srcp", 0, 2, None).kind == "pixel_curves/evaluated_again"
 
     first = campaign.pixel_table("srcp", 0, 2, None).run(work)
     assert first["from_curve_run"] and first["train_seconds_this_unit"] == 0.0
     assert set(first["returns"]) == set(campaign.TABLE_EVALUATIONS)
     evals = [json.loads(p.read_text()) for p in (folder / "eval").glob("*.json")]
     assert any(e.get("settings", {}).get("distraction") == "color_hard" for e in evals)
+
+    # On a machine without the curve's kept model, seed 0 trains its own run, and says so.
+    kept.rename(kept.with_suffix(".elsewhere"))
+    own = campaign.pixel_table("srcp", 0, 2, None).run(work)
+    kept.with_suffix(".elsewhere").rename(kept)
+    assert not own["from_curve_run"] and own["train_seconds_this_unit"] > 0
+    assert (work / "pixel_table" / "runs" / "srcp_s0" / "model.zip").exists()
 
     other = campaign.pixel_table("srcp", 1, 2, None).run(work)
     assert not other["from_curve_run"] and other["train_seconds_this_unit"] > 0

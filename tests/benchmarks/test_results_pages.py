@@ -774,7 +774,7 @@ def test_the_pixel_table_waits_for_the_curves_and_takes_the_first_budget_clear_o
     assert not campaign.curves_complete() and campaign.table_budget() is None
     page = results.render_pixel_table()
     assert "| HILP | +0.0 [" in page and "**+15.0 [" in page  # HILP at 4000: bold
-    assert "(d) waits until every planned budget has its unit." in page
+    assert "(d) waits for its budget" in page
     assert not [u for u in campaign.all_units() if u.benchmark == "pixel_table"]
     _curve_units({**levels, ("fb", 4000): 30.0})
     assert campaign.curves_complete() and campaign.table_budget() == 4000
@@ -787,12 +787,32 @@ def test_the_pixel_table_waits_for_the_curves_and_takes_the_first_budget_clear_o
         for seed in campaign.TABLE_SEEDS:
             results.write_unit("pixel_table", f"{m}_s{seed}_4000", {
                 "method": m, "seed": seed, "steps": 4000,
+                "from_curve_run": seed == 0 and m != "fb",  # FB's curve ran elsewhere
                 "returns": {e: dict.fromkeys(tasks, level + 10 * seed)
                             for e in campaign.TABLE_EVALUATIONS}})
     page = results.render_pixel_table()
+    assert "Seed 0 of FB: its own run with the curve's seed and settings" in page
     assert "**clean** (SRCP 3 seeds, HILP 3 seeds, FB 3 seeds; return ÷ 1000" in page
     assert "**color_hard**" in page and "P(srcp > method)" in page
     assert "| hilp | 3 × 4 | 0.310 (" in page  # IQM of 0.30, 0.31, 0.32
+
+
+def test_the_tables_budget_is_decided_before_later_budgets_and_its_seed_0_goes_first(
+        results_dir):
+    """Later budgets cannot change the first clear one: (d) is queued once every method's
+    units up to it have landed, seed 0 (the curves' kept models, on this machine only) ahead
+    of the curves' later budgets, the other seeds after them."""
+    levels = {("srcp", 2000): 31.0, ("hilp", 2000): 45.0, ("fb", 2000): 30.0}
+    _curve_units({k: v for k, v in levels.items() if k[0] != "fb"})
+    assert campaign.table_budget() is None  # FB's 2000 has not landed
+    _curve_units(levels)
+    assert not campaign.curves_complete() and campaign.table_budget() == 2000
+    seeds_after = [f"pixel_table/{m}_s{s}_2000" for s in campaign.TABLE_SEEDS[1:]
+                   for m in campaign.CURVE_METHODS]
+    assert [u.key for u in campaign.pending(["pixel_*"])] == [
+        *(f"pixel_table/{m}_s0_2000" for m in campaign.CURVE_METHODS),
+        *(f"pixel_curves/{m}_s0_4000" for m in campaign.CURVE_METHODS), *seeds_after]
+    assert "clearly above random: **2000 steps**" in results.render_pixel_table()
 
 
 def test_without_a_budget_clear_of_random_the_pixel_table_is_skipped_and_says_so(
@@ -826,7 +846,7 @@ def test_a_curve_unit_of_fewer_episodes_is_marked_and_does_not_choose_the_table(
     assert "| FB | 30.5 | 30.5† |" in curves
     assert (f"{campaign.CURVE_EPISODES} episodes per task (†: still 5, evaluated again from "
             "the model kept at that budget" in curves)
-    assert "†" in table and "(d) waits until every planned budget has its unit." in table
+    assert "†" in table and "(d) waits for its budget" in table
     assert (f"| 5 of 6 budgets (1 more to evaluate again with {campaign.CURVE_EPISODES} "
             "episodes) |" in results.render_readme_summary())
 
@@ -839,8 +859,6 @@ def test_a_curve_run_keeps_its_model_at_each_budget_for_the_table(tmp_path):
     (folder / "model.zip").write_text("at 4000")  # the run goes on
     assert kept == campaign.budget_model(folder, 2000) and kept.read_text() == "at 2000"
     assert not [p for p in kept.parent.iterdir() if p.name.startswith(".")]  # no temporary
-    with pytest.raises(FileNotFoundError, match="pixel_curves/srcp_s0_4000 keeps it"):
-        campaign.pixel_table("srcp", 0, 4000, None).run(tmp_path)
 
 
 def test_the_portable_kernels_check_is_its_own_row_and_not_a_cpu_family(results_dir):
