@@ -713,14 +713,19 @@ def pixel_curve(method: str, seed: int, budget: int, needs: str | None) -> Unit:
                 "evaluated_again": again, "settings": _curve_settings(folder)}
 
     name = f"{method}_s{seed}_{budget}"
-    path = results.unit_path("pixel_curves", name)
-    record = json.loads(path.read_text()) if path.exists() else None
+    landed = results.load_units("pixel_curves")
+    record = landed.get(name)
     if record is not None and (not curve_current(record) or record.get("evaluated_again")):
         # evaluation only: its time is not the time of a unit that trains
         return Unit("pixel_curves", name, "pixel_curves/evaluated_again", 300, run,
                     needs=needs, current=curve_current)
-    return Unit("pixel_curves", name, f"pixel_curves/{method}",
-                {"hilp": 3000}.get(method, 2400), run, needs=needs, current=curve_current)
+    # Before any of its units has landed: this method's measured training per 2,000 steps
+    # (kept in its re-evaluated records too), and an evaluation.
+    trains = [u["train_seconds_this_unit"] for k, u in landed.items()
+              if k.startswith(f"{method}_s{seed}_") and "train_seconds_this_unit" in u]
+    estimate = float(np.median(trains)) + 400 if trains else {"hilp": 3000}.get(method, 2400)
+    return Unit("pixel_curves", name, f"pixel_curves/{method}", estimate, run, needs=needs,
+                current=curve_current)
 
 
 def curve_needs() -> str | None:
