@@ -1022,9 +1022,10 @@ def render_pixel_table() -> str:
     if not table:
         return "\n".join([*lines, "No (d) unit has finished yet (`pixel_table/*`).", ""])
     import srcp_gym
-    from srcp_sb3.statistics import aggregate_table
+    from srcp_sb3.statistics import aggregate_table, plot_aggregates
 
     top = float(srcp_gym.DOMAINS["walker"].steps_per_episode())
+    every: dict[str, np.ndarray] = {}  # the figure's rows: method · evaluation
     for evaluation in campaign.TABLE_EVALUATIONS:
         scores = {}
         for m in campaign.CURVE_METHODS:
@@ -1037,7 +1038,14 @@ def render_pixel_table() -> str:
         lines += [f"**{evaluation}** ({seeds}; return ÷ {top:.0f}, over seeds × tasks; "
                   "P(srcp > method): rliable's probability of improvement):", "",
                   aggregate_table(scores, "srcp" if "srcp" in scores else None).rstrip(), ""]
-    return "\n".join([*lines, machines_of(table), "", commits_of(table), ""])
+        every.update({f"{m} · {evaluation}": v for m, v in scores.items()})
+    path = figure_path("pixel_table.png")
+    if path is not None:
+        rand = _random_level(curves) / top
+        plot_aggregates(every, path, note=f"RND walker pixels, {budget} steps (seeds × tasks, "
+                        f"return ÷ {top:.0f}); random actions: {rand:.3f} (mean)")
+    return "\n".join([*lines, "![(d): the aggregates with their intervals](pixel_table.png)",
+                       "", machines_of(table), "", commits_of(table), ""])
 
 
 def _curve_order(runs: dict[str, dict[str, Any]], budgets: list[int],

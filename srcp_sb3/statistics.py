@@ -183,3 +183,35 @@ def plot_performance_profiles(scores: dict[str, np.ndarray], path, note: str = "
         fig.text(0.01, 0.01, note, fontsize=6)
     fig.tight_layout(rect=(0, 0.04, 1, 1))
     return save_figure(fig, path)
+
+
+
+def plot_aggregates(scores: dict[str, np.ndarray], path, note: str = ""):
+    """Each method's :func:`aggregate_metrics` (IQM, mean, median, optimality gap) as a point
+    with its stratified-bootstrap 95% interval, one panel per aggregate (rliable's figure)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from srcp_gym.atomic import save_figure
+
+    points, cis = aggregate_metrics(scores)
+    methods, colors = list(scores), method_colors(scores)
+    fig, axes = plt.subplots(1, len(AGGREGATES), sharey=True,
+                             figsize=(2.4 * len(AGGREGATES) + 1.2, 0.4 * len(methods) + 1.2))
+    for k, (ax, name) in enumerate(zip(axes, AGGREGATES)):
+        for y, m in enumerate(methods):
+            lo, hi = cis[m][0][k], cis[m][1][k]
+            ax.barh(y, hi - lo, left=lo, height=0.6, color=colors[m], alpha=0.75)
+            ax.plot([points[m][k]] * 2, [y - 0.3, y + 0.3], color="k", lw=1.5)
+        ax.set_title(name, fontsize=10)
+        ax.grid(axis="x", alpha=0.3)
+        ax.tick_params(labelsize=8)
+    axes[0].set_yticks(range(len(methods)), methods)
+    axes[0].invert_yaxis()
+    fig.supxlabel("normalised score (bars: 95% intervals)", fontsize=9)
+    if note:
+        fig.suptitle(note, fontsize=9)
+    fig.tight_layout()
+    return save_figure(fig, path)

@@ -764,7 +764,7 @@ def _curve_units(levels: dict[tuple[str, int], float], random: float = 30.0) -> 
 
 
 def test_the_pixel_table_waits_for_the_curves_and_takes_the_first_budget_clear_of_random(
-        results_dir):
+        results_dir, tmp_path, monkeypatch):
     """(d) runs at the first budget where some method is clearly above random, once every
     planned budget of (c) has its unit; seed 0 is the curve's own run."""
     assert campaign.planned_budgets(2000.0) == (2000, 4000)
@@ -790,11 +790,14 @@ def test_the_pixel_table_waits_for_the_curves_and_takes_the_first_budget_clear_o
                 "from_curve_run": seed == 0 and m != "fb",  # FB's curve ran elsewhere
                 "returns": {e: dict.fromkeys(tasks, level + 10 * seed)
                             for e in campaign.TABLE_EVALUATIONS}})
+    draw_into(tmp_path, monkeypatch)
     page = results.render_pixel_table()
+    assert (tmp_path / "docs" / "benchmarks" / "pixel_table.png").stat().st_size > 0
     assert "Seed 0 of FB: its own run with the curve's seed and settings" in page
     assert "**clean** (SRCP 3 seeds, HILP 3 seeds, FB 3 seeds; return ÷ 1000" in page
     assert "**color_hard**" in page and "P(srcp > method)" in page
     assert "| hilp | 3 × 4 | 0.310 (" in page  # IQM of 0.30, 0.31, 0.32
+    assert "![(d): the aggregates with their intervals](pixel_table.png)" in page
 
 
 def test_the_tables_budget_is_decided_before_later_budgets_and_its_seed_0_goes_first(
