@@ -976,7 +976,8 @@ def render_pixel_table() -> str:
              f"(bootstrap over each task's episodes, both sides; "
              f"{_episodes_note(list(runs.values()))}); **bold**: clearly above "
              f"random (the interval above 0 and a gain of at least "
-             f"{campaign.CLEAR_GAIN:.0%} of the random level):", "",
+             f"{campaign.CLEAR_GAIN:.0%} of the random level); _italic_: clearly below it, "
+             "by the same rule:", "",
              "| method | " + " | ".join(f"{b} steps" for b in budgets) + " |",
              "|" + " --- |" * (len(budgets) + 1)]
     halves = []  # each interval's half-width: how small a gain this evaluation can see
@@ -990,8 +991,11 @@ def render_pixel_table() -> str:
             d, lo, hi = campaign.above_random(u["episodes"], random)
             halves.append((hi - lo) / 2)
             cell = f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}]"
-            cells.append((f"**{cell}**" if campaign.clearly_above(u["episodes"], random)
-                          else cell) + _older(u))
+            if campaign.clearly_above(u["episodes"], random):
+                cell = f"**{cell}**"
+            elif hi < 0 and -d >= campaign.CLEAR_GAIN * _random_level(curves):
+                cell = f"_{cell}_"
+            cells.append(cell + _older(u))
         lines.append(f"| {m.upper()} | " + " | ".join(cells) + " |")
     lines += ["", _curve_order(runs, budgets, campaign.CURVE_METHODS), ""]
     budget = campaign.table_budget()

@@ -768,12 +768,13 @@ def test_the_pixel_table_waits_for_the_curves_and_takes_the_first_budget_clear_o
     """(d) runs at the first budget where some method is clearly above random, once every
     planned budget of (c) has its unit; seed 0 is the curve's own run."""
     assert campaign.planned_budgets(2000.0) == (2000, 4000)
-    levels = {("srcp", 2000): 31.0, ("hilp", 2000): 30.0, ("fb", 2000): 29.0,
+    levels = {("srcp", 2000): 31.0, ("hilp", 2000): 30.0, ("fb", 2000): 20.0,
               ("srcp", 4000): 31.0, ("hilp", 4000): 45.0}
     _curve_units(levels)
     assert not campaign.curves_complete() and campaign.table_budget() is None
     page = results.render_pixel_table()
     assert "| HILP | +0.0 [" in page and "**+15.0 [" in page  # HILP at 4000: bold
+    assert "| FB | _-10.0 [" in page  # clearly below random: italic
     assert "(d) waits for its budget" in page
     assert not [u for u in campaign.all_units() if u.benchmark == "pixel_table"]
     _curve_units({**levels, ("fb", 4000): 30.0})
