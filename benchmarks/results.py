@@ -1038,7 +1038,8 @@ def render_pixel_table() -> str:
                 tasks = sorted(us[0]["returns"][evaluation])
                 scores[m] = np.array([[u["returns"][evaluation][t] / top for t in tasks]
                                       for u in us])
-        seeds = ", ".join(f"{m.upper()} {len(v)} seeds" for m, v in scores.items())
+        seeds = ", ".join(f"{m.upper()} {len(v)} seed{'s' * (len(v) != 1)}"
+                          for m, v in scores.items())
         lines += [f"**{evaluation}** ({seeds}; return ÷ {top:.0f}, over seeds × tasks; "
                   "P(srcp > method): rliable's probability of improvement):", "",
                   aggregate_table(scores, "srcp" if "srcp" in scores else None).rstrip(), ""]
