@@ -205,6 +205,10 @@ def plot_aggregates(scores: dict[str, np.ndarray], path, note: str = ""):
             lo, hi = cis[m][0][k], cis[m][1][k]
             ax.barh(y, hi - lo, left=lo, height=0.6, color=colors[m], alpha=0.75)
             ax.plot([points[m][k]] * 2, [y - 0.3, y + 0.3], color="k", lw=1.5)
+        lo = min(cis[m][0][k] for m in methods)
+        hi = max(cis[m][1][k] for m in methods)
+        pad = max(0.1 * (hi - lo), 0.01)  # a point interval (one run a task) stays in view
+        ax.set_xlim(lo - pad, hi + pad)
         ax.set_title(name, fontsize=10)
         ax.grid(axis="x", alpha=0.3)
         ax.tick_params(labelsize=8)
