@@ -719,8 +719,8 @@ def pixel_curve(method: str, seed: int, budget: int, needs: str | None) -> Unit:
         # evaluation only: its time is not the time of a unit that trains
         return Unit("pixel_curves", name, "pixel_curves/evaluated_again", 300, run,
                     needs=needs, current=curve_current)
-    # Before any of its units has landed: this method's measured training per 2,000 steps
-    # (kept in its re-evaluated records too), and an evaluation.
+    # A unit that trains: its method's measured training per 2,000 steps (re-evaluated
+    # records keep it) and an evaluation; a fixed guess before any has landed.
     trains = [u["train_seconds_this_unit"] for k, u in landed.items()
               if k.startswith(f"{method}_s{seed}_") and "train_seconds_this_unit" in u]
     estimate = float(np.median(trains)) + 400 if trains else {"hilp": 3000}.get(method, 2400)

@@ -185,7 +185,6 @@ def plot_performance_profiles(scores: dict[str, np.ndarray], path, note: str = "
     return save_figure(fig, path)
 
 
-
 def plot_aggregates(scores: dict[str, np.ndarray], path, note: str = ""):
     """Each method's :func:`aggregate_metrics` (IQM, mean, median, optimality gap) as a point
     with its stratified-bootstrap 95% interval, one panel per aggregate (rliable's figure)."""
