@@ -693,8 +693,7 @@ def pixel_curve(method: str, seed: int, budget: int, needs: str | None) -> Unit:
 
         folder = work / "pixel_curves" / "runs" / f"{method}_s{seed}"
         kept = budget_model(folder, budget)
-        old = results.load_units("pixel_curves").get(f"{method}_s{seed}_{budget}", {})
-        trained = old.get("train_seconds_this_unit", 0.0)  # what made the kept model
+        trained = (record or {}).get("train_seconds_this_unit", 0.0)  # made the kept model
         again = kept.exists()
         if not again:
             cfg = _curve_config(_rnd_pixels(work), method, seed, budget)
@@ -807,11 +806,15 @@ def above_random(episodes: dict[str, list[float]], random: dict[str, list[float]
     return diff, float(lo), float(hi)
 
 
-def clearly_above(episodes: dict[str, list[float]], random: dict[str, list[float]]) -> bool:
+def clearly_above(episodes: dict[str, list[float]], random: dict[str, list[float]],
+                  below: bool = False) -> bool:
     """Whether a method is clearly above the random level: :func:`above_random`'s interval
-    above 0, and a gain of at least :data:`CLEAR_GAIN` of the random level."""
-    d, lo, _ = above_random(episodes, random)
+    above 0, and a gain of at least :data:`CLEAR_GAIN` of the random level (``below``: the
+    same rule the other way)."""
+    d, lo, hi = above_random(episodes, random)
     level = float(np.mean([np.mean(v) for v in random.values()]))
+    if below:
+        return hi < 0 and -d >= CLEAR_GAIN * abs(level)
     return lo > 0 and d >= CLEAR_GAIN * abs(level)
 
 

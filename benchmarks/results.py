@@ -993,7 +993,7 @@ def render_pixel_table() -> str:
             cell = f"{d:+.1f} [{lo:+.1f}, {hi:+.1f}]"
             if campaign.clearly_above(u["episodes"], random):
                 cell = f"**{cell}**"
-            elif hi < 0 and -d >= campaign.CLEAR_GAIN * _random_level(curves):
+            elif campaign.clearly_above(u["episodes"], random, below=True):
                 cell = f"_{cell}_"
             cells.append(cell + _older(u))
         lines.append(f"| {m.upper()} | " + " | ".join(cells) + " |")
