@@ -616,6 +616,7 @@ def _curve_config(data: Path, method: str, seed: int, steps: int) -> Any:
     """``method``: a preset, or a stability variant (SRCP with its one setting)."""
     import stability
     import zero_shot_pixels
+    from zero_shot_small import RECORDED_SETTINGS
 
     from srcp_sb3.runs import RunConfig
 
@@ -625,7 +626,7 @@ def _curve_config(data: Path, method: str, seed: int, steps: int) -> Any:
                      steps=steps, seed=seed, obs_type="pixels", batch_size=64,
                      checkpoint_every=500, render_quality="fast", precision="auto",
                      device="cpu", policy_kwargs=zero_shot_pixels.head_sizes(256),
-                     hyperparameters=dict(stability.VARIANTS.get(variant, {})))
+                     hyperparameters={**RECORDED_SETTINGS, **stability.VARIANTS.get(variant, {})})
 
 
 def pixel_random(work: Path) -> dict[str, Any]:
@@ -893,7 +894,8 @@ def _curve_settings(folder: Path) -> dict[str, Any]:
 
     cfg = RunConfig.load(folder)
     return {"data": "walker rnd, 100000 transitions", "obs_type": "pixels", "look": "fast",
-            "batch_size": cfg.batch_size, "width": 256, "precision": cfg.precision}
+            "batch_size": cfg.batch_size, "width": 256, "precision": cfg.precision,
+            **cfg.hyperparameters}
 
 
 #: Every preset of the paper's tables beside SRCP, HILP and FB (those are the stability
@@ -909,16 +911,17 @@ def _protocol_run(method: str, seed: int, steps: int, folder: str,
     its run folder under ``work / folder``."""
     def run(work: Path) -> dict[str, Any]:
         import stability
-        from zero_shot_small import train_and_evaluate
+        from zero_shot_small import run_config, train_and_evaluate
 
         from srcp_sb3.evaluation import ZeroShotResult
 
         args = stability.protocol_args(method, steps)
         args.precision = precision
-        seconds, path = train_and_evaluate(args, str(stability.states_data(work)), method,
-                                           seed, str(work / folder))
+        data = str(stability.states_data(work))
+        seconds, path = train_and_evaluate(args, data, method, seed, str(work / folder))
         result = ZeroShotResult.load(path)
         return {"method": method, "seed": seed, "steps": steps, "precision": precision,
+                "hyperparameters": run_config(args, data, method, seed).hyperparameters,
                 "returns": {t: result.mean(t) for t in result.returns},
                 "episodes": result.returns, "train_seconds": seconds}
 
@@ -945,6 +948,7 @@ def bf16_gate_unit(method: str, seed: int) -> Unit:
         runs = {p: _protocol_run(method, seed, GATE_STEPS, f"bf16_gate/{p}", p)(work)
                 for p in GATE_PRECISIONS}
         return {"method": method, "seed": seed, "steps": GATE_STEPS,
+                "hyperparameters": runs["fp32"]["hyperparameters"],
                 "precisions": {p: {k: r[k] for k in ("returns", "episodes", "train_seconds")}
                                for p, r in runs.items()}}
 

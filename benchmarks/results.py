@@ -1660,25 +1660,27 @@ def render_readme_summary() -> str:
         diff = [np.mean([u["ours"][t] - u["theirs"][t] for t in tasks]) for u in done]
         ours = [np.mean([u["ours"][t] for t in tasks]) for u in done]
         theirs = [np.mean([u["theirs"][t] for t in tasks]) for u in done]
+        ours_is = " (`phi_targets_in_loss=False`)" if timed_gap else ""
         rows.append(f"| {method.upper()} trained beside the authors' on the same batches "
-                    f"(walker states, {done[0]['steps']} steps) | ours {mean_ci(ours)}, "
+                    f"(walker states, {done[0]['steps']} steps) | ours{ours_is} {mean_ci(ours)}, "
                     f"theirs {mean_ci(theirs)}, paired difference {mean_ci(diff)} "
                     f"(n = {len(done)} seed{'s' * (len(done) > 1)})"
                     + (f"; against our own training's spread under a control "
                        f"perturbation, {test['se']:+.1f} SE (n = {test['n_controls']})"
                        if (test := gap_against_controls(method)) else "")
-                    + (f"; ours with the authors' target timing (`phi_targets_in_loss=True`) "
-                       f"− theirs: {mean_ci(timed_gap)} (n = {len(timed_gap)})"
+                    + (f"; ours with the authors' target timing (`phi_targets_in_loss=True`, "
+                       f"the default) − theirs: {mean_ci(timed_gap)} (n = {len(timed_gap)})"
                        if timed_gap else "")
                     + " | [twins](docs/benchmarks/twin.md) |")
     fp32, timed = _pixel_twins(load_units("twin_pixels"))
     if fp32:
         ours, theirs = [_avg(u["ours"]) for u in fp32], [_avg(u["theirs"]) for u in fp32]
         rows.append(f"| SRCP trained beside the authors' on the same batches (walker RND "
-                    f"pixels, {fp32[0]['steps']} steps) | ours {mean_ci(ours)}, theirs "
+                    f"pixels, {fp32[0]['steps']} steps) | ours (`phi_targets_in_loss=False`) "
+                    f"{mean_ci(ours)}, theirs "
                     f"{mean_ci(theirs)}, paired difference "
                     f"{mean_ci(np.subtract(ours, theirs))} (n = {len(fp32)} seeds)"
-                    + (f"; ours with the authors' target timing − theirs: "
+                    + (f"; ours with the authors' target timing (the default) − theirs: "
                        f"{mean_ci([p - t for p, _, t in timed.values()])} (n = {len(timed)})"
                        if timed else "") + " | [twins](docs/benchmarks/twin.md) |")
     bf16, _ = _pixel_bf16(load_units("twin_pixels"))

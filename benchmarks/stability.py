@@ -47,9 +47,9 @@ LOSSES = ("phi_loss", "sf_loss", "rep_loss", "phi_value", "phi_advantage")
 #: of what they fit (V, HILP's mean value; Q = ψ·z, the actor's mean Q).
 CURVES = ("phi_loss", "sf_loss", "phi_value", "q")
 DIAGNOSE = {"states": dict(steps=3000, batch_size=256), "pixels": dict(steps=1000, batch_size=64)}
-#: One setting each; "srcp" is the authors' SRCP. Chosen by the diagnosis: with the
-#: dynamics loss alone, the encoding's per-dimension variance over the batch shrinks
-#: (0.26 -> 0.07 in 1000 steps on states) while φ's norm and the values grow.
+#: One setting each over SRCP with ``RECORDED_SETTINGS`` ("srcp": none). Chosen by the
+#: diagnosis: with the dynamics loss alone, the encoding's per-dimension variance over the
+#: batch shrinks (0.26 -> 0.07 in 1000 steps on states) while φ's norm and the values grow.
 VARIANTS: dict[str, dict[str, Any]] = {
     "srcp": {},
     "std_floor": {"encoder_std_floor": 0.5},  # keep the encoding's spread (VICReg's term)
@@ -92,6 +92,8 @@ def pixels_data(work: Path) -> Any:
 def build(obs: str, arm: str, dataset: Any, seed: int) -> Any:
     """The diagnosis's model: ``arm`` a method, or a variant of :data:`VARIANTS` (SRCP with
     its setting)."""
+    from zero_shot_small import RECORDED_SETTINGS
+
     from srcp_sb3 import SRCP
     from srcp_sb3.methods import method_kwargs
 
@@ -106,7 +108,8 @@ def build(obs: str, arm: str, dataset: Any, seed: int) -> Any:
     return SRCP("MlpPolicy" if obs == "states" else "CnnPolicy", None, dataset=dataset,
                 batch_size=DIAGNOSE[obs]["batch_size"], seed=seed, device="cpu",
                 precision="fp32", prefetch=False, policy_kwargs=kwargs,
-                **method_kwargs("srcp" if arm in VARIANTS else arm), **VARIANTS.get(arm, {}))
+                **{**method_kwargs("srcp" if arm in VARIANTS else arm), **RECORDED_SETTINGS,
+                   **VARIANTS.get(arm, {})})
 
 
 def diagnose(obs: str, method: str, seed: int = 0):

@@ -77,6 +77,7 @@ def prepare_data(agent: str, transitions: int, out: str, look: str) -> tuple[flo
 def run_cell(ns: Namespace, data: str, method: str, seed: int, folder: str) -> dict:
     """Pretrain (resumable), evaluate clean and under color_hard, probe; returns paths."""
     import torch
+    from zero_shot_small import RECORDED_SETTINGS
 
     from srcp_sb3.analysis.probe import probe_run
     from srcp_sb3.runs import RunConfig, evaluate_run, pretrain
@@ -89,7 +90,8 @@ def run_cell(ns: Namespace, data: str, method: str, seed: int, folder: str) -> d
                     eval_every=ns.train_steps // ns.curve_points if ns.curve_points else 0,
                     eval_episodes=1, eval_inference=min(2000, ns.inference_transitions),
                     render_quality=ns.look,
-                    precision=ns.precision, device="cpu", policy_kwargs=head_sizes(ns.width))
+                    precision=ns.precision, device="cpu", policy_kwargs=head_sizes(ns.width),
+                    hyperparameters=dict(RECORDED_SETTINGS))
     timing = run / "train_time.json"
     if not (run / "model.zip").exists():
         before = json.loads(timing.read_text())["seconds"] if timing.exists() else 0.0

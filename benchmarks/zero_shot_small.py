@@ -33,6 +33,11 @@ from pathlib import Path
 
 import numpy as np
 
+#: The campaign's recorded units ran with the φ targets moved after the optimiser step, the
+#: default before 0.4 (now the authors' timing, inside the loss): pinned, so that a unit run
+#: today compares with the landed ones (docs/benchmarks/index.md, "Target timing").
+RECORDED_SETTINGS: dict[str, bool] = {"phi_targets_in_loss": False}
+
 SMALL_NETWORKS = dict(
     repr_dim=128, encoder_hidden_dim=256, icm_hidden_dim=256, taco_hidden_dim=256,
     sf_hidden_dim=256, sf_embed_dim=128, phi_hidden_dim=256, backward_hidden_dim=256,
@@ -86,7 +91,7 @@ def run_config(args, data: str, method: str, seed: int):
                      batch_size=args.batch_size,
                      checkpoint_every=args.checkpoint_every or max(1, args.steps // 3),
                      device="cpu", precision=args.precision,
-                     hyperparameters=dict(args.hyperparameters or {}),
+                     hyperparameters={**RECORDED_SETTINGS, **(args.hyperparameters or {})},
                      policy_kwargs={} if args.full_networks else dict(SMALL_NETWORKS))
 
 

@@ -104,6 +104,8 @@ def sizes(width: int, batch_size: int) -> Any:
 
 
 def build_ours(method: str, dataset: Any, args: argparse.Namespace, seed: int) -> Any:
+    from zero_shot_small import RECORDED_SETTINGS
+
     from srcp_sb3 import SRCP
     from srcp_sb3.methods import method_kwargs
 
@@ -113,7 +115,7 @@ def build_ours(method: str, dataset: Any, args: argparse.Namespace, seed: int) -
                   actor_embed_dim=w // 2, t_dim=50)
     return SRCP("MlpPolicy", None, dataset=dataset, batch_size=args.batch_size, seed=seed,
                 device="cpu", precision="fp32", prefetch=False, policy_kwargs=kwargs,
-                **method_kwargs(method))
+                **method_kwargs(method), **RECORDED_SETTINGS)
 
 
 def load_their_init(model: Any, method: str, init: dict[str, np.ndarray], sz: Any) -> None:

@@ -61,6 +61,10 @@ from srcp_sb3.srcp.skills import _DEFAULT, SkillMixin
 
 SelfSRCP = TypeVar("SelfSRCP", bound="SRCP")
 
+#: Settings whose default changed, with the behaviour of the files saved before the setting
+#: existed: such a file loads (and resumes) as it trained, not with today's default.
+SETTINGS_BEFORE: dict[str, Any] = {"phi_targets_in_loss": False}
+
 __all__ = ["FORMAT", "SRCP", "NonFiniteLossError"]
 
 
@@ -286,6 +290,8 @@ class SRCP(SkillMixin, IdentityMixin, OfflineAlgorithm):
             self.set_dataset(found)
         if _init_setup_model:
             self._setup_model()
+        else:  # SB3's load: a file's own saved_format replaces this (format 1 has none)
+            self.saved_format = 1
 
     # ----- switches -------------------------------------------------------------------
     @property
@@ -330,9 +336,17 @@ class SRCP(SkillMixin, IdentityMixin, OfflineAlgorithm):
     # ----- model setup ----------------------------------------------------------------
     def _adopt_flat_settings(self) -> None:
         """Settings found as plain attributes (a file saved before format 3, or
-        ``SRCP.load(path, cfg_omega=...)``) move into the component spec."""
+        ``SRCP.load(path, cfg_omega=...)``) move into the component spec; a setting a loaded
+        file does not store takes the value it trained with (:data:`SETTINGS_BEFORE`)."""
         flat = {k: self.__dict__.pop(k) for k in [*SETTINGS, *SWITCHES.values()]
                 if k in self.__dict__}
+        saved = getattr(self, "saved_format", None)
+        if saved is not None:  # loaded from a file
+            for key, value in SETTINGS_BEFORE.items():
+                # A config unpickled without the field reads the class's (today's) default.
+                stored = saved >= 3 and key in vars(getattr(self.components, SETTINGS[key]))
+                if not stored:
+                    flat.setdefault(key, value)
         if flat:
             self.components = self.components.replace(**flat)
 

@@ -1103,9 +1103,14 @@ def test_a_variant_the_confirmation_supports_joins_the_pixel_curves(results_dir,
     assert "; confirmation at 8000 steps: `phi_lr` − SRCP " in summary
     assert ("**`phi_lr` helps** (joins the pixel curves)" in summary) is supported
     assert ("**no variant helped**" in summary) is not supported
+    from zero_shot_small import RECORDED_SETTINGS
+
     cfg = campaign._curve_config(Path("data"), "phi_lr", 0, 2000)
-    assert (cfg.method, cfg.hyperparameters) == ("srcp", {"phi_lr_scale": 1.0})
-    assert campaign._curve_config(Path("data"), "hilp", 0, 2000).hyperparameters == {}
+    assert (cfg.method, cfg.hyperparameters) == ("srcp", {**RECORDED_SETTINGS,
+                                                          "phi_lr_scale": 1.0})
+    # The curves' recorded timing (the default before), not today's default.
+    assert campaign._curve_config(Path("data"), "hilp", 0, 2000).hyperparameters == {
+        "phi_targets_in_loss": False}
 
 
 def test_soak_page_reports_growth_after_the_warmup_against_its_bound(results_dir,

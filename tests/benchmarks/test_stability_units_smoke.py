@@ -39,7 +39,8 @@ def test_a_confirmation_continues_the_screens_run_at_tiny_sizes(tmp_path, monkey
     folder = work / "stability" / "confirm" / "std_floor_s0"
     assert continued["started_from_screen_run"] and continued["steps"] == 4
     assert model_steps(folder / "model.zip") == 4
-    assert RunConfig.load(folder).hyperparameters == {"encoder_std_floor": 0.5}
+    assert RunConfig.load(folder).hyperparameters == {"phi_targets_in_loss": False,
+                                                       "encoder_std_floor": 0.5}
     assert continued["loss_curve"]["step"][-1] == 4.0  # the screen's 2 steps, then 2 more
 
     fresh = stability.confirm("hilp", 0, 4)(work)

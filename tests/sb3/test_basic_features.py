@@ -12,9 +12,15 @@ from srcp_sb3.common.basic_features import (
 )
 from srcp_sb3.common.forward_backward import orthonormality_loss
 from srcp_sb3.common.hilbert import HilbertFeatures, hilbert_feature_loss
-from srcp_sb3.srcp.components.basic_features import BASIC_FEATURES, HILPFeatures
+from srcp_sb3.srcp.components.basic_features import (
+    BASIC_FEATURES,
+    FeaturesConfig,
+    HILPFeatures,
+)
 
 R, A, Z, H, B = 16, 3, 8, 32, 6
+#: Targets moved by ``update_targets`` (after the step), so that it can be tested alone.
+AFTER_STEP = FeaturesConfig(phi_targets_in_loss=False)
 
 
 def _authors_ortho(phi: torch.Tensor) -> torch.Tensor:
@@ -106,7 +112,8 @@ def _is_target(name: str) -> bool:
 @pytest.mark.parametrize("name", BASIC_FEATURES.names())
 def test_registry_entries_conform(name):
     torch.manual_seed(0)
-    learner = BASIC_FEATURES.get(name)(R, A, Z, H)
+    cls = BASIC_FEATURES.get(name)
+    learner = cls(R, A, Z, H, **cls.options(AFTER_STEP))
     h_obs, action, h_next, h_goal, is_goal = _inputs(learner.uses_goal)
 
     phi = learner.phi(h_obs)
@@ -145,8 +152,9 @@ def test_registry_entries_conform(name):
 @pytest.mark.parametrize("name", ["hilp", "svd_sr"])
 @pytest.mark.parametrize("in_loss", [False, True])
 def test_targets_move_where_the_setting_says(name, in_loss):
-    """``phi_targets_in_loss``: the authors' targets move inside the loss (so this step's
-    loss read the old ones), ours after the optimiser step; never both, never twice."""
+    """``phi_targets_in_loss``: True (the default, the authors') moves the targets inside the
+    loss (so this step's loss read the old ones), False after the optimiser step; never
+    both, never twice."""
     torch.manual_seed(0)
     learner = BASIC_FEATURES.get(name)(R, A, Z, H, targets_in_loss=in_loss)
     with torch.no_grad():  # online != target, so a soft update shows
@@ -158,14 +166,14 @@ def test_targets_move_where_the_setting_says(name, in_loss):
         return {k: v.clone() for k, v in learner.state_dict().items() if _is_target(k)}
 
     start = targets()
-    reference = BASIC_FEATURES.get(name)(R, A, Z, H)
+    reference = BASIC_FEATURES.get(name)(R, A, Z, H, targets_in_loss=False)
     reference.load_state_dict(learner.state_dict())
     inputs = _inputs(learner.uses_goal)
     torch.testing.assert_close(learner.loss(*inputs).total, reference.loss(*inputs).total)
     after_loss = targets()
     learner.update_targets()
     after_step = targets()
-    reference.update_targets()  # the default: one soft update, after the step
+    reference.update_targets()  # one soft update, after the step
     moved = {k: v for k, v in reference.state_dict().items() if _is_target(k)}
     assert any(not torch.equal(start[k], moved[k]) for k in start)
     for k in start:

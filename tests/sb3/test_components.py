@@ -102,7 +102,8 @@ def test_the_encoding_std_floor_adds_its_penalty_to_the_dynamics_loss_only_when_
 
 @pytest.mark.parametrize("features", ["fb", *BASIC_FEATURES.names()])
 def test_every_representation(features):
-    model = tiny(features=features, encoder_loss="sr")
+    # Targets moved after the step, so that update_targets moves every one of them.
+    model = tiny(features=features, encoder_loss="sr", phi_targets_in_loss=False)
     step = a_step(model)
     rep = model.policy.representation
     loss = rep.loss(step)
@@ -216,6 +217,34 @@ def test_a_model_from_a_newer_srcp_is_refused_with_its_version(tmp_path):
     base.BaseAlgorithm.save(model, tmp_path / "m")
     with pytest.raises(ValueError, match=r"saved by srcp 9\.9 \(model format 99\).*upgrade"):
         SRCP.load(tmp_path / "m")
+
+
+def test_the_feature_targets_move_as_the_authors_by_default_and_old_files_as_they_trained(
+        tmp_path):
+    """``phi_targets_in_loss`` became True (the authors' timing): a new model moves the φ
+    targets inside the loss; a file saved with either value keeps it, and a file from before
+    the setting existed (its config lacks the field, or a format before 3) loads with the
+    timing it trained with, after the step, so a resumed run does not change its training."""
+    import stable_baselines3.common.base_class as base
+
+    def timing(model: SRCP) -> bool:
+        assert model.phi_targets_in_loss == model.policy.representation.features.targets_in_loss
+        return model.phi_targets_in_loss
+
+    assert timing(tiny()) is True
+    for value in (False, True):
+        tiny(phi_targets_in_loss=value).save(tmp_path / f"m{value}")
+        assert timing(SRCP.load(tmp_path / f"m{value}", dataset=DATA)) is value
+    old = tiny()
+    del vars(old.components.features_config)["phi_targets_in_loss"]  # as unpickled from 0.3
+    assert old.components.features_config.phi_targets_in_loss is True  # the class's default
+    old.save(tmp_path / "old")
+    assert timing(SRCP.load(tmp_path / "old", dataset=DATA)) is False
+    two = tiny()
+    two.saved_format = 2
+    base.BaseAlgorithm.save(two, tmp_path / "two")
+    assert timing(SRCP.load(tmp_path / "two", dataset=DATA)) is False
+    assert timing(SRCP.load(tmp_path / "two", dataset=DATA, phi_targets_in_loss=True)) is True
 
 
 def test_goal_skills_exist_for_hilp_and_fb_only():

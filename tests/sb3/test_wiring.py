@@ -33,6 +33,9 @@ DATA = HalfTerminal(tiny_state_dataset())
 
 # argument: (changed value, method preset, extra kwargs for both models, what shows it)
 STEP, INFER, ACT, SAME = "step", "infer", "act", "same"
+# Shown from the second step: the targets start as copies, so a soft update inside the
+# first loss (the default timing) moves nothing, whatever its rate.
+TWO_STEPS = "two steps"
 TABLE = {
     "learning_rate": (3e-3, "srcp", {}, STEP),
     "batch_size": (12, "srcp", {}, STEP),
@@ -57,9 +60,9 @@ TABLE = {
     "lambda_cond": (2.0, "srcp", {}, STEP),
     "lambda_uncond": (2.0, "srcp", {}, STEP),
     "tau": (0.5, "srcp", {}, STEP),
-    "phi_tau": (0.5, "srcp", {}, STEP),
+    "phi_tau": (0.5, "srcp", {}, TWO_STEPS),
     "phi_lr_scale": (1.0, "srcp", {}, STEP),
-    "phi_targets_in_loss": (True, "srcp", {}, STEP),
+    "phi_targets_in_loss": (False, "srcp", {}, STEP),
     "phi_input_norm": (True, "srcp", {}, STEP),
     "phi_mean_momentum": (0.5, "srcp", {}, STEP),
     "sf_q_loss_only": (True, "srcp", {}, STEP),
@@ -119,8 +122,8 @@ def build(method, extra, **changed):
 
 
 def outcome(model, kind):
-    if kind in (STEP, SAME):
-        model.train(1, model.batch_size)
+    if kind in (STEP, SAME, TWO_STEPS):
+        model.train(2 if kind == TWO_STEPS else 1, model.batch_size)
         state = model.policy.state_dict()
         return {k: v.clone() for k, v in state.items() if torch.is_tensor(v)}
     model.learn(2)

@@ -66,8 +66,9 @@ class FeaturesConfig:
     #: The learners' learning-rate multiplier (``sf.py``'s ``lr_coef``).
     phi_lr_scale: float = 5.0
     #: Soft-update HILP's and LRA-SR's φ targets inside the loss, before the optimiser step,
-    #: as ``sf.py`` does; False moves them after the step, with the other targets.
-    phi_targets_in_loss: bool = False
+    #: as ``sf.py`` does; False moves them after the step, with the other targets (the
+    #: targets phase of the paper's Algorithm 1).
+    phi_targets_in_loss: bool = True
     #: Beyond the paper (off: the authors'): HILP's φ nets read the encoding standardised
     #: per dimension by running batch statistics (momentum ``phi_mean_momentum``), so a
     #: shrinking spread of the encoding does not shrink φ's input.
@@ -221,7 +222,7 @@ class _MovingTargets:
     """EMA targets moved after the optimiser step (``update_targets``), or with
     ``targets_in_loss`` right after each loss, before the step, as the authors' ``sf.py``."""
 
-    targets_in_loss: bool = False
+    targets_in_loss: bool = FeaturesConfig.phi_targets_in_loss
 
     def soft_update_all(self) -> None:
         raise NotImplementedError
