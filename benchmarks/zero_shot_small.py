@@ -34,8 +34,8 @@ from pathlib import Path
 import numpy as np
 
 #: The campaign's recorded units ran with the φ targets moved after the optimiser step, the
-#: default before 0.4 (now the authors' timing, inside the loss): pinned, so that a unit run
-#: today compares with the landed ones (docs/benchmarks/index.md, "Target timing").
+#: default until 2026-12-22 (now the authors' timing, inside the loss): pinned, so that a
+#: unit run today pairs with the landed ones (docs/benchmarks/index.md, "Target timing").
 RECORDED_SETTINGS: dict[str, bool] = {"phi_targets_in_loss": False}
 
 SMALL_NETWORKS = dict(

@@ -67,7 +67,7 @@ class FeaturesConfig:
     phi_lr_scale: float = 5.0
     #: Soft-update HILP's and LRA-SR's φ targets inside the loss, before the optimiser step,
     #: as ``sf.py`` does; False moves them after the step, with the other targets (the
-    #: targets phase of the paper's Algorithm 1).
+    #: targets phase of ``SRCP.train``; srcp 0.3's behaviour).
     phi_targets_in_loss: bool = True
     #: Beyond the paper (off: the authors'): HILP's φ nets read the encoding standardised
     #: per dimension by running batch statistics (momentum ``phi_mean_momentum``), so a
