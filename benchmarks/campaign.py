@@ -181,8 +181,7 @@ def twin_weights(method: str, seed: int) -> Unit:
 
     def waits() -> str | None:
         wanted = ["twin_states", "twin_control",
-                  *(["twin_timing"] if method in TIMED_METHODS and seed in TWIN_SEEDS
-                    else [])]
+                  *(["twin_timing"] if method in TIMED_METHODS else [])]
         missing = [b for b in wanted if f"{method}_s{seed}" not in results.load_units(b)]
         return f"waits for {', '.join(f'{b}/{method}_s{seed}' for b in missing)}" if missing \
             else None
@@ -957,8 +956,11 @@ def bf16_gate_unit(method: str, seed: int) -> Unit:
 
 
 def _extra_seed_units(method: str) -> list[Unit]:
-    return [u for s in EXTRA_SEEDS[method] for u in (twin_states(method, s),
-                                                     twin_control(method, s))]
+    """A seed's twin cell, its authors'-timing cell (the library's default since
+    2026-12-22, so that it too is compared at ten seeds) and its stream control."""
+    return [u for s in EXTRA_SEEDS[method] for u in (
+        twin_states(method, s), *([twin_timing(method, s)] if method in TIMED_METHODS else []),
+        twin_control(method, s))]
 
 
 def all_units() -> list[Unit]:
@@ -973,9 +975,9 @@ def all_units() -> list[Unit]:
     curves have found one; the bf16 quality gate on states; the stability screen and
     diagnosis (states, then pixels); the pixel twins with the authors' target timing; HILP's
     extra seeds (its five-seed gap, chance at ten); the stability confirmation; SRCP's extra
-    seeds (the target timing explains its gap); every other
-    preset of the paper's tables on states; the exploration agents' coverage and the
-    downstream runs on their data last."""
+    seeds (the target timing explains its gap), HILP's and SRCP's extra seeds each with the
+    authors' timing (the default now); every other preset of the paper's tables on states;
+    the exploration agents' coverage and the downstream runs on their data last."""
     import exploration
     import stability
 

@@ -292,6 +292,19 @@ def test_a_unit_that_reads_other_units_waits_until_they_land(results_dir):
     assert campaign.can_run(unit) is None
 
 
+def test_the_default_timing_is_compared_with_the_authors_at_every_twin_seed(results_dir):
+    """The authors' target timing is the library's default: HILP and SRCP have its cell at
+    every twin seed, extra ones included, and a cell's weight distances wait for it."""
+    keys = {u.key for u in campaign.all_units()}
+    for method in campaign.TIMED_METHODS:
+        for seed in (*campaign.TWIN_SEEDS, *campaign.EXTRA_SEEDS[method]):
+            assert f"twin_timing/{method}_s{seed}" in keys
+    assert not any(k.startswith("twin_timing/fb_") for k in keys)  # FB has no such targets
+    unit = next(u for u in campaign.all_units() if u.key == "twin_weights/srcp_s5")
+    assert campaign.can_run(unit) == ("waits for twin_states/srcp_s5, twin_control/srcp_s5, "
+                                      "twin_timing/srcp_s5")
+
+
 def test_every_renderer_renders_units_of_its_benchmark(results_dir, tmp_path, monkeypatch):
     # What each benchmark's units will hold when they land: each page's renderer must take
     # them (a renderer that fails would only be found when the campaign commits a unit).
