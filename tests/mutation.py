@@ -73,6 +73,8 @@ MUTATIONS = [
              "logs[k].detach().float()", "tests/sb3/test_dtype.py"),
     Mutation("phi targets never move inside the loss", BF, "if self.targets_in_loss:",
              "if False:", "tests/sb3/test_basic_features.py"),
+    Mutation("a file from before the target timing resumes with today's", A,
+             "flat.setdefault(key, value)", "pass", "tests/sb3/test_release_models.py"),
     Mutation("psi target soft update skipped", RP,
              "soft_update(self.forward_map_target, self.forward_map, self.config.tau)\n"
              "        self.features.update_targets()", "self.features.update_targets()",
