@@ -9,7 +9,7 @@ from __future__ import annotations
 import inspect
 import time
 from collections import deque
-from typing import Any, TypeVar
+from typing import Any, NoReturn, TypeVar
 
 import numpy as np
 import torch
@@ -127,6 +127,11 @@ class OfflineAlgorithm(OffPolicyAlgorithm):
         if not self.check_finite or bool(torch.isfinite(loss.total).all()):
             return
         parts = [f"{k}={v.item():.4g}" for k, v in loss.logs.items() if v.numel() == 1]
+        self._stop_non_finite(f"{name} is {loss.total.item()} ({', '.join(parts)})", batch)
+
+    def _stop_non_finite(self, what: str, batch: dict[str, Tensor]) -> NoReturn:
+        """Raise :class:`NonFiniteLossError` for ``what``, saying whether the batch or the
+        networks are at fault."""
         bad = [
             k for k, v in batch.items() if v.is_floating_point() and not torch.isfinite(v).all()
         ]
@@ -136,8 +141,8 @@ class OfflineAlgorithm(OffPolicyAlgorithm):
             else " The batch is finite: the networks diverged (try a lower learning rate)."
         )
         raise NonFiniteLossError(
-            f"SRCP: {name} is {loss.total.item()} ({', '.join(parts)}) at gradient step "
-            f"{self._n_updates + 1}; training stopped before applying it.{where}"
+            f"SRCP: {what} at gradient step {self._n_updates + 1}; training stopped before "
+            f"applying it.{where}"
         )
 
 

@@ -537,7 +537,13 @@ class SRCP(SkillMixin, IdentityMixin, OfflineAlgorithm):
             h[rep.skill_view] = p.encode(views[rep.skill_view])[0]
             grad_keys.remove(rep.skill_view)
         step.h = h
-        step.z = rep.training_skills(h[rep.skill_view].detach(), step.generator)
+        try:
+            step.z = rep.training_skills(h[rep.skill_view].detach(), step.generator)
+        except torch.linalg.LinAlgError as exc:  # pinv(φᵀφ) of non-finite features
+            if not self.check_finite:
+                raise
+            self._stop_non_finite("the training skills could not be drawn from the basic "
+                                  f"features ({str(exc).rstrip('.')})", step.batch)
         inputs = [(k, views[k]) for k in grad_keys]
         inputs += list(objective.extra_views(step, p).items())
         if inputs:

@@ -171,6 +171,28 @@ def test_check_finite_stops_on_a_nan_batch_only_when_on():
     off.train(1, off.batch_size)  # goes on (and learns NaNs): the user asked for it
 
 
+def test_diverged_features_stop_training_with_the_finite_check_not_a_linalg_error():
+    """φ blown up (a long run diverging): the training skills' pinv(φᵀφ) cannot be taken.
+    The user gets the finite check's line, naming the networks, with nothing changed."""
+    from stable_baselines3.common.logger import configure
+
+    from srcp_sb3.srcp.srcp import NonFiniteLossError
+
+    model = SRCP("MlpPolicy", None, dataset=tiny_state_dataset(),
+                 policy_kwargs=dict(TINY_POLICY), **{**TINY_ALGO, **method_kwargs("hilp")})
+    model.set_logger(configure(None, []))
+    with torch.no_grad():
+        for name, p in model.policy.representation.features.named_parameters():
+            if "target" not in name and name.endswith("weight"):
+                p.mul_(1e12)  # φ's outputs overflow float32
+    before = {k: v.clone() for k, v in model.policy.state_dict().items() if torch.is_tensor(v)}
+    with pytest.raises(NonFiniteLossError, match=r"training skills could not be drawn .* "
+                                                 r"step 1; .*the networks diverged"):
+        model.train(1, model.batch_size)
+    after = model.policy.state_dict()
+    assert all(torch.equal(before[k], after[k]) for k in before)
+
+
 # ----- CLI flags -------------------------------------------------------------------------
 PRETRAIN_FLAGS = {  # flag: (value, RunConfig field, expected)
     "--domain": ("cheetah", "domain", "cheetah"),
