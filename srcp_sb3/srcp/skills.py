@@ -77,6 +77,18 @@ class SkillMixin:
             out.append(self.policy.basic_features(self.policy.encoder(t)))
         return torch.cat(out, dim=0)
 
+    def _finite_features(self, obs: Any, caller: str) -> Tensor:
+        """:meth:`basic_features`, refused where they are not finite: a solve on them fails
+        inside LAPACK (HILP) or returns a NaN skill (FB)."""
+        phi = self.basic_features(obs)
+        bad = int((~torch.isfinite(phi).all(dim=1)).sum())
+        if bad:
+            raise ValueError(
+                f"{caller}: the model's basic features are not finite for {bad} of {len(phi)} "
+                "observations, so its weights are not finite or too large (a training that "
+                "diverged): use a checkpoint from before, or train with a lower learning rate.")
+        return phi
+
     def infer_skill(
         self,
         task: str | None = None,
@@ -131,7 +143,7 @@ class SkillMixin:
                 "(n_samples / --inference-transitions) or data that reaches the task."
             )
         # The regression runs on the CPU: CUDA's lstsq needs full-rank, tall systems.
-        phi = self.basic_features(arr).cpu()
+        phi = self._finite_features(arr, "infer_skill").cpu()
         r_t = torch.as_tensor(r)
         if isinstance(quantile, str):
             if quantile != "model":
@@ -144,10 +156,10 @@ class SkillMixin:
         """Goal-reaching skill: HILP ``√d·normalize(φ(g) − φ(s))`` (needs ``obs`` = s),
         FB ``B(g)``. Batched goals give ``(N, z_dim)``; a single goal ``(z_dim,)``."""
         goals, single = self._as_obs_batch(goal_obs, "goal_obs")
-        phi_g = self.basic_features(goals)
+        phi_g = self._finite_features(goals, "skill_for_goal")
         phi_s = None
         if obs is not None and self.policy.representation.goal_needs_obs:
-            phi_s = self.basic_features(obs)
+            phi_s = self._finite_features(obs, "skill_for_goal")
             if phi_s.shape[0] not in (1, phi_g.shape[0]):
                 raise ValueError(f"got {phi_s.shape[0]} observations for {phi_g.shape[0]} goals")
         z = self.policy.representation.skill_for_goal(phi_s, phi_g)

@@ -193,6 +193,25 @@ def test_diverged_features_stop_training_with_the_finite_check_not_a_linalg_erro
     assert all(torch.equal(before[k], after[k]) for k in before)
 
 
+@pytest.mark.parametrize("method", ["hilp", "fb"])
+def test_a_diverged_model_refuses_to_infer_a_skill_in_one_line(method):
+    """Weights blown up: HILP's lstsq used to fail inside LAPACK with an internal assert,
+    FB's mean(r·B) to return a NaN skill. Both now say what is wrong, for rewards and goals."""
+    data = tiny_state_dataset()
+    model = SRCP("MlpPolicy", None, dataset=data, policy_kwargs=dict(TINY_POLICY),
+                 **{**TINY_ALGO, **method_kwargs(method)})
+    with torch.no_grad():
+        for name, p in model.policy.named_parameters():
+            if name.endswith("weight"):
+                p.mul_(1e20)
+    with pytest.raises(ValueError, match=r"infer_skill: the model's basic features are not "
+                                         r"finite for \d+ of 50 observations.*diverged"):
+        model.infer_skill(task="reach_top_left", n_samples=50)
+    obs = data.sample(3, np.random.default_rng(0))["obs"]
+    with pytest.raises(ValueError, match="skill_for_goal: the model's basic features"):
+        model.skill_for_goal(obs, obs)
+
+
 # ----- CLI flags -------------------------------------------------------------------------
 PRETRAIN_FLAGS = {  # flag: (value, RunConfig field, expected)
     "--domain": ("cheetah", "domain", "cheetah"),
