@@ -956,11 +956,8 @@ def bf16_gate_unit(method: str, seed: int) -> Unit:
 
 
 def _extra_seed_units(method: str) -> list[Unit]:
-    """A seed's twin cell, its authors'-timing cell (the library's default since
-    2026-12-22, so that it too is compared at ten seeds) and its stream control."""
-    return [u for s in EXTRA_SEEDS[method] for u in (
-        twin_states(method, s), *([twin_timing(method, s)] if method in TIMED_METHODS else []),
-        twin_control(method, s))]
+    return [u for s in EXTRA_SEEDS[method] for u in (twin_states(method, s),
+                                                     twin_control(method, s))]
 
 
 def all_units() -> list[Unit]:
@@ -975,8 +972,9 @@ def all_units() -> list[Unit]:
     curves have found one; the bf16 quality gate on states; the stability screen and
     diagnosis (states, then pixels); the pixel twins with the authors' target timing; HILP's
     extra seeds (its five-seed gap, chance at ten); the stability confirmation; SRCP's extra
-    seeds (the target timing explains its gap), HILP's and SRCP's extra seeds each with the
-    authors' timing (the default now); every other preset of the paper's tables on states;
+    seeds (the target timing explains its gap), HILP's and SRCP's extra seeds with the
+    authors' timing too (the default now; HILP's after the table); every other preset of
+    the paper's tables on states;
     the exploration agents' coverage and the downstream runs on their data last."""
     import exploration
     import stability
@@ -1002,6 +1000,9 @@ def all_units() -> list[Unit]:
             *(pixel_curve(m, 0, b, needs) for b in CURVE_BUDGETS for m in plan
               if b in plan[m]),
             *table_units(TABLE_SEEDS[1:]),
+            # The authors' timing is the default since 2026-12-22: HILP's at ten seeds (its
+            # extra twin cells have landed; 4 min each), SRCP's with its extra seeds below.
+            *(twin_timing("hilp", s) for s in EXTRA_SEEDS["hilp"]),
             *(bf16_gate_unit(m, s) for s in stability.CONFIRM_SEEDS for m in GATE_METHODS),
             *(u for u in stable if u.name.startswith("screen_")),
             *(u for u in stable if u not in confirms and not u.name.startswith("screen_")),
@@ -1011,6 +1012,7 @@ def all_units() -> list[Unit]:
               for s in (*TWIN_SEEDS, *EXTRA_SEEDS.get(m, ()))),
             *confirms,
             *_extra_seed_units("srcp"),
+            *(twin_timing("srcp", s) for s in EXTRA_SEEDS["srcp"]),
             *(preset_unit(m, s) for s in PRESET_SEEDS for m in TABLE_PRESETS),
             *exploration.units(Unit)]
 
